@@ -1,0 +1,54 @@
+"""Command line: ``predictive-pointing <stage> ...``, one subcommand per pipeline stage.
+
+Each stage lives in :mod:`predictive_pointing.stages` and exposes ``add_parser(subparsers)``
+(which registers its subcommand and sets ``func``) and a ``main(...)`` with plain arguments
+that the rule, the tests and a user all call. Heavy imports happen inside ``main``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+from .errors import PointingError
+
+#: subcommand modules, in pipeline order
+STAGES = ["fetch", "prepare", "summary", "train", "forecast", "tune", "simulate", "evaluate", "figures", "record", "bench"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="predictive-pointing",
+        description="Predictive beam-pointing stabilisation: every stage of the Snakemake workflow, by hand.",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = parser.add_subparsers(dest="stage", required=True, metavar="STAGE")
+    for name in STAGES:
+        try:
+            module = importlib.import_module(f".stages.{name}", __package__)
+        except ModuleNotFoundError as exc:  # a stage not yet built is simply absent
+            if exc.name and exc.name.endswith(f"stages.{name}"):
+                continue
+            raise
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        return int(args.func(args) or 0)
+    except PointingError as exc:
+        print(f"predictive-pointing {args.stage}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

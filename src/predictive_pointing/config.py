@@ -1,0 +1,102 @@
+"""Loading and validating the workflow configuration outside Snakemake.
+
+The schema is ``workflow/schemas/config.schema.yaml`` (the one the Snakefile validates
+with); defaults are filled from it, so a partial config (e.g. one section passed by a
+rule as JSON) is completed exactly as Snakemake would complete it.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+from pathlib import Path
+
+import yaml
+
+from .errors import ConfigError
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+SCHEMA_PATH = REPO_ROOT / "workflow" / "schemas" / "config.schema.yaml"
+DEFAULT_CONFIG = REPO_ROOT / "config" / "config.yaml"
+
+
+def load_schema() -> dict:
+    return yaml.safe_load(SCHEMA_PATH.read_text())
+
+
+def load_config(source: str | os.PathLike | dict | None = None, validate: bool = True) -> dict:
+    """Config from a YAML/JSON file path, a JSON string, a dict, or the default config.
+
+    Missing keys are filled from the schema's defaults; an unknown key or a wrong value
+    raises :class:`ConfigError` naming the key.
+    """
+    if source is None:
+        source = DEFAULT_CONFIG
+    if isinstance(source, dict):
+        cfg = copy.deepcopy(source)
+        origin = "config"
+    elif isinstance(source, str) and source.lstrip().startswith("{"):
+        try:
+            cfg = json.loads(source)
+        except json.JSONDecodeError as exc:
+            raise ConfigError(f"--config: not valid JSON ({exc})") from None
+        origin = "--config JSON"
+    else:
+        path = Path(source)
+        if not path.is_file():
+            raise ConfigError(f"{path}: config file not found")
+        try:
+            cfg = yaml.safe_load(path.read_text()) or {}
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+        origin = str(path)
+    if not isinstance(cfg, dict):
+        raise ConfigError(f"{origin}: expected a mapping of sections at the top level")
+    if validate:
+        validate_config(cfg, origin)
+    return cfg
+
+
+def validate_config(cfg: dict, origin: str = "config") -> dict:
+    """Validate ``cfg`` in place against the schema, filling defaults."""
+    import jsonschema
+
+    schema = load_schema()
+    validator_cls = jsonschema.validators.validator_for(schema)
+    validator = _with_defaults(validator_cls)(schema)
+    errors = sorted(validator.iter_errors(cfg), key=lambda e: list(e.absolute_path))
+    if errors:
+        err = errors[0]
+        key = ".".join(str(p) for p in err.absolute_path) or "(top level)"
+        raise ConfigError(f"{origin}: key {key}: {err.message}")
+    return cfg
+
+
+def _with_defaults(validator_cls):
+    """A validator that fills ``default`` values of properties (as snakemake's validate does)."""
+    validate_props = validator_cls.VALIDATORS["properties"]
+
+    def set_defaults(validator, properties, instance, schema):
+        if isinstance(instance, dict):
+            for prop, sub in properties.items():
+                if "default" in sub and prop not in instance:
+                    instance[prop] = copy.deepcopy(sub["default"])
+        yield from validate_props(validator, properties, instance, schema)
+
+    return __import__("jsonschema").validators.extend(validator_cls, {"properties": set_defaults})
+
+
+def add_config_argument(parser) -> None:
+    """The ``--config`` option every stage takes."""
+    parser.add_argument(
+        "--config",
+        default=str(DEFAULT_CONFIG),
+        help="YAML/JSON config file, or an inline JSON object (default: config/config.yaml)",
+    )
+
+
+def results_name(cfg: dict) -> str:
+    """Name of the results folder: ``data.name`` or the source."""
+    data = cfg.get("data", {})
+    return data.get("name") or data.get("source", "synthetic")

@@ -1,0 +1,1 @@
+"""Figures of the paper and of the predictor comparison, one small function each."""

@@ -1,0 +1,82 @@
+"""One consistent figure style, the synthetic-data mark, and atomic PNG + PDF saving."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from ..io import atomic_path  # noqa: E402
+
+#: colours of the paper: raw blue, traditional PID orange, predictive PID green
+COLORS = {
+    "raw": "#1f77b4",
+    "traditional": "#ff7f0e",
+    "patchmlp": "#2ca02c",
+    "linear": "#9467bd",
+    "persistence": "#8c564b",
+    "oracle": "#7f7f7f",
+    "feedforward": "#d62728",
+}
+
+LABELS = {
+    "raw": "uncontrolled",
+    "traditional": "traditional PID (0.6 ms delay)",
+    "patchmlp": "Patch-MLP-driven PID",
+    "linear": "linear-predictor PID",
+    "persistence": "persistence PID",
+    "oracle": "oracle PID (true future)",
+    "feedforward": "control-aware feedforward",
+}
+
+#: width of one journal column and of a full page, inches
+COLUMN_W = 3.5
+PAGE_W = 7.2
+
+RC = {
+    "figure.dpi": 150,
+    "savefig.dpi": 200,
+    "font.size": 8,
+    "axes.titlesize": 9,
+    "axes.labelsize": 8,
+    "legend.fontsize": 7,
+    "xtick.labelsize": 7,
+    "ytick.labelsize": 7,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "lines.linewidth": 1.0,
+    "savefig.bbox": "tight",
+}
+
+
+def apply_style() -> None:
+    """Set the project's matplotlib style (idempotent)."""
+    plt.rcParams.update(RC)
+
+
+def mark_synthetic(fig, synthetic: bool = True) -> None:
+    """Stamp a visible 'synthetic data' mark in the figure's corner."""
+    if synthetic:
+        fig.text(
+            0.995, 0.005, "SYNTHETIC DATA (PHELIX twin)", ha="right", va="bottom",
+            fontsize=7, color="#b00020", alpha=0.8, fontweight="bold",
+        )
+
+
+def save(fig, stem: str | os.PathLike, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
+    """Save ``fig`` as ``stem.png`` and ``stem.pdf`` atomically; close it; return the paths."""
+    stem = Path(stem)
+    if stem.suffix in (".png", ".pdf"):
+        stem = stem.with_suffix("")
+    out = []
+    for fmt in formats:
+        path = stem.with_suffix(f".{fmt}")
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format=fmt)
+        out.append(path)
+    plt.close(fig)
+    return out

@@ -1,0 +1,14 @@
+# Benchmark (on demand, not part of `all`): snakemake --cores 2 bench
+
+
+rule bench:
+    output:
+        json="results/bench/bench.json",
+        markdown="results/bench/bench.md",
+    params:
+        cfg=cfg_json("data", "model", "control"),
+    log:
+        "logs/bench.log",
+    threads: 2
+    shell:
+        "predictive-pointing bench --config {params.cfg} --out results/bench > {log} 2>&1"

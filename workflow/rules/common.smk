@@ -1,0 +1,44 @@
+# Shared helpers of the rules: paths of this dataset, config sections as inline JSON.
+import json
+import shlex
+
+import pandas as pd
+
+NAME = config["data"].get("name") or config["data"]["source"]
+RES = f"results/{NAME}"
+LOGS = f"logs/{NAME}"
+BENCH = f"benchmarks/{NAME}"
+
+
+wildcard_constraints:
+    seg="[A-Za-z0-9_-]+",
+
+
+def cfg_json(*sections):
+    """The named config sections as one shell-quoted JSON object (tracked as params)."""
+    return shlex.quote(json.dumps({s: config[s] for s in sections}, sort_keys=True))
+
+
+def segment_ids(role=None):
+    """Segment ids of the prepared index (after the prepare checkpoint ran)."""
+    index = pd.read_csv(checkpoints.prepare.get().output.index, dtype={"segment_id": str})
+    if role is not None:
+        index = index[index["role"] == role]
+    return list(index["segment_id"])
+
+
+def all_outputs(wildcards):
+    """Everything `snakemake --cores 2` reproduces."""
+    out = [
+        f"{RES}/data/summary.csv",
+        f"{RES}/tables/validation_mse.csv",
+        f"{RES}/control/pid.json",
+        f"{RES}/tables/reductions.csv",
+        f"{RES}/diagnostics/failures.csv",
+        f"{RES}/recordings",
+    ]
+    out += model_files()
+    if "patchmlp" in config["predictors"]:
+        out.append(f"{RES}/models/loss_curve.png")
+    out += [f"{RES}/figures/{name}.png" for name in FIGURES]
+    return out

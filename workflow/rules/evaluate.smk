@@ -1,0 +1,31 @@
+# Metrics, gains, reductions vs the traditional PID, and the failure diagnostics.
+
+
+def simulated(kind, role=None):
+    def files(wildcards):
+        return [f"{RES}/simulate/{s}.{kind}" for s in segment_ids(role)]
+
+    return files
+
+
+rule evaluate:
+    input:
+        index=f"{RES}/data/index.csv",
+        rows=simulated("csv", "test"),
+    output:
+        segments=report(f"{RES}/tables/segments.csv", caption="../report/segments.rst", category="4. Results"),
+        reductions=report(f"{RES}/tables/reductions.csv", caption="../report/reductions.rst", category="4. Results"),
+        markdown=f"{RES}/tables/reductions.md",
+        capture=report(f"{RES}/tables/capture.csv", caption="../report/capture.rst", category="4. Results"),
+        drift=report(f"{RES}/tables/drift.csv", caption="../report/drift.rst", category="4. Results"),
+        failures=report(f"{RES}/diagnostics/failures.csv", caption="../report/failures.rst", category="5. Failures"),
+    params:
+        cfg=cfg_json("data", "metrics", "diagnostics"),
+    log:
+        f"{LOGS}/evaluate.log",
+    benchmark:
+        f"{BENCH}/evaluate.tsv"
+    threads: 1
+    shell:
+        "predictive-pointing evaluate --config {params.cfg} --index {input.index} --sim-dir {RES}/simulate"
+        " --out-dir {RES} > {log} 2>&1"

@@ -1,0 +1,44 @@
+# Every reproducible figure of the paper, plus the predictor comparison, as PNG and PDF.
+
+FIGURES = [
+    "mirror_step",
+    "trajectories",
+    "distribution",
+    "psd_linear",
+    "psd_log",
+    "psd_raw",
+    "gains_over_time",
+    "failure_spectra",
+    "allan",
+    "cumulative_rms",
+    "bode",
+    "prediction_error",
+    "predictor_comparison",
+]
+
+
+rule figures:
+    input:
+        index=f"{RES}/data/index.csv",
+        sims=simulated("npz"),
+        forecasts=lambda wc: [f"{RES}/forecasts/{s}.npz" for s in segment_ids()],
+        segments=f"{RES}/tables/segments.csv",
+        reductions=f"{RES}/tables/reductions.csv",
+        failures=f"{RES}/diagnostics/failures.csv",
+        pid=f"{RES}/control/pid.json",
+    output:
+        png=[
+            report(f"{RES}/figures/{name}.png", caption=f"../report/{name}.rst", category="6. Figures")
+            for name in FIGURES
+        ],
+        pdf=[f"{RES}/figures/{name}.pdf" for name in FIGURES],
+    params:
+        cfg=cfg_json("data", "model", "control", "metrics", "diagnostics", "figures"),
+    log:
+        f"{LOGS}/figures.log",
+    benchmark:
+        f"{BENCH}/figures.tsv"
+    threads: 1
+    shell:
+        "predictive-pointing figures --config {params.cfg} --results-dir {RES} --index {input.index}"
+        " --out-dir {RES}/figures > {log} 2>&1"

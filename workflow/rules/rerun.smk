@@ -1,0 +1,22 @@
+# Rerun recordings: training, showcase and degraded segments, and an overview of the gains.
+
+
+rule record:
+    input:
+        index=f"{RES}/data/index.csv",
+        sims=simulated("npz"),
+        forecasts=lambda wc: [f"{RES}/forecasts/{s}.npz" for s in segment_ids()],
+        segments=f"{RES}/tables/segments.csv",
+        failures=f"{RES}/diagnostics/failures.csv",
+    output:
+        recordings=directory(f"{RES}/recordings"),
+    params:
+        cfg=cfg_json("data", "figures", "record"),
+    log:
+        f"{LOGS}/record.log",
+    benchmark:
+        f"{BENCH}/record.tsv"
+    threads: 1
+    shell:
+        "predictive-pointing record --config {params.cfg} --results-dir {RES} --index {input.index}"
+        " --out-dir {output.recordings} > {log} 2>&1"

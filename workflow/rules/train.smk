@@ -1,0 +1,84 @@
+# Forecasters: the paper's Patch-MLP (one training rule) and the linear (Wiener) baseline.
+
+
+def model_files(wildcards=None):
+    files = []
+    if "patchmlp" in config["predictors"]:
+        files.append(f"{RES}/models/patchmlp.pt")
+    if "linear" in config["predictors"]:
+        files.append(f"{RES}/models/linear.npz")
+    return files
+
+
+rule train_patchmlp:
+    input:
+        index=f"{RES}/data/index.csv",
+    output:
+        model=f"{RES}/models/patchmlp.pt",
+        history=f"{RES}/models/patchmlp_history.json",
+        curve=report(f"{RES}/models/loss_curve.png", caption="../report/loss_curve.rst", category="2. Forecasters"),
+        curve_pdf=f"{RES}/models/loss_curve.pdf",
+    params:
+        cfg=cfg_json("data", "model"),
+    log:
+        f"{LOGS}/train_patchmlp.log",
+    benchmark:
+        f"{BENCH}/train_patchmlp.tsv"
+    threads: config["model"]["threads"]
+    shell:
+        "predictive-pointing train --config {params.cfg} --index {input.index} --models-dir {RES}/models"
+        " --model patchmlp --threads {threads} > {log} 2>&1"
+
+
+rule train_linear:
+    input:
+        index=f"{RES}/data/index.csv",
+    output:
+        model=f"{RES}/models/linear.npz",
+        history=f"{RES}/models/linear_history.json",
+    params:
+        cfg=cfg_json("model", "linear"),
+    log:
+        f"{LOGS}/train_linear.log",
+    benchmark:
+        f"{BENCH}/train_linear.tsv"
+    threads: 1
+    shell:
+        "predictive-pointing train --config {params.cfg} --index {input.index} --models-dir {RES}/models"
+        " --model linear --threads {threads} > {log} 2>&1"
+
+
+rule validation_table:
+    input:
+        index=f"{RES}/data/index.csv",
+        models=model_files,
+    output:
+        table=report(f"{RES}/tables/validation_mse.csv", caption="../report/validation_mse.rst", category="2. Forecasters"),
+    params:
+        cfg=cfg_json("model", "linear", "predictors"),
+    log:
+        f"{LOGS}/validation_table.log",
+    benchmark:
+        f"{BENCH}/validation_table.tsv"
+    threads: 1
+    shell:
+        "predictive-pointing forecast --config {params.cfg} --index {input.index} --models-dir {RES}/models"
+        " --validation-table {output.table} --threads {threads} > {log} 2>&1"
+
+
+rule forecast:
+    input:
+        index=f"{RES}/data/index.csv",
+        models=model_files,
+    output:
+        f"{RES}/forecasts/{{seg}}.npz",
+    params:
+        cfg=cfg_json("model", "linear", "predictors"),
+    log:
+        f"{LOGS}/forecast/{{seg}}.log",
+    benchmark:
+        f"{BENCH}/forecast/{{seg}}.tsv"
+    threads: 1
+    shell:
+        "predictive-pointing forecast --config {params.cfg} --index {input.index} --models-dir {RES}/models"
+        " --segment {wildcards.seg} --out {output} --threads {threads} > {log} 2>&1"

@@ -1,0 +1,127 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: Configuration of the predictive-pointing workflow (see config/config.yaml for comments).
+type: object
+additionalProperties: false
+properties:
+  data:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      source: {type: string, enum: [synthetic, rodare, local], default: synthetic}
+      name: {type: ["string", "null"], pattern: "^[A-Za-z0-9_.-]+$", default: null}
+      path: {type: ["string", "null"], default: null}
+      train_segment: {type: integer, minimum: 0, default: 0}
+      rodare:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          url: {type: string, pattern: "^https?://", default: "https://rodare.hzdr.de"}
+          record: {type: integer, minimum: 1, default: 4034}
+          timeout_s: {type: number, exclusiveMinimum: 0, default: 60}
+          retries: {type: integer, minimum: 1, default: 4}
+      synthetic:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          seed: {type: integer, minimum: 0, default: 4034}
+          n_segments: {type: integer, minimum: 2, default: 111}
+          duration_s: {type: number, exclusiveMinimum: 0, default: 60.0}
+          ts_ms: {type: number, exclusiveMinimum: 0, default: 0.244}
+          novel_line_hz: {type: number, exclusiveMinimum: 0, default: 67.7}
+          novel_line_segments: {type: array, items: {type: integer, minimum: 0}, default: [27, 28, 29, 64, 65, 93]}
+  model:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      window: {type: integer, minimum: 2, default: 2000}
+      patch: {type: integer, minimum: 1, default: 100}
+      d_model: {type: integer, minimum: 1, default: 256}
+      hidden: {type: array, items: {type: integer, minimum: 1}, minItems: 1, default: [512, 128]}
+      horizon: {type: integer, minimum: 1, default: 5}
+      epochs: {type: integer, minimum: 1, default: 50}
+      batch_size: {type: integer, minimum: 1, default: 256}
+      lr: {type: number, exclusiveMinimum: 0, default: 0.001}
+      val_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.2}
+      seed: {type: integer, minimum: 0, default: 0}
+      trainer: {type: string, enum: [fast, plain], default: fast}
+      chunk: {type: integer, minimum: 1, default: 2048}
+      device: {type: string, enum: [cpu, cuda], default: cpu}
+      threads: {type: integer, minimum: 1, default: 2}
+  predictors:
+    type: array
+    items: {type: string, enum: [persistence, linear, patchmlp]}
+    uniqueItems: true
+    minItems: 1
+    default: [persistence, linear, patchmlp]
+  linear:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      orders: {type: array, items: {type: integer, minimum: 1}, minItems: 1, default: [8, 16, 32, 64, 128, 256]}
+      ridge: {type: number, minimum: 0, default: 1.0e-6}
+  control:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      mirror:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          f_hz: {type: number, exclusiveMinimum: 0, default: 200.0}
+          zeta: {type: number, exclusiveMinimum: 0, default: 0.35}
+      delay_ms: {type: number, minimum: 0, default: 0.6}
+      model_latency_ms: {type: number, minimum: 0, default: 0.3}
+      use_measured_latency: {type: boolean, default: false}
+      lead: {type: integer, default: 0}
+      pid:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          tune: {type: boolean, default: true}
+          kp: {type: number, default: 0.5}
+          ki: {type: number, default: 0.05}
+          kd: {type: number, default: 0.0}
+      feedforward:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          taps: {type: integer, minimum: 1, default: 64}
+          ridge: {type: number, minimum: 0, default: 1.0e-6}
+          mismatch_pct: {type: array, items: {type: number}, default: [-10, -5, 5, 10]}
+  metrics:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      fwhm_bins: {type: integer, minimum: 3, default: 200}
+  diagnostics:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      nperseg: {type: integer, minimum: 16, default: 8192}
+      fmax_hz: {type: number, exclusiveMinimum: 0, default: 300.0}
+      excess_db: {type: number, minimum: 0, default: 10.0}
+      prominence_db: {type: number, minimum: 0, default: 6.0}
+  figures:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      showcase_after_min: {type: number, minimum: 0, default: 135}
+  record:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      segments: {type: array, items: {type: string}, default: [train, showcase, degraded]}
+      decimate: {type: integer, minimum: 1, default: 4}
