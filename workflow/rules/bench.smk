@@ -10,5 +10,7 @@ rule bench:
     log:
         "logs/bench.log",
     threads: 2
+    conda:
+        "../envs/pipeline.yaml"
     shell:
         "predictive-pointing bench --config {params.cfg} --out results/bench > {log} 2>&1"

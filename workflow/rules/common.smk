@@ -1,5 +1,6 @@
 # Shared helpers of the rules: paths of this dataset, config sections as inline JSON.
 import json
+import os
 import shlex
 
 import pandas as pd
@@ -42,3 +43,39 @@ def all_outputs(wildcards):
         out.append(f"{RES}/models/loss_curve.png")
     out += [f"{RES}/figures/{name}.png" for name in FIGURES]
     return out
+
+
+def prepare_raw(wildcards):
+    if config["data"]["source"] == "rodare":
+        return config["data"]["path"] or f"{RES}/raw"
+    if config["data"]["source"] == "local":
+        return config["data"]["path"]
+    return []
+
+
+def model_files(wildcards=None):
+    files = []
+    if "patchmlp" in config["predictors"]:
+        files.append(f"{RES}/models/patchmlp.pt")
+    if "linear" in config["predictors"]:
+        files.append(f"{RES}/models/linear.npz")
+    return files
+
+
+def simulated(kind, role=None):
+    def files(wildcards):
+        return [f"{RES}/simulate/{s}.{kind}" for s in segment_ids(role)]
+
+    return files
+
+
+
+
+def dataset_dir(index_path):
+    """results/<name> from results/<name>/data/index.csv."""
+    return os.path.dirname(os.path.dirname(index_path))
+
+
+def sibling(path, name):
+    """results/<name>/<name2> from any results/<name>/<folder>/<file>."""
+    return os.path.join(os.path.dirname(os.path.dirname(path)), name)

@@ -11,16 +11,10 @@ rule fetch:
     benchmark:
         f"{BENCH}/fetch.tsv"
     threads: 1
+    conda:
+        "../envs/pipeline.yaml"
     shell:
         "predictive-pointing fetch --config {params.cfg} --dest {output.raw} --no-progress > {log} 2>&1"
-
-
-def prepare_raw(wildcards):
-    if config["data"]["source"] == "rodare":
-        return config["data"]["path"] or f"{RES}/raw"
-    if config["data"]["source"] == "local":
-        return config["data"]["path"]
-    return []
 
 
 checkpoint prepare:
@@ -30,15 +24,19 @@ checkpoint prepare:
         index=f"{RES}/data/index.csv",
         segments=directory(f"{RES}/data/segments"),
     params:
-        cfg=cfg_json("data", "model"),
+        outdir=lambda wc, output: os.path.dirname(output.index),
+        cfg=cfg_json("data"),
+        min_samples=config["model"]["window"] + config["model"]["horizon"],
         raw=lambda wc, input: f"--raw {input.raw}" if input.raw else "",
     log:
         f"{LOGS}/prepare.log",
     benchmark:
         f"{BENCH}/prepare.tsv"
     threads: 2
+    conda:
+        "../envs/pipeline.yaml"
     shell:
-        "predictive-pointing prepare --config {params.cfg} --out {RES}/data {params.raw} --jobs {threads} > {log} 2>&1"
+        "predictive-pointing prepare --config {params.cfg} --out {params.outdir} {params.raw} --min-samples {params.min_samples} --jobs {threads} > {log} 2>&1"
 
 
 rule data_summary:
@@ -53,5 +51,7 @@ rule data_summary:
     benchmark:
         f"{BENCH}/data_summary.tsv"
     threads: 1
+    conda:
+        "../envs/pipeline.yaml"
     shell:
         "predictive-pointing summary --index {input.index} --out {output.table} --psd {output.psd} > {log} 2>&1"

@@ -1,13 +1,6 @@
 # Metrics, gains, reductions vs the traditional PID, and the failure diagnostics.
 
 
-def simulated(kind, role=None):
-    def files(wildcards):
-        return [f"{RES}/simulate/{s}.{kind}" for s in segment_ids(role)]
-
-    return files
-
-
 rule evaluate:
     input:
         index=f"{RES}/data/index.csv",
@@ -19,13 +12,18 @@ rule evaluate:
         capture=report(f"{RES}/tables/capture.csv", caption="../report/capture.rst", category="4. Results"),
         drift=report(f"{RES}/tables/drift.csv", caption="../report/drift.rst", category="4. Results"),
         failures=report(f"{RES}/diagnostics/failures.csv", caption="../report/failures.rst", category="5. Failures"),
+        association=f"{RES}/diagnostics/line_association.csv",
     params:
-        cfg=cfg_json("data", "metrics", "diagnostics"),
+        simdir=lambda wc, input: sibling(input.index, "simulate"),
+        outdir=lambda wc, input: dataset_dir(input.index),
+        cfg=cfg_json("metrics", "diagnostics"),
     log:
         f"{LOGS}/evaluate.log",
     benchmark:
         f"{BENCH}/evaluate.tsv"
     threads: 1
+    conda:
+        "../envs/pipeline.yaml"
     shell:
-        "predictive-pointing evaluate --config {params.cfg} --index {input.index} --sim-dir {RES}/simulate"
-        " --out-dir {RES} > {log} 2>&1"
+        "predictive-pointing evaluate --config {params.cfg} --index {input.index} --sim-dir {params.simdir}"
+        " --out-dir {params.outdir} > {log} 2>&1"

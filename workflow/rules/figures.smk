@@ -33,12 +33,16 @@ rule figures:
         ],
         pdf=[f"{RES}/figures/{name}.pdf" for name in FIGURES],
     params:
-        cfg=cfg_json("data", "model", "control", "metrics", "diagnostics", "figures"),
+        resdir=lambda wc, input: dataset_dir(input.index),
+        outdir=lambda wc, output: os.path.dirname(output.png[0]),
+        cfg=cfg_json("model", "control", "metrics", "diagnostics", "figures"),
     log:
         f"{LOGS}/figures.log",
     benchmark:
         f"{BENCH}/figures.tsv"
     threads: 1
+    conda:
+        "../envs/pipeline.yaml"
     shell:
-        "predictive-pointing figures --config {params.cfg} --results-dir {RES} --index {input.index}"
-        " --out-dir {RES}/figures > {log} 2>&1"
+        "predictive-pointing figures --config {params.cfg} --results-dir {params.resdir} --index {input.index}"
+        " --out-dir {params.outdir} > {log} 2>&1"

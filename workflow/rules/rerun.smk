@@ -11,12 +11,15 @@ rule record:
     output:
         recordings=directory(f"{RES}/recordings"),
     params:
-        cfg=cfg_json("data", "figures", "record"),
+        resdir=lambda wc, input: dataset_dir(input.index),
+        cfg=cfg_json("figures", "record"),
     log:
         f"{LOGS}/record.log",
     benchmark:
         f"{BENCH}/record.tsv"
     threads: 1
+    conda:
+        "../envs/pipeline.yaml"
     shell:
-        "predictive-pointing record --config {params.cfg} --results-dir {RES} --index {input.index}"
+        "predictive-pointing record --config {params.cfg} --results-dir {params.resdir} --index {input.index}"
         " --out-dir {output.recordings} > {log} 2>&1"

@@ -13,14 +13,17 @@ rule tune:
             category="3. Control",
         ),
     params:
+        outdir=lambda wc, output: os.path.dirname(output.pid),
         cfg=cfg_json("model", "control"),
     log:
         f"{LOGS}/tune.log",
     benchmark:
         f"{BENCH}/tune.tsv"
     threads: 1
+    conda:
+        "../envs/pipeline.yaml"
     shell:
-        "predictive-pointing tune --config {params.cfg} --index {input.index} --out-dir {RES}/control > {log} 2>&1"
+        "predictive-pointing tune --config {params.cfg} --index {input.index} --out-dir {params.outdir} > {log} 2>&1"
 
 
 rule simulate:
@@ -33,12 +36,15 @@ rule simulate:
         npz=f"{RES}/simulate/{{seg}}.npz",
         csv=f"{RES}/simulate/{{seg}}.csv",
     params:
+        control=lambda wc, input: os.path.dirname(input.pid),
         cfg=cfg_json("model", "control", "metrics"),
     log:
         f"{LOGS}/simulate/{{seg}}.log",
     benchmark:
         f"{BENCH}/simulate/{{seg}}.tsv"
     threads: 1
+    conda:
+        "../envs/pipeline.yaml"
     shell:
         "predictive-pointing simulate --config {params.cfg} --index {input.index} --forecasts {input.forecasts}"
-        " --control-dir {RES}/control --segment {wildcards.seg} --out {output.npz} > {log} 2>&1"
+        " --control-dir {params.control} --segment {wildcards.seg} --out {output.npz} > {log} 2>&1"

@@ -1,15 +1,6 @@
 # Forecasters: the paper's Patch-MLP (one training rule) and the linear (Wiener) baseline.
 
 
-def model_files(wildcards=None):
-    files = []
-    if "patchmlp" in config["predictors"]:
-        files.append(f"{RES}/models/patchmlp.pt")
-    if "linear" in config["predictors"]:
-        files.append(f"{RES}/models/linear.npz")
-    return files
-
-
 rule train_patchmlp:
     input:
         index=f"{RES}/data/index.csv",
@@ -19,14 +10,17 @@ rule train_patchmlp:
         curve=report(f"{RES}/models/loss_curve.png", caption="../report/loss_curve.rst", category="2. Forecasters"),
         curve_pdf=f"{RES}/models/loss_curve.pdf",
     params:
-        cfg=cfg_json("data", "model"),
+        models=lambda wc, output: os.path.dirname(output.model),
+        cfg=cfg_json("model"),
     log:
         f"{LOGS}/train_patchmlp.log",
     benchmark:
         f"{BENCH}/train_patchmlp.tsv"
     threads: config["model"]["threads"]
+    conda:
+        "../envs/pipeline.yaml"
     shell:
-        "predictive-pointing train --config {params.cfg} --index {input.index} --models-dir {RES}/models"
+        "predictive-pointing train --config {params.cfg} --index {input.index} --models-dir {params.models}"
         " --model patchmlp --threads {threads} > {log} 2>&1"
 
 
@@ -37,14 +31,17 @@ rule train_linear:
         model=f"{RES}/models/linear.npz",
         history=f"{RES}/models/linear_history.json",
     params:
+        models=lambda wc, output: os.path.dirname(output.model),
         cfg=cfg_json("model", "linear"),
     log:
         f"{LOGS}/train_linear.log",
     benchmark:
         f"{BENCH}/train_linear.tsv"
     threads: 1
+    conda:
+        "../envs/pipeline.yaml"
     shell:
-        "predictive-pointing train --config {params.cfg} --index {input.index} --models-dir {RES}/models"
+        "predictive-pointing train --config {params.cfg} --index {input.index} --models-dir {params.models}"
         " --model linear --threads {threads} > {log} 2>&1"
 
 
@@ -55,14 +52,17 @@ rule validation_table:
     output:
         table=report(f"{RES}/tables/validation_mse.csv", caption="../report/validation_mse.rst", category="2. Forecasters"),
     params:
+        models=lambda wc, output: sibling(output.table, "models"),
         cfg=cfg_json("model", "linear", "predictors"),
     log:
         f"{LOGS}/validation_table.log",
     benchmark:
         f"{BENCH}/validation_table.tsv"
     threads: 1
+    conda:
+        "../envs/pipeline.yaml"
     shell:
-        "predictive-pointing forecast --config {params.cfg} --index {input.index} --models-dir {RES}/models"
+        "predictive-pointing forecast --config {params.cfg} --index {input.index} --models-dir {params.models}"
         " --validation-table {output.table} --threads {threads} > {log} 2>&1"
 
 
@@ -73,12 +73,15 @@ rule forecast:
     output:
         f"{RES}/forecasts/{{seg}}.npz",
     params:
+        models=lambda wc, output: sibling(output[0], "models"),
         cfg=cfg_json("model", "linear", "predictors"),
     log:
         f"{LOGS}/forecast/{{seg}}.log",
     benchmark:
         f"{BENCH}/forecast/{{seg}}.tsv"
     threads: 1
+    conda:
+        "../envs/pipeline.yaml"
     shell:
-        "predictive-pointing forecast --config {params.cfg} --index {input.index} --models-dir {RES}/models"
+        "predictive-pointing forecast --config {params.cfg} --index {input.index} --models-dir {params.models}"
         " --segment {wildcards.seg} --out {output} --threads {threads} > {log} 2>&1"

@@ -26,13 +26,15 @@ def add_parser(sub) -> None:
     add_config_argument(p)
     p.add_argument("--out", required=True, help="dataset folder to write (e.g. results/synthetic/data)")
     p.add_argument("--raw", default=None, help="folder of downloaded/raw recordings (rodare, local); default data.path")
+    p.add_argument("--min-samples", type=int, default=None,
+                   help="refuse segments shorter than this (default: model.window + model.horizon)")
     p.add_argument("--jobs", type=int, default=1, help="processes for generating synthetic segments")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     cfg = load_config(args.config)
-    index = main(cfg, args.out, raw=args.raw, jobs=args.jobs)
+    index = main(cfg, args.out, raw=args.raw, jobs=args.jobs, min_samples=args.min_samples)
     print(index)
     return 0
 
@@ -44,7 +46,8 @@ def _synthetic_one(args):
     return synthetic.generate_segment(params, number, train_segment=train)
 
 
-def main(cfg: dict, out: str | Path, raw: str | Path | None = None, jobs: int = 1) -> Path:
+def main(cfg: dict, out: str | Path, raw: str | Path | None = None, jobs: int = 1,
+         min_samples: int | None = None) -> Path:
     """Prepare the dataset of ``cfg['data']`` into ``out``; return the index path."""
     from ..data.segments import write_index, write_segment
 
@@ -53,7 +56,8 @@ def main(cfg: dict, out: str | Path, raw: str | Path | None = None, jobs: int = 
     out = Path(out)
     train = int(data.get("train_segment", 0))
     model = cfg.get("model", {})
-    min_samples = int(model.get("window", 2000)) + int(model.get("horizon", 5))
+    if min_samples is None:
+        min_samples = int(model.get("window", 2000)) + int(model.get("horizon", 5))
 
     if source == "synthetic":
         from ..data import synthetic

@@ -1,0 +1,92 @@
+"""End to end: the quick config through Snakemake, in a scratch copy of the workflow.
+
+Also checks what the README promises: a second dry run has nothing to do, a changed config
+value reruns only the stages that depend on it, and the HTML report builds.
+"""
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.slow
+
+
+def _snakemake(workdir, *args, check=True):
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
+    proc = subprocess.run(
+        [sys.executable, "-m", "snakemake", "--cores", "2", "--configfile", "config/quick.yaml", *args],
+        cwd=workdir, env=env, capture_output=True, text=True,
+    )
+    if check and proc.returncode != 0:
+        raise AssertionError(f"snakemake {' '.join(args)} failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
+    return proc
+
+
+def _planned_rules(proc) -> set[str]:
+    """Rule names of the 'Job stats' table of a dry run."""
+    text = proc.stdout + proc.stderr
+    if "Nothing to be done" in text:
+        return set()
+    stats = text.split("Job stats:")[1].split("total")[0]
+    return {m.group(1) for m in re.finditer(r"^(\w+)\s+\d+\s*$", stats, re.M)} - {"job"}
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    work = tmp_path_factory.mktemp("wf")
+    for item in ("Snakefile", "workflow", "config"):
+        src = ROOT / item
+        (shutil.copytree if src.is_dir() else shutil.copy)(src, work / item)
+    _snakemake(work)
+    return work
+
+
+def test_quick_workflow_outputs(workdir):
+    res = workdir / "results" / "quick"
+    for rel in [
+        "data/index.csv", "data/summary.csv", "data/summary_psd.png",
+        "models/patchmlp.pt", "models/patchmlp_history.json", "models/loss_curve.png", "models/linear.npz",
+        "tables/validation_mse.csv", "control/pid.json", "tables/segments.csv", "tables/reductions.csv",
+        "tables/reductions.md", "diagnostics/failures.csv",
+    ]:
+        assert (res / rel).is_file() and (res / rel).stat().st_size > 0, rel
+    pngs = sorted((res / "figures").glob("*.png"))
+    assert len(pngs) >= 13 and all(p.stat().st_size > 1000 for p in pngs)
+    rrds = sorted((res / "recordings").glob("*.rrd"))
+    assert rrds, "no recordings"
+    rerun = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
+    for rrd in rrds:
+        assert rrd.stat().st_size < 100e6
+        proc = subprocess.run([rerun, "rrd", "verify", str(rrd)], capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+
+
+def test_second_dry_run_has_nothing_to_do(workdir):
+    assert _planned_rules(_snakemake(workdir, "-n")) == set()
+
+
+def test_changed_value_reruns_only_dependent_stages(workdir):
+    quick = workdir / "config" / "quick.yaml"
+    original = quick.read_text()
+    cfg = yaml.safe_load(original)
+    cfg["diagnostics"]["excess_db"] = 12.0
+    try:
+        quick.write_text(yaml.safe_dump(cfg))
+        planned = _planned_rules(_snakemake(workdir, "-n"))
+    finally:
+        quick.write_text(original)
+    assert "evaluate" in planned
+    assert not planned & {"prepare", "train_patchmlp", "train_linear", "forecast", "tune", "simulate"}
+
+
+def test_report_builds(workdir):
+    _snakemake(workdir, "--report", "report.html")
+    html = (workdir / "report.html").read_text(errors="replace")
+    assert len(html) > 10_000 and "reductions" in html
