@@ -1,0 +1,249 @@
+"""Local recordings: every format, every bad input, folder ordering and ids."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from predictive_pointing.data.local import infer_ts, load_file, load_folder
+from predictive_pointing.errors import DataError
+
+TS = 0.000244
+N = 40
+
+
+def _series(n=N, t0=0.0):
+    t = t0 + np.arange(n) * TS
+    x = np.sin(np.arange(n) * 0.3)
+    y = np.cos(np.arange(n) * 0.2) + 5.0
+    return t, x, y
+
+
+def _text(path, header=None, sep=",", n=N, t0=0.0, rows=None, pre=""):
+    t, x, y = _series(n, t0)
+    lines = [pre] if pre else []
+    if header:
+        lines.append(sep.join(header))
+    lines += rows if rows is not None else [sep.join(f"{v!r}" for v in r) for r in zip(t.tolist(), x.tolist(), y.tolist())]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _check(t, xy, n=N, t0=0.0):
+    et, ex, ey = _series(n, t0)
+    assert t.dtype == np.float64 and xy.dtype == np.float64 and xy.shape == (2, n)
+    np.testing.assert_allclose(t, et, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(xy[0], ex)
+    np.testing.assert_array_equal(xy[1], ey)
+
+
+@pytest.mark.parametrize(
+    "name,header,sep",
+    [
+        ("a.csv", ["t", "x", "y"], ","),
+        ("a.csv", None, ","),
+        ("a.tsv", ["Time", "X", "Y"], "\t"),
+        ("a.txt", ["timestamp", "x_pos", "y_pos"], " "),
+        ("a.txt", None, "   "),
+        ("a.dat", ["time_s", "cx", "cy"], ";"),
+        ("a.csv", ["time [s]", "X (px)", "Y (px)"], ", "),
+    ],
+)
+def test_text_formats(tmp_path, name, header, sep):
+    t, xy = load_file(_text(tmp_path / name, header, sep))
+    _check(t, xy)
+
+
+def test_header_order_extra_columns_and_comments(tmp_path):
+    t, x, y = _series()
+    rows = [f"{b!r},{a!r},7,{c!r}" for a, b, c in zip(t.tolist(), x.tolist(), y.tolist())]
+    path = tmp_path / "r.csv"
+    path.write_text("# PHELIX MAS export\n\n" + "x,time,intensity,y\n" + "\n".join(rows[:5]) + "\n# pause marker\n"
+                    + "\n".join(rows[5:]) + "\n")
+    _check(*load_file(path))
+
+
+def test_no_header_extra_columns(tmp_path):
+    t, x, y = _series()
+    path = tmp_path / "r.txt"
+    path.write_text("\n".join(f"{a!r} {b!r} {c!r} 1 2" for a, b, c in zip(t.tolist(), x.tolist(), y.tolist())))
+    _check(*load_file(path))
+
+
+def test_time_in_milliseconds(tmp_path):
+    t, x, y = _series()
+    path = tmp_path / "r.csv"
+    path.write_text("t_ms,x,y\n" + "\n".join(f"{a * 1e3!r},{b!r},{c!r}" for a, b, c in zip(t.tolist(), x.tolist(), y.tolist())))
+    _check(*load_file(path))
+
+
+def test_numpy_formats(tmp_path):
+    t, x, y = _series()
+    np.save(tmp_path / "rows.npy", np.column_stack([t, x, y]))
+    np.save(tmp_path / "cols.npy", np.vstack([t, x, y]).astype(np.float32).astype(np.float64))
+    np.savez(tmp_path / "a.npz", t=t, x=x, y=y)
+    np.savez(tmp_path / "b.npz", time=t, x=x, y=y, other=np.zeros(3))
+    rec = np.zeros(N, dtype=[("time", "f8"), ("x", "f8"), ("y", "f8")])
+    rec["time"], rec["x"], rec["y"] = t, x, y
+    np.save(tmp_path / "s.npy", rec)
+    for name in ["rows.npy", "a.npz", "b.npz", "s.npy"]:
+        _check(*load_file(tmp_path / name))
+    tt, xy = load_file(tmp_path / "cols.npy")
+    assert xy.shape == (2, N)
+
+
+def _bad(path, *parts, **kw):
+    with pytest.raises(DataError) as err:
+        load_file(path, **kw)
+    msg = str(err.value)
+    assert "\n" not in msg and str(path) in msg, msg
+    for p in parts:
+        assert p in msg, msg
+    return msg
+
+
+def test_empty_and_header_only(tmp_path):
+    (tmp_path / "e.csv").write_text("")
+    _bad(tmp_path / "e.csv", "empty")
+    (tmp_path / "c.csv").write_text("# only a comment\n\n")
+    _bad(tmp_path / "c.csv", "empty")
+    (tmp_path / "h.csv").write_text("t,x,y\n")
+    _bad(tmp_path / "h.csv", "no data rows")
+
+
+def test_missing_columns(tmp_path):
+    _bad(_text(tmp_path / "a.csv", ["t", "x", "intensity"]), "missing column", "y")
+    rows = ["0,1", "0.000244,2"]
+    _bad(_text(tmp_path / "b.csv", rows=rows), "missing columns")
+    np.savez(tmp_path / "c.npz", t=np.arange(3.0), x=np.arange(3.0))
+    _bad(tmp_path / "c.npz", "missing column", "y")
+    np.save(tmp_path / "d.npy", np.zeros((10, 2)))
+    _bad(tmp_path / "d.npy", "missing columns")
+
+
+def test_non_numeric_names_the_line(tmp_path):
+    t, x, y = _series(5)
+    rows = [f"{a},{b},{c}" for a, b, c in zip(t.tolist(), x.tolist(), y.tolist())]
+    rows[3] = f"{t[3]},oops,{y[3]}"
+    _bad(_text(tmp_path / "a.csv", ["t", "x", "y"], rows=rows, pre="# comment"), "non-numeric", "'oops'", "line 6")
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf", ""])
+def test_non_finite_names_the_first_bad_row(tmp_path, value):
+    t, x, y = _series(6)
+    rows = [f"{a},{b},{c}" for a, b, c in zip(t.tolist(), x.tolist(), y.tolist())]
+    rows[2] = f"{t[2]},{x[2]},{value}"
+    rows[4] = f"{t[4]},nan,{y[4]}"
+    _bad(_text(tmp_path / "a.csv", ["t", "x", "y"], rows=rows), "non-finite", "'y'", "line 4", "2 bad row")
+
+
+def test_non_finite_in_npy(tmp_path):
+    a = np.column_stack(_series())
+    a[7, 0] = np.inf
+    np.save(tmp_path / "a.npy", a)
+    _bad(tmp_path / "a.npy", "non-finite", "'time'", "sample 7")
+
+
+def test_time_backwards_and_repeated(tmp_path):
+    t, x, y = _series(6)
+    t[4] = t[2]
+    rows = [f"{a!r},{b!r},{c!r}" for a, b, c in zip(t.tolist(), x.tolist(), y.tolist())]
+    _bad(_text(tmp_path / "a.csv", rows=rows), "backwards", "line 5")
+    t, x, y = _series(6)
+    t[3] = t[2]
+    rows = [f"{a!r},{b!r},{c!r}" for a, b, c in zip(t.tolist(), x.tolist(), y.tolist())]
+    _bad(_text(tmp_path / "b.csv", rows=rows), "repeats", "line 4")
+
+
+def test_too_short_says_how_many(tmp_path):
+    _bad(_text(tmp_path / "a.csv", n=10), "too short", "10 sample", "at least 2005", min_samples=2005)
+
+
+def test_unsupported_extension_and_bad_npy(tmp_path):
+    (tmp_path / "a.xlsx").write_bytes(b"PK")
+    _bad(tmp_path / "a.xlsx", "unsupported")
+    (tmp_path / "b.npy").write_bytes(b"not numpy")
+    _bad(tmp_path / "b.npy", "npy")
+    _bad(tmp_path / "none.csv", "not found")
+
+
+def test_infer_ts_known_answer_and_tolerance():
+    t = 1.7e9 + np.arange(2000) * TS  # epoch seconds: float rounding ~0.2 % per spacing
+    assert infer_ts(t, "f.csv") == pytest.approx(TS, rel=1e-3)
+    jitter = np.arange(100) * 0.001 + np.where(np.arange(100) % 2, 0.000005, 0.0)  # 1 % of spacing
+    assert infer_ts(jitter, "f.csv", rtol=0.011) == pytest.approx(0.001, rel=0.01)
+
+
+def test_infer_ts_gap_and_non_uniform():
+    t = np.arange(100) * 0.001
+    t[60:] += 0.004  # 4 samples missing after sample 59
+    with pytest.raises(DataError, match=r"f\.csv: gap of 0\.005 s \(5\.0 Ts.*after t = 0\.059.*sample 59"):
+        infer_ts(t, "f.csv")
+    t = np.arange(100) * 0.001
+    t[50:] += 0.0003
+    with pytest.raises(DataError, match=r"f\.csv: non-uniform sampling.*sample 49"):
+        infer_ts(t, "f.csv")
+    with pytest.raises(DataError, match="at least 2"):
+        infer_ts(np.array([0.0]), "f.csv")
+
+
+def test_gap_in_a_file_is_an_error_of_load_folder(tmp_path):
+    t, x, y = _series()
+    t[20:] += 3 * TS
+    (tmp_path / "g.csv").write_text("\n".join(f"{a!r},{b!r},{c!r}" for a, b, c in zip(t.tolist(), x.tolist(), y.tolist())))
+    with pytest.raises(DataError, match=r"g\.csv: gap of"):
+        load_folder(tmp_path, min_samples=10)
+
+
+def test_load_folder_orders_by_absolute_time_and_makes_ids(tmp_path):
+    day = 1.7e9
+    _text(tmp_path / "run 2.csv", ["t", "x", "y"], t0=day + 600)
+    (tmp_path / "sub").mkdir()
+    _text(tmp_path / "sub" / "run 1.csv", ["t", "x", "y"], t0=day)
+    t, x, y = _series(t0=day + 300)
+    np.save(tmp_path / "run_1.npy", np.column_stack([t, x, y]))
+    (tmp_path / "manifest.json").write_text("{}")  # ignored: not a recording
+    (tmp_path / ".partial.csv").write_text("junk")  # ignored: hidden
+    before = sorted(os.listdir(tmp_path))
+    segs = load_folder(tmp_path, train_segment=1, min_samples=10, source="rodare", provenance_prefix="rodare:4034/")
+    assert [s.segment_id for s in segs] == ["run_1", "run_1_2", "run_2"]
+    assert [s.provenance for s in segs] == ["rodare:4034/sub/run 1.csv", "rodare:4034/run_1.npy", "rodare:4034/run 2.csv"]
+    assert [s.role for s in segs] == ["test", "train", "test"]
+    assert segs[0].start_time == "2023-11-14T22:13:20.000+00:00"
+    assert segs[2].start_time == "2023-11-14T22:23:20.000+00:00"
+    for s in segs:
+        assert s.ts == pytest.approx(TS, rel=1e-3) and s.source == "rodare" and s.units == "px"
+        np.testing.assert_array_equal(s.xy[0], _series()[1])
+        np.testing.assert_allclose(s.t, np.arange(N) * s.ts)
+    assert sorted(os.listdir(tmp_path)) == before  # nothing written
+
+
+def test_load_folder_relative_time_uses_mtime(tmp_path):
+    for name, mtime in [("a.csv", 3000.0), ("b.csv", 1000.0), ("c.csv", 2000.0)]:
+        _text(tmp_path / name)
+        os.utime(tmp_path / name, (mtime, mtime))
+    segs = load_folder(tmp_path, min_samples=10)
+    assert [s.segment_id for s in segs] == ["b", "c", "a"]
+    assert [s.role for s in segs] == ["train", "test", "test"]
+    assert segs[0].start_time == "1970-01-01T00:16:40.000+00:00"
+
+
+def test_load_folder_errors(tmp_path):
+    with pytest.raises(DataError, match="no recordings"):
+        load_folder(tmp_path)
+    with pytest.raises(DataError, match="not found"):
+        load_folder(tmp_path / "missing")
+    _text(tmp_path / "a.csv")
+    with pytest.raises(DataError, match="train_segment 1 is out of range.*1 recording"):
+        load_folder(tmp_path, train_segment=1, min_samples=10)
+    with pytest.raises(DataError, match=r"a\.csv: too short.*2005"):
+        load_folder(tmp_path)
+    assert sorted(os.listdir(tmp_path)) == ["a.csv"]
+
+
+def test_ragged_rows_name_the_line(tmp_path):
+    path = tmp_path / "r.csv"
+    path.write_text("# export\nt,x,y\n0,1,2\n0.000244,1,2,9\n")
+    _bad(path, "same number of columns", "line 4", "expected 3 fields, saw 4")
