@@ -38,7 +38,7 @@ INDEX_COLUMNS = [
 ROLES = ("train", "test")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Segment:
     """One uniformly sampled recording of both axes.
 

@@ -62,9 +62,10 @@ def main(cfg: dict, out: str | Path, raw: str | Path | None = None, jobs: int = 
     if source == "synthetic":
         from ..data import synthetic
 
-        params = synthetic.SyntheticParams.from_config(data.get("synthetic", {}))
-        if train >= params.n_segments:
-            raise ConfigError(f"data.train_segment ({train}) must be < data.synthetic.n_segments ({params.n_segments})")
+        n = int(data.get("synthetic", {}).get("n_segments", 111))
+        if train >= n:
+            raise ConfigError(f"data.train_segment ({train}) must be < data.synthetic.n_segments ({n})")
+        params = synthetic.SyntheticParams.from_config(data.get("synthetic", {}), train_segment=train)
         segments = _generate(params, train, jobs)
     elif source in ("local", "rodare"):
         from ..data import local
