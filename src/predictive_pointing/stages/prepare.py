@@ -89,7 +89,7 @@ def main(cfg: dict, out: str | Path, raw: str | Path | None = None, jobs: int = 
                     f"segment {seg.segment_id}: {seg.n_samples} samples, fewer than one window plus the horizon ({min_samples})"
                 )
             rows.append(seg.index_row(write_segment(out, seg)))
-            log.info("wrote %s (%d samples)", seg.segment_id, seg.n_samples)
+            log.debug("wrote %s (%d samples)", seg.segment_id, seg.n_samples)
         return write_index(out, rows)
     except BaseException:
         if created:
