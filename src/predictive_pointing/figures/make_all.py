@@ -1,0 +1,206 @@
+"""Every paper figure of one dataset from its results folder (formats: docs/ARCHITECTURE.md)."""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..errors import DataError
+
+log = logging.getLogger(__name__)
+
+#: stable figure names (each written as <name>.png and <name>.pdf)
+FIGURES = (
+    "mirror_step", "trajectories", "distribution", "psd_linear", "psd_log", "psd_raw",
+    "gains_over_time", "failure_spectra", "allan", "cumulative_rms", "bode",
+    "prediction_error", "predictor_comparison",
+)
+PREDICTIVE = "patchmlp"
+BASELINE = "traditional"
+
+
+def load_simulation(path: str | os.PathLike) -> dict:
+    """One ``simulate/<id>.npz`` as a dict: raw, ts, valid_from, controllers and per
+    controller ``residual``/``mirror``/``ref`` dicts (float64)."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"{path}: simulation result not found (run the simulate stage first)")
+    with np.load(path, allow_pickle=False) as z:
+        keys = set(z.files)
+        if "raw" not in keys:
+            raise DataError(f"{path}: lacks array 'raw'")
+        names = [str(c) for c in z["controllers"]] if "controllers" in keys else sorted(
+            k[len("residual_"):] for k in keys if k.startswith("residual_"))
+        out = {
+            "raw": z["raw"].astype(np.float64),
+            "ts": float(z["ts"]) if "ts" in keys else float("nan"),
+            "valid_from": int(z["valid_from"]) if "valid_from" in keys else 0,
+            "controllers": names,
+        }
+        for part in ("residual", "mirror", "ref"):
+            out[part] = {c: z[f"{part}_{c}"].astype(np.float64) for c in names if f"{part}_{c}" in keys}
+    return out
+
+
+def showcase_id(index: pd.DataFrame, after_min: float) -> str:
+    """The test segment whose start is closest to ``after_min`` minutes after training."""
+    start = pd.to_datetime(index["start_time"], utc=True, errors="coerce")
+    t0 = start[index["role"] == "train"].iloc[0]
+    test = index["role"] == "test"
+    if not test.any():
+        raise DataError("index: no test segment to show")
+    gap = ((start[test] - t0).dt.total_seconds() / 60.0 - after_min).abs()
+    if gap.isna().all():
+        return str(index.loc[test, "segment_id"].iloc[0])
+    return str(index.loc[gap.idxmin(), "segment_id"])
+
+
+def degraded_ids(failures: pd.DataFrame | None) -> list[str]:
+    """Segment ids that ``failures.csv`` marks degraded (all three metrics)."""
+    if failures is None or failures.empty or "degraded" not in failures:
+        return []
+    mask = failures["degraded"].astype(str).str.strip().str.lower().isin(["true", "1", "1.0"])
+    return [str(s) for s in failures.loc[mask, "segment_id"]]
+
+
+def novel_peaks(failures: pd.DataFrame | None, ids: list[str]) -> list[float]:
+    """The novel-peak frequencies listed for ``ids`` (rounded to 0.1 Hz, most common first)."""
+    if failures is None or "novel_peaks_hz" not in failures:
+        return []
+    vals = []
+    for s in failures.loc[failures["segment_id"].astype(str).isin(ids), "novel_peaks_hz"].dropna():
+        for tok in str(s).replace(";", " ").replace(",", " ").split():
+            try:
+                vals.append(round(float(tok), 1))
+            except ValueError:
+                continue
+    return list(pd.Series(vals, dtype=float).value_counts().index[:3]) if vals else []
+
+
+def _read_csv(path: Path, what: str) -> pd.DataFrame:
+    if not path.is_file():
+        raise DataError(f"{path}: {what} not found (run the evaluate stage first)")
+    return pd.read_csv(path, dtype={"segment_id": str})
+
+
+def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
+                 out_dir: str | os.PathLike, cfg: dict) -> list[Path]:
+    """Write every figure of :data:`FIGURES` (PNG + PDF) to ``out_dir``; return the paths."""
+    from ..control.mirror import step_response, mirror_tf
+    from ..control.pid import PIDGains, pid_tf
+    from ..data.segments import read_index, read_segment
+    from ..spectra import cumulative_rms, fft_amplitude
+    from . import comparison, control_figs, distribution, failures as ffig, gains, prediction_error
+    from . import spectra_figs, timeseries
+
+    results = Path(results_dir)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    index = read_index(index_csv)
+    synthetic = bool((index["source"].astype(str) == "synthetic").any())
+    units = str(index["units"].dropna().iloc[0]) if index["units"].notna().any() else ""
+    fig_cfg = cfg.get("figures", {})
+    diag = cfg.get("diagnostics", {})
+    ctl = cfg.get("control", {})
+    nperseg = int(diag.get("nperseg", 8192))
+    fmax = float(diag.get("fmax_hz", 300.0))
+    sid = showcase_id(index, float(fig_cfg.get("showcase_after_min", 135)))
+    sim = load_simulation(results / "simulate" / f"{sid}.npz")
+    row = index.set_index("segment_id").loc[sid]
+    ts = sim["ts"] if np.isfinite(sim["ts"]) else float(row["ts_s"])
+    v0 = sim["valid_from"]
+    res = sim["residual"]
+    hours = (pd.to_datetime(row["start_time"], utc=True)
+             - pd.to_datetime(index.loc[index["role"] == "train", "start_time"].iloc[0], utc=True))
+    when = f"segment {sid}, {hours.total_seconds() / 3600:.2f} h after training" if pd.notna(hours) else f"segment {sid}"
+    log.info("showcase: %s", when)
+    shown = {"raw": sim["raw"], **{c: res[c] for c in (BASELINE, PREDICTIVE) if c in res}}
+    paths: list[Path] = []
+
+    def stem(name):
+        return out / name
+
+    mirror_cfg = ctl.get("mirror", {})
+    f_hz, zeta = float(mirror_cfg.get("f_hz", 200.0)), float(mirror_cfg.get("zeta", 0.35))
+    t_step, y_step = step_response(f_hz, zeta, ts)
+    paths += control_figs.plot_mirror_step(t_step, y_step, stem("mirror_step"), f_hz, zeta, synthetic)
+
+    paths += timeseries.plot_trajectories(ts, sim["raw"], res, stem("trajectories"), valid_from=v0,
+                                          units=units, title=f"Beam-centre trajectories ({when})",
+                                          synthetic=synthetic)
+    paths += distribution.plot_distribution(sim["raw"], res, stem("distribution"), valid_from=v0,
+                                            units=units, synthetic=synthetic)
+
+    valid = {k: v[:, v0:] for k, v in shown.items()}
+    f, psds = spectra_figs.compute_psds(valid, ts, nperseg, fmax)
+    paths += spectra_figs.plot_psd(f, psds, stem("psd_linear"), log=False, fmax=fmax, units=units,
+                                   synthetic=synthetic)
+    paths += spectra_figs.plot_psd(f, psds, stem("psd_log"), log=True, fmax=fmax, units=units,
+                                   synthetic=synthetic)
+    paths += spectra_figs.plot_psd(f, {"raw": psds["raw"]}, stem("psd_raw"), log=True, fmax=fmax,
+                                   units=units, title="Power spectral density of the uncontrolled beam jitter",
+                                   synthetic=synthetic)
+    paths += spectra_figs.plot_allan(None, spectra_figs.compute_allan(valid, ts), stem("allan"),
+                                     units=units, synthetic=synthetic)
+    crms = {k: cumulative_rms(f, p)[1] for k, p in psds.items() if k != "raw"}
+    paths += spectra_figs.plot_cumulative_rms(f, crms, stem("cumulative_rms"), fmax=fmax, units=units,
+                                              synthetic=synthetic)
+
+    segments = _read_csv(results / "tables" / "segments.csv", "tables/segments.csv")
+    fail_path = results / "diagnostics" / "failures.csv"
+    fails = _read_csv(fail_path, "diagnostics/failures.csv")
+    paths += gains.plot_gains_over_time(segments, stem("gains_over_time"), fails, synthetic=synthetic)
+
+    bad = degraded_ids(fails)
+    by_id = index.set_index("segment_id")
+    train_row = index[index["role"] == "train"].iloc[0]
+    ftr, amp_train = fft_amplitude(read_segment(train_row["path"], train_row).xy, ts, fmax=fmax)
+    shown_fail = bad[:12] if bad else [sid]
+    amps = {}
+    for s in shown_fail:
+        r = by_id.loc[s]
+        seg = read_segment(r["path"], {**r.to_dict(), "segment_id": s})
+        fs_, a = fft_amplitude(seg.xy, ts, fmax=fmax)
+        amps[s] = np.vstack([np.interp(ftr, fs_, a[i]) for i in range(2)])
+    peaks = novel_peaks(fails, bad) or [float(cfg.get("data", {}).get("synthetic", {}).get("novel_line_hz", 67.7))]
+    paths += ffig.plot_failure_spectra(ftr, amp_train, amps, stem("failure_spectra"), peaks_hz=tuple(peaks),
+                                       fmax=fmax, ylabel=f"FFT amplitude ({units})", synthetic=synthetic)
+
+    pid_path = results / "control" / "pid.json"
+    if pid_path.is_file():
+        import json
+
+        gains_ = PIDGains.from_dict(json.loads(pid_path.read_text()))
+    else:
+        p = ctl.get("pid", {})
+        gains_ = PIDGains(p.get("kp", 0.5), p.get("ki", 0.05), p.get("kd", 0.0))
+        log.warning("%s not found: Bode plot with the config's PID gains", pid_path)
+    paths += control_figs.plot_bode(mirror_tf(f_hz, zeta, ts), pid_tf(gains_, ts), stem("bode"), ts,
+                                    synthetic=synthetic)
+
+    truth = sim["raw"]
+    fc_path = results / "forecasts" / f"{sid}.npz"
+    pred = None
+    if fc_path.is_file():  # forecast[:, k] estimates d[k] (any lead)
+        with np.load(fc_path, allow_pickle=False) as z:
+            if PREDICTIVE in z.files:
+                pred = z[PREDICTIVE].astype(np.float64)
+    if pred is None:
+        pred = sim["ref"].get(PREDICTIVE)
+    if pred is None:
+        raise DataError(f"{fc_path}: no '{PREDICTIVE}' forecast for the showcase segment")
+    delayed_sig = sim["ref"].get(BASELINE)
+    if delayed_sig is None:
+        delayed_sig = prediction_error.delayed(truth, ts, float(ctl.get("delay_ms", 0.6)) * 1e-3)
+    paths += prediction_error.plot_prediction_error(ts, truth, pred, delayed_sig, stem("prediction_error"),
+                                                    valid_from=v0, units=units,
+                                                    delay_ms=float(ctl.get("delay_ms", 0.6)),
+                                                    synthetic=synthetic)
+
+    red = _read_csv(results / "tables" / "reductions.csv", "tables/reductions.csv")
+    paths += comparison.plot_predictor_comparison(red, stem("predictor_comparison"), synthetic=synthetic)
+    return paths

@@ -1,0 +1,32 @@
+"""The figures stage: CLI help and a run on a tiny results folder."""
+
+import importlib.util
+from pathlib import Path
+
+from predictive_pointing import cli
+
+_spec = importlib.util.spec_from_file_location(
+    "_tiny", Path(__file__).parents[1] / "figures" / "test_make_all.py")
+_tiny = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_tiny)
+
+
+def test_help(capsys):
+    try:
+        cli.main(["figures", "--help"])
+    except SystemExit as exc:
+        assert exc.code == 0
+    assert "--results-dir" in capsys.readouterr().out
+
+
+def test_cli_run(tmp_path):
+    import json
+
+    from predictive_pointing.figures.make_all import FIGURES
+
+    results, index = _tiny.build_tiny_results(tmp_path / "res")
+    out = tmp_path / "res" / "figures"
+    rc = cli.main(["figures", "--config", json.dumps(_tiny.CFG), "--results-dir", str(results),
+                   "--index", str(index), "--out-dir", str(out)])
+    assert rc == 0
+    _tiny.check_images([out / f"{n}.{e}" for n in FIGURES for e in ("png", "pdf")])

@@ -1,0 +1,51 @@
+"""The record stage: selection of segments and a run on a tiny results folder."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+from predictive_pointing import cli
+from predictive_pointing.errors import ConfigError
+
+_spec = importlib.util.spec_from_file_location(
+    "_tiny", Path(__file__).parents[1] / "figures" / "test_make_all.py")
+_tiny = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_tiny)
+
+
+def test_help(capsys):
+    try:
+        cli.main(["record", "--help"])
+    except SystemExit as exc:
+        assert exc.code == 0
+    assert "--out-dir" in capsys.readouterr().out
+
+
+def test_record_run(tmp_path):
+    from predictive_pointing.stages import record
+
+    results, index = _tiny.build_tiny_results(tmp_path / "res", n=1200)
+    out = tmp_path / "res" / "recordings"
+    cfg = json.loads(json.dumps(_tiny.CFG))
+    cfg["record"]["segments"] = ["train", "showcase", "degraded", "s3"]
+    paths = record.main(cfg, results, index, out)
+    names = sorted(p.name for p in paths)
+    # s2 is both the showcase and the degraded segment: recorded once
+    assert names == ["manifest.json", "overview.rrd", "s0.rrd", "s2.rrd", "s3.rrd"]
+    man = json.loads((out / "manifest.json").read_text())
+    assert [s["reason"] for s in man["segments"]] == ["train", "showcase", "selected"]
+    assert man["synthetic"] is True
+    for p in paths:
+        assert p.stat().st_size > 0
+
+
+def test_unknown_selection(tmp_path):
+    from predictive_pointing.stages import record
+
+    results, index = _tiny.build_tiny_results(tmp_path / "res", n=1200)
+    cfg = json.loads(json.dumps(_tiny.CFG))
+    cfg["record"]["segments"] = ["nope"]
+    with pytest.raises(ConfigError):
+        record.main(cfg, results, index, tmp_path / "rec")
