@@ -54,6 +54,7 @@ control:
     kp: 0.5                # used when tune is false (and as the tuner's start)
     ki: 0.05               # per-sample integral gain (eq. 1: Ki * sum e)
     kd: 0.0                # derivative gain, in seconds (eq. 1: Kd (e[k]-e[k-1]) / Ts)
+    min_stability_margin: 0.5   # tuner keeps min |1 + C G| >= this (peak sensitivity <= 2: >= 6 dB, >= 29 deg)
   feedforward:
     taps: 64               # FIR length per axis
     ridge: 1.0e-6          # relative Tikhonov regularisation

@@ -38,9 +38,7 @@ def build_tiny_results(root: Path, n: int = N) -> tuple[Path, Path]:
         for j, c in enumerate(CONTROLLERS):
             res = (raw - raw.mean(axis=1, keepdims=True)) * (0.6 - 0.1 * j)
             arrays[f"residual_{c}"] = res.astype(np.float32)
-            arrays[f"mirror_{c}"] = (raw - res).astype(np.float32)
-            ref = raw + 0.05 * rng.normal(size=raw.shape)
-            arrays[f"ref_{c}"] = ref.astype(np.float32)
+            ref = raw + 0.05 * rng.normal(size=raw.shape)  # stands in for a forecast
             if c in ("persistence", "patchmlp", "oracle"):
                 f = ref.copy()
                 f[:, :warm] = np.nan

@@ -89,6 +89,7 @@ properties:
           kp: {type: number, default: 0.5}
           ki: {type: number, default: 0.05}
           kd: {type: number, default: 0.0}
+          min_stability_margin: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.5}
       feedforward:
         type: object
         additionalProperties: false

@@ -43,6 +43,9 @@ def load_simulation(path: str | os.PathLike) -> dict:
         }
         for part in ("residual", "mirror", "ref"):
             out[part] = {c: z[f"{part}_{c}"].astype(np.float64) for c in names if f"{part}_{c}" in keys}
+        # the simulate stage stores residuals only; the mirror position is raw - residual
+        for c, r in out["residual"].items():
+            out["mirror"].setdefault(c, out["raw"] - r)
     return out
 
 

@@ -1,0 +1,220 @@
+"""The servo: the PID of eq. (1) drives the mirror to follow a reference.
+
+``e[k] = ref[k] - m[k]``, ``u = PID(e)``, ``m = G u``; the residual on the beam is
+``r = d - m``. Every controller (traditional, predictive, oracle) is this same loop with a
+different reference, so the whole segment is two linear filters of the reference:
+``ref -> m = C G / (1 + C G)`` and ``ref -> u = C / (1 + C G)`` (python-control
+``feedback``), applied with ``scipy.signal.lfilter``. :meth:`ServoLoop.simulate_loop` is
+the explicit per-sample difference-equation loop that the filters are tested against.
+
+Initial condition (the same for every controller): ``initial="steady"`` (default) starts
+the loop in the steady state of a reference that has been constant at ``ref[0]`` forever
+(mirror at ``ref[0]``, integrator charged, no error): the beam's absolute position does
+not become a start-up step. ``initial="rest"`` starts with every state at zero.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from ..errors import ConfigError
+
+INITIAL_CONDITIONS = ("steady", "rest")
+
+
+def tf_coefficients(sys) -> tuple[np.ndarray, np.ndarray]:
+    """``(b, a)`` of a discrete SISO transfer function in powers of ``z^-1`` (``lfilter`` form).
+
+    The numerator (powers of ``z``) is left-padded with zeros to the denominator's length:
+    ``(b1 z + b2) / (z^2 + a1 z + a2)`` is ``(0 + b1 z^-1 + b2 z^-2) / (1 + a1 z^-1 + a2 z^-2)``.
+    Forgetting the pad advances the output by one sample (a classic bug). Common trailing
+    zeros (a common factor ``z^-1``) are dropped and ``a[0]`` is normalised to 1.
+    """
+    num = np.atleast_1d(np.asarray(sys.num[0][0], dtype=float))
+    den = np.atleast_1d(np.asarray(sys.den[0][0], dtype=float))
+    num = np.trim_zeros(num, "f") if np.any(num) else np.zeros(1)
+    den = np.trim_zeros(den, "f")
+    if num.size > den.size:
+        raise ValueError("transfer function is improper (numerator degree > denominator degree)")
+    b = np.concatenate([np.zeros(den.size - num.size), num])
+    a = den.copy()
+    while b.size > 1 and b[-1] == 0.0 and a[-1] == 0.0:
+        b, a = b[:-1], a[:-1]
+    return b / a[0], a / a[0]
+
+
+def _steady_zi(b: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """``lfilter`` state for a unit input held constant forever (needs a stable filter)."""
+    from scipy.signal import lfilter_zi
+
+    n = max(a.size, b.size)
+    if n == 1:
+        return np.zeros(0)
+    b = np.concatenate([b, np.zeros(n - b.size)])
+    a = np.concatenate([a, np.zeros(n - a.size)])
+    return lfilter_zi(b, a)
+
+
+def _filter(b, a, x2: np.ndarray, initial: str) -> np.ndarray:
+    """Apply ``(b, a)`` along the last axis of ``x2 (rows, n)`` from the chosen initial state."""
+    from scipy.signal import lfilter
+
+    if initial == "rest" or (a.size == 1 and b.size == 1):
+        return lfilter(b, a, x2, axis=-1)
+    zi = _steady_zi(b, a)
+    return lfilter(b, a, x2, axis=-1, zi=zi[None, :] * x2[:, :1])[0]
+
+
+class ServoLoop:
+    """The PID-mirror loop: ``mirror`` G(z) and ``pid`` C(z), both discrete with the same ``dt``."""
+
+    def __init__(self, mirror, pid):
+        if not np.isclose(float(mirror.dt), float(pid.dt), rtol=1e-12, atol=0.0):
+            raise ConfigError(f"ServoLoop: mirror dt={mirror.dt} and PID dt={pid.dt} differ")
+        self.mirror = mirror
+        self.pid = pid
+        self.ts = float(mirror.dt)
+        self._T, self._U = self.closed_loop()
+        self._bm, self._am = tf_coefficients(self._T)
+        self._bu, self._au = tf_coefficients(self._U)
+
+    def closed_loop(self):
+        """``(ref -> m, ref -> u)`` as python-control transfer functions."""
+        import control as ct
+
+        T = ct.feedback(self.pid * self.mirror, 1)  # C G / (1 + C G)
+        U = ct.feedback(self.pid, self.mirror)  # C / (1 + C G)
+        return T, U
+
+    @property
+    def open_loop(self):
+        """The loop transfer function ``C G``."""
+        return self.pid * self.mirror
+
+    def poles(self) -> np.ndarray:
+        """Closed-loop poles (roots of ``1 + C G``, in ``z``)."""
+        return np.roots(self._am) if self._am.size > 1 else np.zeros(0)
+
+    def max_pole_radius(self) -> float:
+        p = self.poles()
+        return float(np.max(np.abs(p))) if p.size else 0.0
+
+    def settling_samples(self, tol: float = 1e-3, cap: int | None = None) -> int:
+        """Samples for the slowest closed-loop mode to decay to ``tol`` (``r^k <= tol``).
+
+        Used as the margin after a reference switch (e.g. the end of a forecaster's
+        warm-up) before metrics count. ``cap`` bounds it (e.g. a fraction of the segment).
+        """
+        r = self.max_pole_radius()
+        if r >= 1.0:
+            raise ConfigError("ServoLoop: closed loop is unstable, it never settles")
+        k = 1 if r <= 0.0 else int(np.ceil(np.log(tol) / np.log(r)))
+        k = max(k, 1)
+        return min(k, int(cap)) if cap is not None else k
+
+    def is_stable(self) -> bool:
+        """All closed-loop poles strictly inside the unit circle."""
+        return self.max_pole_radius() < 1.0
+
+    def margins(self) -> dict:
+        """Gain / phase margins of the open loop ``C G`` (``control.stability_margins``).
+
+        Keys: ``gain_margin`` (factor; inf if the phase never crosses -180 deg),
+        ``gain_margin_db``, ``phase_margin_deg``, ``stability_margin`` (min distance of the
+        Nyquist curve to -1), ``crossover_hz`` (gain crossover), ``phase_crossover_hz``,
+        ``max_pole_radius``, ``stable``.
+        """
+        import control as ct
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            gm, pm, sm, wpc, wgc, _wms = ct.stability_margins(self.open_loop)
+        gm, pm, sm = float(gm), float(pm), float(sm)
+        return {
+            "gain_margin": gm,
+            "gain_margin_db": float(20 * np.log10(gm)) if np.isfinite(gm) and gm > 0 else float("inf"),
+            "phase_margin_deg": pm,
+            "stability_margin": sm,
+            "crossover_hz": float(wgc) / (2 * np.pi),
+            "phase_crossover_hz": float(wpc) / (2 * np.pi),
+            "max_pole_radius": self.max_pole_radius(),
+            "stable": self.is_stable(),
+        }
+
+    # ---- simulation ------------------------------------------------------------
+    def _prepare(self, ref, initial):
+        if initial not in INITIAL_CONDITIONS:
+            raise ValueError(f"initial: expected one of {INITIAL_CONDITIONS}, got {initial!r}")
+        if initial == "steady" and not self.is_stable():
+            raise ConfigError("ServoLoop: closed loop is unstable, no steady state to start from")
+        ref = np.asarray(ref, dtype=float)
+        return ref, ref.reshape(-1, ref.shape[-1])
+
+    def simulate_mirror(self, ref: np.ndarray, initial: str = "steady") -> np.ndarray:
+        """Mirror position ``m`` for a reference of shape ``(..., n)`` (one ``lfilter``)."""
+        ref, r2 = self._prepare(ref, initial)
+        return _filter(self._bm, self._am, r2, initial).reshape(ref.shape)
+
+    def simulate(self, ref: np.ndarray, initial: str = "steady") -> tuple[np.ndarray, np.ndarray]:
+        """``(m, u)`` over a whole reference ``(..., n)`` by ``lfilter`` on the closed loop."""
+        ref, r2 = self._prepare(ref, initial)
+        m = _filter(self._bm, self._am, r2, initial).reshape(ref.shape)
+        u = _filter(self._bu, self._au, r2, initial).reshape(ref.shape)
+        return m, u
+
+    def simulate_loop(self, ref: np.ndarray, initial: str = "steady") -> tuple[np.ndarray, np.ndarray]:
+        """Reference implementation: explicit per-sample loop of the PID and mirror difference equations.
+
+        Slow (pure Python); for tests on short series. ``ref`` has shape ``(n,)`` or ``(rows, n)``.
+        """
+        import control as ct
+
+        ref, r2 = self._prepare(ref, initial)
+        bg, ag = tf_coefficients(self.mirror)
+        bc, ac = tf_coefficients(self.pid)
+        if bg[0] != 0.0:
+            raise ValueError("simulate_loop: mirror has direct feed-through (algebraic loop)")
+        if initial == "steady":
+            t_m = float(np.real(ct.dcgain(self._T)))
+            t_u = float(np.real(ct.dcgain(self._U)))
+        m_out = np.empty_like(r2)
+        u_out = np.empty_like(r2)
+        for row in range(r2.shape[0]):
+            r = r2[row]
+            if initial == "steady":
+                m0, u0 = t_m * r[0], t_u * r[0]
+                e0 = r[0] - m0
+            else:
+                m0 = u0 = e0 = 0.0
+            # histories, most recent first: hist[i-1] is the value at k - i
+            mh = [m0] * (ag.size - 1)
+            uh_g = [u0] * (bg.size - 1)  # mirror input history
+            eh = [e0] * (bc.size - 1)
+            uh_c = [u0] * (ac.size - 1)  # PID output history
+            for k in range(r.size):
+                mk = sum(bg[i] * uh_g[i - 1] for i in range(1, bg.size)) - sum(
+                    ag[i] * mh[i - 1] for i in range(1, ag.size)
+                )
+                ek = r[k] - mk
+                uk = bc[0] * ek + sum(bc[i] * eh[i - 1] for i in range(1, bc.size)) - sum(
+                    ac[i] * uh_c[i - 1] for i in range(1, ac.size)
+                )
+                m_out[row, k], u_out[row, k] = mk, uk
+                if mh:
+                    mh = [mk] + mh[:-1]
+                if uh_g:
+                    uh_g = [uk] + uh_g[:-1]
+                if eh:
+                    eh = [ek] + eh[:-1]
+                if uh_c:
+                    uh_c = [uk] + uh_c[:-1]
+        return m_out.reshape(ref.shape), u_out.reshape(ref.shape)
+
+
+def servo_loop(mirror, gains, ts: float | None = None) -> ServoLoop:
+    """Convenience: ``ServoLoop(mirror, pid_tf(gains, mirror.dt))``."""
+    from .pid import pid_tf
+
+    return ServoLoop(mirror, pid_tf(gains, float(mirror.dt) if ts is None else ts))

@@ -1,0 +1,131 @@
+"""Stage simulate on a tiny dataset: every controller, the oracle beats the traditional PID."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from predictive_pointing import cli
+from predictive_pointing.data.segments import Segment, write_index, write_segment
+from predictive_pointing.errors import ConfigError, DataError
+from predictive_pointing.stages import simulate, tune
+
+TS = 0.244e-3
+N = 8000
+WARMUP = 300
+H = 5
+
+
+def series(seed):
+    rng = np.random.default_rng(seed)
+    t = np.arange(N) * TS
+    xy = np.vstack([200 + 2 * np.sin(2 * np.pi * 19 * t + seed) + np.sin(2 * np.pi * 61 * t),
+                    50 + 1.5 * np.sin(2 * np.pi * 37 * t + 0.5 * seed)])
+    return xy + 0.02 * rng.normal(size=xy.shape)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sim")
+    rows = []
+    for i in range(2):
+        seg = Segment(f"s{i:03d}", series(i), TS, f"2024-01-01T10:{30 * i:02d}:00",
+                      role="train" if i == 0 else "test", source="synthetic", units="px")
+        rows.append(seg.index_row(write_segment(root / "data", seg)))
+    index = write_index(root / "data", rows)
+    cfg = {"model": {"horizon": H}, "control": {"pid": {"tune": False, "kp": 0.3, "ki": 0.5, "kd": 5e-4},
+                                               "feedforward": {"taps": 16}}}
+    tune.main(cfg, index, root / "control")
+    xy = series(1)
+    oracle = xy.astype(np.float32)
+    persistence = np.full_like(xy, np.nan)
+    persistence[:, H:] = xy[:, :-H]  # forecast of d[k] from the window ending at k - H
+    oracle[:, :WARMUP] = np.nan
+    persistence[:, :WARMUP] = np.nan
+    fc = root / "forecasts" / "s001.npz"
+    fc.parent.mkdir()
+    np.savez(fc, persistence=persistence.astype(np.float32), oracle=oracle, warmup=np.int64(WARMUP))
+    return root, index, cfg, fc
+
+
+def run_sim(dataset, out_name="s001.npz"):
+    root, index, cfg, fc = dataset
+    return simulate.main(cfg, index, fc, root / "control", "s001", root / "simulate" / out_name)
+
+
+def test_outputs_and_known_ordering(dataset):
+    out = run_sim(dataset)
+    with np.load(out["npz"]) as z:
+        names = list(z["controllers"])
+        assert names == ["traditional", "persistence", "oracle", "feedforward"]
+        valid = int(z["valid_from"])
+        assert valid > WARMUP and float(z["ts"]) == pytest.approx(TS)
+        raw = z["raw"].astype(float)
+        assert raw.shape == (2, N) and z["raw"].dtype == np.float32
+        for c in names:
+            assert z[f"residual_{c}"].shape == (2, N) and z[f"residual_{c}"].dtype == np.float32
+            assert np.all(np.isfinite(z[f"residual_{c}"]))
+            assert f"mirror_{c}" not in z.files and f"ref_{c}" not in z.files  # derivable, not stored
+        rms = {c: np.std(z[f"residual_{c}"][:, valid:].astype(float), axis=1) for c in names}
+        # warm-up: the predictive controllers follow the traditional reference
+        np.testing.assert_allclose(z["residual_oracle"][:, :WARMUP], z["residual_traditional"][:, :WARMUP])
+    assert np.all(rms["oracle"] < 0.7 * rms["traditional"])
+    assert np.all(rms["feedforward"] < rms["traditional"])
+    assert np.all(rms["traditional"] < 0.5 * np.std(raw[:, valid:], axis=1))
+    metrics = pytest.importorskip("predictive_pointing.metrics")
+    rows = pd.read_csv(out["csv"])
+    assert list(rows.columns) == metrics.SEGMENT_COLUMNS
+    assert len(rows) == 4 * 2
+    assert rows["hours"].unique().tolist() == [0.5]
+    g = rows.set_index(["controller", "axis"])["g_rms"]
+    assert g["oracle", "x"] < g["traditional", "x"] and g["oracle", "y"] < g["traditional", "y"]
+
+
+def test_same_as_library_call(dataset):
+    """The stage's traditional residual equals a direct ServoLoop simulation."""
+    from predictive_pointing.control import PIDGains, ServoLoop, TimingModel, mirror_tf, pid_tf
+
+    out = run_sim(dataset, "again.npz")
+    xy = series(1)
+    loop = ServoLoop(mirror_tf(200.0, 0.35, TS), pid_tf(PIDGains(0.3, 0.5, 5e-4), TS))
+    m, _ = loop.simulate(TimingModel(TS).delayed(xy))
+    with np.load(out["npz"]) as z:
+        np.testing.assert_allclose(z["residual_traditional"], (xy - m).astype(np.float32), atol=1e-4)
+
+
+def test_errors(dataset, tmp_path):
+    root, index, cfg, fc = dataset
+    with pytest.raises(DataError, match="no segment"):
+        simulate.main(cfg, index, fc, root / "control", "nope", tmp_path / "x.npz")
+    with pytest.raises(DataError, match="pid.json"):
+        simulate.main(cfg, index, fc, tmp_path, "s001", tmp_path / "x.npz")
+    with pytest.raises(ConfigError, match="horizon"):
+        simulate.main({**cfg, "model": {"horizon": 6}}, index, fc, root / "control", "s001", tmp_path / "x.npz")
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, oracle=np.zeros((2, 10), np.float32), warmup=np.int64(0))
+    with pytest.raises(DataError, match="shape"):
+        simulate.main(cfg, index, bad, root / "control", "s001", tmp_path / "x.npz")
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_cli(dataset):
+    root, index, cfg, fc = dataset
+    out = root / "simulate" / "cli.npz"
+    rc = cli.main(["simulate", "--config", json.dumps(cfg), "--index", str(index), "--forecasts", str(fc),
+                   "--control-dir", str(root / "control"), "--segment", "s001", "--out", str(out)])
+    assert rc == 0 and out.is_file() and out.with_suffix(".csv").is_file()
+
+
+def test_help_and_metadata_entries_skipped(dataset, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["simulate", "--help"])
+    assert exc.value.code == 0
+    root, index, cfg, fc = dataset
+    with np.load(fc) as z:
+        arrays = dict(z)
+    extra = tmp_path / "fc.npz"
+    np.savez(extra, **arrays, ts=np.float64(TS), horizon=np.int64(H))
+    out = simulate.main(cfg, index, extra, root / "control", "s001", tmp_path / "s.npz")
+    with np.load(out["npz"]) as z:
+        assert list(z["controllers"]) == ["traditional", "persistence", "oracle", "feedforward"]
