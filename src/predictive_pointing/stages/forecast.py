@@ -1,0 +1,92 @@
+"""Stage ``forecast``: every predictor's forecast of one segment, or the validation table.
+
+``predictive-pointing forecast --config C --index I --models-dir DIR --segment ID --out F.npz``
+writes one float32 ``(2, n)`` array per predictor of ``predictors`` plus ``oracle``, and
+``warmup`` (the largest warm-up). With ``--validation-table OUT.csv`` instead of
+``--segment/--out`` it writes the validation MSE of all predictors on the training segment.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+
+from .. import config as config_mod
+
+log = logging.getLogger(__name__)
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "forecast", help="forecast one segment with every predictor (or write the validation table)",
+        description="Run every configured predictor (plus the oracle) over one segment.",
+    )
+    config_mod.add_config_argument(p)
+    p.add_argument("--index", required=True, help="prepared segment index (data/index.csv)")
+    p.add_argument("--models-dir", required=True, help="folder with patchmlp.pt / linear.npz")
+    p.add_argument("--segment", default=None, help="segment id to forecast")
+    p.add_argument("--out", default=None, help="output .npz (with --segment)")
+    p.add_argument("--validation-table", default=None, help="write the validation MSE table (CSV) instead")
+    p.add_argument("--threads", type=int, default=None, help="torch threads (default: model.threads)")
+    p.add_argument("--method", choices=("fast", "plain"), default="fast", help="Patch-MLP batch path (default fast)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    cfg = config_mod.load_config(args.config)
+    main(cfg, args.index, args.models_dir, segment=args.segment, out=args.out, threads=args.threads,
+         method=args.method, validation_table=args.validation_table)
+    return 0
+
+
+def predictor_names(cfg: dict) -> list[str]:
+    """The config's predictors, in order, with ``oracle`` appended once."""
+    names = list(dict.fromkeys(cfg.get("predictors", ["persistence", "linear", "patchmlp"])))
+    return names if "oracle" in names else names + ["oracle"]
+
+
+def main(
+    cfg: dict,
+    index: str | os.PathLike,
+    models_dir: str | os.PathLike,
+    segment: str | None = None,
+    out: str | os.PathLike | None = None,
+    threads: int | None = None,
+    method: str = "fast",
+    validation_table: str | os.PathLike | None = None,
+) -> Path:
+    """Write the forecasts of ``segment`` to ``out`` (or the validation table); return the path."""
+    import numpy as np
+
+    from ..data.segments import read_index, read_segment, train_segment
+    from ..errors import ConfigError, DataError
+    from ..forecast.registry import load_forecaster, validation_table as make_table
+    from ..io import write_csv, write_npz
+
+    if (validation_table is None) == (segment is None or out is None):
+        raise ConfigError("forecast: give either --segment and --out, or --validation-table")
+    names = predictor_names(cfg)
+    section = cfg.get("model", {})
+    if "patchmlp" in names:
+        import torch
+
+        torch.set_num_threads(int(threads or section.get("threads", 2)))
+    frame = read_index(index)
+    forecasters = {n: load_forecaster(n, cfg, models_dir, method=method) for n in names}
+    if validation_table is not None:
+        seg = train_segment(frame)
+        table = make_table(seg.xy, seg.ts, forecasters, float(section.get("val_fraction", 0.2)))
+        write_csv(validation_table, table)
+        log.info("validation table of %d predictors -> %s", len(table), validation_table)
+        return Path(validation_table)
+    rows = frame[frame["segment_id"] == str(segment)]
+    if rows.empty:
+        raise DataError(f"{index}: no segment with id {segment!r}")
+    row = rows.iloc[0]
+    seg = read_segment(row["path"], row)
+    arrays = {n: f.predict(seg.xy).astype(np.float32) for n, f in forecasters.items()}
+    warmup = max(f.warmup for f in forecasters.values())
+    write_npz(out, warmup=np.int64(warmup), **arrays)
+    log.info("forecasts of %s (%s) -> %s", segment, ", ".join(names), out)
+    return Path(out)
