@@ -32,3 +32,13 @@ def test_write_json_and_npz_round_trip(tmp_path):
     write_npz(tmp_path / "b.npz", a=np.arange(4.0))
     with np.load(tmp_path / "b.npz") as z:
         np.testing.assert_array_equal(z["a"], np.arange(4.0))
+
+
+def test_atomic_files_get_umask_permissions(tmp_path):
+    import os
+    import stat
+
+    from predictive_pointing.io import _UMASK
+
+    write_json(tmp_path / "p.json", {})
+    assert stat.S_IMODE(os.stat(tmp_path / "p.json").st_mode) == 0o666 & ~_UMASK
