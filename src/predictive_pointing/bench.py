@@ -1,0 +1,437 @@
+"""Benchmark: the plain and the fast way of every heavy step, side by side in one run.
+
+Sections (each reports both ways and their ratio; medians over ``repeats`` runs):
+
+* ``batch_inference``: every window of one 60 s segment through the paper's Patch-MLP
+  (random weights): :func:`infer.predict_windows_plain` vs
+  :func:`fast_infer.predict_windows_fast` (FFT overlap-save).
+* ``training``: windows per second of the plain and the fast trainer
+  (:func:`train.train_patchmlp`, one epoch on a shortened series; the epoch time includes
+  the validation pass), extrapolated to a paper epoch (~196,700 windows) and 50 epochs.
+* ``streaming``: one thread, >= 100,000 samples: latency (time in ``push``) and compute per
+  sample (``push + background``) of :class:`streaming.StreamingPredictor`, against the
+  plain per-sample ``512 x 4000`` matrix-vector product (numpy and torch).
+* ``controller``: one minute through the servo loop: transfer functions (``lfilter``) vs
+  the explicit per-sample loop (:mod:`control.closed_loop`).
+* ``workflow`` (optional): the whole default workflow, ``snakemake --cores 2`` from empty
+  results, wall time and peak RSS of the children.
+
+Timings depend on the machine and its load: ``machine`` records CPU, cores, library
+versions, threads and the load average before and after.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+
+from . import io
+
+log = logging.getLogger(__name__)
+
+#: windows per training epoch in the paper's setting (80 % of a 60 s minute at 0.244 ms)
+PAPER_EPOCH_WINDOWS = 196_700
+PAPER_EPOCHS = 50
+
+
+# ----------------------------------------------------------------------------- helpers
+def machine_facts(threads: int) -> dict:
+    import scipy
+    import torch
+
+    cpu = platform.processor() or "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        usable = os.cpu_count()
+    return {
+        "cpu": cpu,
+        "cpu_count": os.cpu_count(),
+        "usable_cores": usable,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "torch": torch.__version__,
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "torch_threads_batch": int(threads),
+        "torch_threads_streaming": 1,
+        "load_average_start": list(os.getloadavg()),
+    }
+
+
+def _median(xs) -> float:
+    return float(np.median(np.asarray(xs, dtype=float)))
+
+
+def _ratio(slow: float, fast: float) -> float | None:
+    return float(slow / fast) if fast and fast > 0 else None
+
+
+def _series(n: int, seed: int = 0) -> np.ndarray:
+    """A beam-like test series (2, n): random walk plus two lines (physical units, um)."""
+    rng = np.random.default_rng(seed)
+    k = np.arange(n)
+    walk = np.cumsum(rng.standard_normal((2, n)), axis=1) * 0.05
+    lines = np.stack([np.sin(2 * np.pi * 0.0049 * k), np.cos(2 * np.pi * 0.0113 * k)])
+    return walk + lines + 0.1 * rng.standard_normal((2, n))
+
+
+def _model_config(cfg: dict, quick: bool):
+    from .model.patch_mlp import PatchMLPConfig
+
+    known = {f.name for f in fields(PatchMLPConfig)}
+    d = {k: v for k, v in (cfg.get("model") or {}).items() if k in known}
+    if quick:
+        d.update(window=200, patch=20, d_model=32, hidden=[64, 16], chunk=256, batch_size=64)
+    return PatchMLPConfig.from_dict(d)
+
+
+def _ts(cfg: dict) -> float:
+    syn = (cfg.get("data") or {}).get("synthetic") or {}
+    return float(syn.get("ts_ms", 0.244)) * 1e-3
+
+
+def _plain_batch(model, scaled):
+    try:
+        from .model.infer import predict_windows_plain
+    except ImportError:  # pragma: no cover - written by another developer
+        return None
+    return predict_windows_plain(model, scaled)
+
+
+# ----------------------------------------------------------------------------- sections
+def bench_batch(model, n: int, repeats: int) -> dict:
+    from .model.fast_infer import predict_windows_fast
+
+    scaled = np.random.default_rng(1).random((model.cfg.channels, n)).astype(np.float32)
+    plain_t, fast_t, plain, fast = [], [], None, None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fast = predict_windows_fast(model, scaled)
+        fast_t.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        plain = _plain_batch(model, scaled)
+        plain_t.append(time.perf_counter() - t0)
+        if plain is None:
+            return {"skipped": "model/infer.py (plain path) not available", "fast_s": _median(fast_t)}
+    res = {
+        "n_samples": int(n),
+        "n_windows": int(fast.shape[1]),
+        "plain_s": _median(plain_t),
+        "fast_s": _median(fast_t),
+        "plain_runs_s": plain_t,
+        "fast_runs_s": fast_t,
+        "max_abs_diff_scaled": float(np.max(np.abs(plain - fast))),
+    }
+    res["speedup"] = _ratio(res["plain_s"], res["fast_s"])
+    return res
+
+
+def bench_training(mcfg, ts: float, n: int, repeats: int, threads: int) -> dict:
+    try:
+        from .model.train import train_patchmlp
+    except ImportError as exc:  # pragma: no cover - written by another developer
+        return {"skipped": f"model/train.py not available ({exc})"}
+    from .model.patch_mlp import PatchMLPConfig
+
+    xy = _series(n, seed=2)
+    out: dict = {"n_samples": int(n), "epochs": 1, "threads": int(threads), "note": "epoch time includes validation"}
+    for trainer in ("plain", "fast"):
+        c = PatchMLPConfig.from_dict({**mcfg.to_dict(), "epochs": 1, "trainer": trainer})
+        wps = []
+        for _ in range(repeats):
+            res = train_patchmlp(xy, ts, c, threads=threads, device="cpu", progress=False)
+            h = res.history
+            wps.append(h["n_train_windows"] / h["epoch_seconds"][0])
+        out[trainer] = {
+            "n_train_windows": int(h["n_train_windows"]),
+            "windows_per_s": _median(wps),
+            "runs_windows_per_s": wps,
+            "paper_epoch_s": PAPER_EPOCH_WINDOWS / _median(wps),
+            "paper_50_epochs_s": PAPER_EPOCHS * PAPER_EPOCH_WINDOWS / _median(wps),
+        }
+    out["speedup"] = _ratio(out["fast"]["windows_per_s"], out["plain"]["windows_per_s"])
+    return out
+
+
+def _stream_stats(res: dict, first: int) -> dict:
+    lat = res["latency_s"][first:] * 1e3
+    comp = res["compute_s"][first:] * 1e3
+    return {
+        "steps": int(lat.size),
+        "latency_p50_ms": float(np.percentile(lat, 50)),
+        "latency_p99_ms": float(np.percentile(lat, 99)),
+        "latency_p999_ms": float(np.percentile(lat, 99.9)),
+        "latency_max_ms": float(lat.max()),
+        "compute_mean_ms": float(comp.mean()),
+        "compute_p50_ms": float(np.percentile(comp, 50)),
+        "compute_p99_ms": float(np.percentile(comp, 99)),
+        "compute_max_ms": float(comp.max()),
+    }
+
+
+def bench_streaming(model, steps: int, plain_steps: int, direct_taps: int = 16) -> dict:
+    import torch
+
+    from .model.patch_mlp import MinMaxScaler
+    from .model.streaming import PlainStreamingPredictor, StreamingPredictor, limit_blas_threads, timed_stream
+
+    torch_threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    blas = limit_blas_threads(1)
+    try:
+        n_taps = model.cfg.window
+        warm = n_taps - 1
+        xy = _series(warm + steps, seed=3)
+        scaler = MinMaxScaler.fit(xy)
+        sp = StreamingPredictor(model, scaler, direct_taps=direct_taps)
+        fast = timed_stream(sp, xy)
+        res = {"one_thread": True, "blas_threads_set": len(blas) > 0, "direct_taps": sp.direct_taps}
+        res["levels"] = [
+            {"taps": [lv.lo, lv.hi], "block": lv.bs, "method": "fft" if lv.use_fft else "matmul"} for lv in sp.levels
+        ]
+        res["partitioned"] = _stream_stats(fast, warm)
+        short = xy[:, : warm + plain_steps]
+        for backend in ("numpy", "torch"):
+            plain = timed_stream(PlainStreamingPredictor(model, scaler, backend=backend), short)
+            res[f"plain_{backend}"] = _stream_stats(plain, warm)
+            ok = np.isfinite(plain["forecast"][0])
+            diff = np.abs(plain["forecast"][:, ok] - fast["forecast"][:, : short.shape[1]][:, ok])
+            res[f"plain_{backend}"]["max_abs_diff"] = float(diff.max()) if diff.size else 0.0
+        for backend in ("numpy", "torch"):
+            p = res[f"plain_{backend}"]
+            res[f"compute_ratio_vs_{backend}"] = _ratio(p["compute_mean_ms"], res["partitioned"]["compute_mean_ms"])
+            res[f"latency_p99_ratio_vs_{backend}"] = _ratio(p["latency_p99_ms"], res["partitioned"]["latency_p99_ms"])
+        # the contract key the tune stage reads with control.use_measured_latency
+        res["latency_p99_ms"] = res["partitioned"]["latency_p99_ms"]
+        res["compute_mean_ms"] = res["partitioned"]["compute_mean_ms"]
+        return res
+    finally:
+        torch.set_num_threads(torch_threads)
+
+
+def bench_controller(cfg: dict, ts: float, n: int, repeats: int) -> dict:
+    try:
+        from .control.closed_loop import servo_loop
+        from .control.mirror import mirror_tf
+        from .control.pid import PIDGains
+    except ImportError as exc:  # pragma: no cover - written by another developer
+        return {"skipped": f"control.closed_loop not available ({exc})"}
+    ctl = cfg.get("control") or {}
+    mir = ctl.get("mirror") or {}
+    pid = ctl.get("pid") or {}
+    loop = servo_loop(
+        mirror_tf(float(mir.get("f_hz", 200.0)), float(mir.get("zeta", 0.35)), ts),
+        PIDGains(kp=float(pid.get("kp", 0.5)), ki=float(pid.get("ki", 0.05)), kd=float(pid.get("kd", 0.0))),
+    )
+    ref = _series(n, seed=4)
+    tf_t, loop_t = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        m_tf, _ = loop.simulate(ref)
+        tf_t.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        m_loop, _ = loop.simulate_loop(ref)
+        loop_t.append(time.perf_counter() - t0)
+    res = {
+        "n_samples": int(n),
+        "transfer_function_s": _median(tf_t),
+        "per_sample_loop_s": _median(loop_t),
+        "max_abs_diff": float(np.max(np.abs(np.asarray(m_tf) - np.asarray(m_loop)))),
+    }
+    res["speedup"] = _ratio(res["per_sample_loop_s"], res["transfer_function_s"])
+    return res
+
+
+def workflow_run(configfile: str | os.PathLike, cores: int = 2, results_name: str = "bench_workflow",
+                 timeout_s: float | None = None) -> dict:
+    """Run the whole workflow (``snakemake --cores N``) from empty results in a subprocess.
+
+    The config is copied with ``data.name = results_name`` so that the run starts from an
+    empty ``results/<results_name>``; returns wall time, return code and the peak RSS of
+    the children (``ru_maxrss`` of ``RUSAGE_CHILDREN``: the largest waited-for descendant).
+    """
+    import shutil
+    import tempfile
+
+    import yaml
+
+    from .config import REPO_ROOT
+
+    cfg = yaml.safe_load(Path(configfile).read_text()) or {}
+    cfg.setdefault("data", {})["name"] = results_name
+    results = REPO_ROOT / "results" / results_name
+    if results.exists():
+        shutil.rmtree(results)
+    with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as fh:
+        yaml.safe_dump(cfg, fh)
+        tmp = fh.name
+    snakemake = shutil.which("snakemake") or str(Path(sys.executable).with_name("snakemake"))
+    cmd = [snakemake, "--cores", str(int(cores)), "--configfile", tmp]
+    try:
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, cwd=REPO_ROOT, capture_output=True, text=True, timeout=timeout_s)
+        wall = time.perf_counter() - t0
+    finally:
+        os.unlink(tmp)
+    rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return {
+        "configfile": str(configfile),
+        "cores": int(cores),
+        "results": str(results),
+        "returncode": proc.returncode,
+        "wall_s": wall,
+        "peak_rss_children_mb": rss_kb / 1024.0,
+        "stderr_tail": proc.stderr[-2000:],
+    }
+
+
+# ----------------------------------------------------------------------------- report
+def _fmt(x, unit="") -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, float):
+        s = f"{x:.4g}"
+    else:
+        s = str(x)
+    return s + unit
+
+
+def to_markdown(res: dict) -> str:
+    m = res["machine"]
+    lines = [
+        "# Benchmark: plain vs fast",
+        "",
+        f"Machine: {m['cpu']}, {m['usable_cores']} usable cores, torch {m['torch']}, numpy {m['numpy']}, "
+        f"scipy {m['scipy']}; torch threads {m['torch_threads_batch']} (batch, training), 1 (streaming). "
+        f"Load average at start {m['load_average_start'][0]:.2f}, at end {m['load_average_end'][0]:.2f}. "
+        f"Medians over {res['repeats']} repeats{' (quick mode: small sizes)' if res['quick'] else ''}.",
+        "",
+        "| section | quantity | plain | fast | ratio |",
+        "|---|---|---|---|---|",
+    ]
+    b = res["batch_inference"]
+    if "skipped" in b:
+        lines.append(f"| batch inference | skipped: {b['skipped']} | | | |")
+    else:
+        lines.append(
+            f"| batch inference | {b['n_windows']} windows ({b['n_samples']} samples), s | "
+            f"{_fmt(b['plain_s'])} | {_fmt(b['fast_s'])} | {_fmt(b['speedup'], 'x')} |"
+        )
+    t = res["training"]
+    if "skipped" in t:
+        lines.append(f"| training | skipped: {t['skipped']} | | | |")
+    else:
+        p, f = t["plain"], t["fast"]
+        lines += [
+            f"| training | windows / s | {_fmt(p['windows_per_s'])} | {_fmt(f['windows_per_s'])} | {_fmt(t['speedup'], 'x')} |",
+            f"| training | s per paper epoch ({PAPER_EPOCH_WINDOWS} windows, extrapolated) | "
+            f"{_fmt(p['paper_epoch_s'])} | {_fmt(f['paper_epoch_s'])} | |",
+            f"| training | s for {PAPER_EPOCHS} epochs (extrapolated) | {_fmt(p['paper_50_epochs_s'])} | "
+            f"{_fmt(f['paper_50_epochs_s'])} | |",
+        ]
+    s = res["streaming"]
+    q = s["partitioned"]
+    for backend in ("numpy", "torch"):
+        pl = s[f"plain_{backend}"]
+        lines += [
+            f"| streaming ({backend} matvec vs partitioned) | latency p50, ms | {_fmt(pl['latency_p50_ms'])} | "
+            f"{_fmt(q['latency_p50_ms'])} | {_fmt(_ratio(pl['latency_p50_ms'], q['latency_p50_ms']), 'x')} |",
+            f"| streaming ({backend} matvec vs partitioned) | latency p99, ms | {_fmt(pl['latency_p99_ms'])} | "
+            f"{_fmt(q['latency_p99_ms'])} | {_fmt(s[f'latency_p99_ratio_vs_{backend}'], 'x')} |",
+            f"| streaming ({backend} matvec vs partitioned) | mean compute / sample, ms | "
+            f"{_fmt(pl['compute_mean_ms'])} | {_fmt(q['compute_mean_ms'])} | {_fmt(s[f'compute_ratio_vs_{backend}'], 'x')} |",
+        ]
+    c = res["controller"]
+    if "skipped" in c:
+        lines.append(f"| controller | skipped: {c['skipped']} | | | |")
+    else:
+        lines.append(
+            f"| controller ({c['n_samples']} samples) | s (per-sample loop vs transfer function) | "
+            f"{_fmt(c['per_sample_loop_s'])} | {_fmt(c['transfer_function_s'])} | {_fmt(c['speedup'], 'x')} |"
+        )
+    w = res.get("workflow")
+    if w:
+        lines.append(
+            f"| workflow | snakemake --cores {w['cores']} from empty results (rc {w['returncode']}) | "
+            f"{_fmt(w['wall_s'], ' s')} | peak RSS {_fmt(w['peak_rss_children_mb'], ' MB')} | |"
+        )
+    lines += [
+        "",
+        f"Streaming: {q['steps']} steps for the partitioned predictor ({s['direct_taps']} direct taps; "
+        f"p99.9 latency {_fmt(q['latency_p999_ms'])} ms, max {_fmt(q['latency_max_ms'])} ms; compute p99 "
+        f"{_fmt(q['compute_p99_ms'])} ms, max {_fmt(q['compute_max_ms'])} ms), "
+        f"{s['plain_numpy']['steps']} steps for each plain matvec; one thread. "
+        "Latency = time in push (sample in, forecast out); compute = push + background.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, repeats: int = 5,
+              workflow: str | os.PathLike | None = None, threads: int | None = 1) -> dict:
+    """Run every section; write ``bench.json`` and ``bench.md`` into ``out_dir``; return the results.
+
+    ``threads``: torch threads for batch inference and training (both ways alike). The
+    default 1 gives reproducible ratios on a shared machine (multi-threaded small FFTs and
+    matmuls suffer most from other processes' load); ``None`` takes ``model.threads``.
+    Streaming always runs on one thread.
+    """
+    import torch
+
+    from .model.patch_mlp import PatchMLP
+
+    repeats = max(1, int(repeats))
+    if threads is None:
+        threads = int((cfg.get("model") or {}).get("threads", 2))
+    threads = max(1, int(threads))
+    torch.set_num_threads(threads)
+    ts = _ts(cfg)
+    mcfg = _model_config(cfg, quick)
+    torch.manual_seed(0)
+    model = PatchMLP(mcfg).eval()
+    n_minute = int(round(60.0 / ts))
+    if quick:
+        n_batch, n_train, steps, plain_steps, n_ctl = 3000, 2000, 2000, 500, 3000
+    else:
+        n_batch, n_train, steps, plain_steps, n_ctl = n_minute, 20000, 100_000, 20_000, n_minute
+    res: dict = {
+        "quick": bool(quick),
+        "repeats": repeats,
+        "ts_s": ts,
+        "model": {**mcfg.to_dict(), "n_parameters": model.n_parameters(), "weights": "random (seed 0)"},
+        "machine": machine_facts(threads),
+    }
+    log.info("bench: batch inference on %d samples", n_batch)
+    res["batch_inference"] = bench_batch(model, n_batch, repeats)
+    log.info("bench: training throughput on %d samples", n_train)
+    res["training"] = bench_training(mcfg, ts, n_train, min(repeats, 3), threads)
+    torch.set_num_threads(threads)
+    log.info("bench: streaming, %d steps", steps)
+    res["streaming"] = bench_streaming(model, steps, plain_steps)
+    log.info("bench: controller simulation on %d samples", n_ctl)
+    res["controller"] = bench_controller(cfg, ts, n_ctl, repeats)
+    if workflow is not None:
+        log.info("bench: whole workflow with %s", workflow)
+        res["workflow"] = workflow_run(workflow, cores=2)
+    res["machine"]["load_average_end"] = list(os.getloadavg())
+    out_dir = Path(out_dir)
+    io.write_json(out_dir / "bench.json", res)
+    io.write_text(out_dir / "bench.md", to_markdown(res))
+    return res

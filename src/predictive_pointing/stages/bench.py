@@ -1,0 +1,56 @@
+"""Stage ``bench``: plain vs fast inference, training, streaming and controller simulation.
+
+Writes ``bench.json`` and ``bench.md`` (a Markdown table) into ``--out`` (default
+``results/bench``); see :mod:`predictive_pointing.bench`. ``--quick`` makes every size
+small (seconds; for tests), ``--workflow CONFIGFILE`` also times the whole workflow
+(``snakemake --cores 2`` from empty results). The streaming ``latency_p99_ms`` is what
+``control.use_measured_latency`` takes as the model latency.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from ..config import add_config_argument, load_config
+
+log = logging.getLogger(__name__)
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "bench",
+        help="benchmark plain vs fast inference, training, streaming and controller simulation",
+        description=__doc__,
+    )
+    add_config_argument(p)
+    p.add_argument("--out", default="results/bench", help="output folder (default: results/bench)")
+    p.add_argument("--quick", action="store_true", help="small sizes (a smoke test, seconds)")
+    p.add_argument("--workflow", default=None, metavar="CONFIGFILE",
+                   help="also run the whole workflow with this config from empty results and time it")
+    p.add_argument("--repeats", type=int, default=5, help="repeats per measurement; medians are reported (default 5)")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch threads for batch inference and training, both ways alike (default 1; 0: model.threads)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    main(args.config, args.out, quick=args.quick, workflow=args.workflow, repeats=args.repeats,
+         threads=args.threads or None)
+    return 0
+
+
+def main(config=None, out: str = "results/bench", *, quick: bool = False, workflow=None, repeats: int = 5,
+         threads: int | None = 1) -> dict:
+    """Run the benchmark with ``config`` (path, JSON string or dict); return the results dict."""
+    from pathlib import Path
+
+    from ..bench import run_bench
+    from ..errors import ConfigError
+
+    if int(repeats) < 1:
+        raise ConfigError(f"--repeats must be >= 1, got {repeats}")
+    cfg = load_config(config)
+    res = run_bench(cfg, out, quick=quick, repeats=repeats, workflow=workflow, threads=threads)
+    for name in ("bench.json", "bench.md"):
+        print(Path(out) / name)
+    return res

@@ -1,0 +1,53 @@
+"""Benchmark quick mode: runs, writes valid JSON and Markdown with the expected keys."""
+
+import json
+
+import torch
+
+from predictive_pointing import bench
+from predictive_pointing.stages import bench as stage
+
+torch.set_num_threads(1)
+
+
+def test_quick_bench_writes_json_and_markdown(tmp_path):
+    cfg = {"model": {"threads": 1}, "data": {"synthetic": {"ts_ms": 0.244}}}
+    res = bench.run_bench(cfg, tmp_path, quick=True, repeats=1)
+    data = json.loads((tmp_path / "bench.json").read_text())
+    assert data["quick"] is True and data["repeats"] == 1
+    for key in ("machine", "batch_inference", "training", "streaming", "controller"):
+        assert key in data
+    for key in ("cpu", "usable_cores", "torch", "numpy", "load_average_start", "load_average_end"):
+        assert key in data["machine"]
+    b = data["batch_inference"]
+    if "skipped" not in b:
+        assert {"plain_s", "fast_s", "speedup", "n_windows"} <= set(b)
+        assert b["max_abs_diff_scaled"] < 1e-4  # the fast path equals the plain one
+    s = data["streaming"]
+    assert {"latency_p99_ms", "compute_mean_ms", "partitioned", "plain_numpy", "plain_torch"} <= set(s)
+    assert {"latency_p50_ms", "latency_p99_ms", "compute_mean_ms"} <= set(s["partitioned"])
+    assert s["plain_numpy"]["max_abs_diff"] < 1e-3 and s["plain_torch"]["max_abs_diff"] < 1e-3
+    t = data["training"]
+    if "skipped" not in t:
+        assert {"windows_per_s", "paper_epoch_s", "paper_50_epochs_s"} <= set(t["plain"])
+        assert "speedup" in t
+    c = data["controller"]
+    if "skipped" not in c:
+        assert {"transfer_function_s", "per_sample_loop_s", "speedup"} <= set(c)
+    md = (tmp_path / "bench.md").read_text()
+    assert md.startswith("# Benchmark") and "| section | quantity | plain | fast | ratio |" in md
+    assert "streaming" in md and "batch inference" in md
+    assert res["streaming"]["latency_p99_ms"] == s["latency_p99_ms"]
+
+
+def test_stage_cli_help_and_quick_run(tmp_path, capsys):
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="stage")
+    stage.add_parser(sub)
+    args = parser.parse_args(["bench", "--config", '{"model": {"threads": 1}}', "--out", str(tmp_path), "--quick",
+                              "--repeats", "1"])
+    assert args.func(args) == 0
+    assert (tmp_path / "bench.json").is_file() and (tmp_path / "bench.md").is_file()
+    assert str(tmp_path / "bench.json") in capsys.readouterr().out
