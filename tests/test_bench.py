@@ -51,3 +51,19 @@ def test_stage_cli_help_and_quick_run(tmp_path, capsys):
     assert args.func(args) == 0
     assert (tmp_path / "bench.json").is_file() and (tmp_path / "bench.md").is_file()
     assert str(tmp_path / "bench.json") in capsys.readouterr().out
+
+
+def test_trainer_quality_section_and_subset(tmp_path):
+    """The plain-vs-fast training comparison runs (quick sizes) and reports both trainers."""
+    import json
+
+    from predictive_pointing.stages.bench import main
+
+    res = main(None, str(tmp_path), quick=True, repeats=1, trainer_quality_s=2.0, sections=("controller",))
+    tq = res["training_quality"]
+    assert tq["plain"]["best_val_mse"] > 0 and tq["fast"]["best_val_mse"] > 0
+    assert tq["val_mse_ratio_fast_over_plain"] == tq["fast"]["best_val_mse"] / tq["plain"]["best_val_mse"]
+    assert "batch_inference" not in res and "controller" in res
+    md = (tmp_path / "bench.md").read_text()
+    assert "training quality" in md and "best validation MSE" in md
+    assert json.loads((tmp_path / "bench.json").read_text())["training_quality"]["epochs"] == 2

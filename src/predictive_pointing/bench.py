@@ -170,6 +170,37 @@ def bench_training(mcfg, ts: float, n: int, repeats: int, threads: int) -> dict:
     return out
 
 
+def bench_training_quality(mcfg, seconds: float, epochs: int, threads: int, seed: int = 4034) -> dict:
+    """Plain vs fast trainer on the same data: best validation MSE and wall time, side by side.
+
+    Data: the first ``seconds`` of the synthetic twin's training segment (the paper's
+    minute makes the plain trainer take about an hour on 2 cores; a shorter stretch keeps
+    the comparison affordable while using the paper's model, split and epochs).
+    """
+    from .data.synthetic import SyntheticParams, generate_segment
+    from .model.patch_mlp import PatchMLPConfig
+    from .model.train import train_patchmlp
+
+    seg = generate_segment(SyntheticParams(seed=seed), 0)
+    n = int(round(seconds / seg.ts))
+    xy = seg.xy[:, :n]
+    out: dict = {"seconds": float(seconds), "n_samples": int(n), "epochs": int(epochs), "threads": int(threads)}
+    for trainer in ("plain", "fast"):
+        c = PatchMLPConfig.from_dict({**mcfg.to_dict(), "epochs": int(epochs), "trainer": trainer})
+        h = train_patchmlp(xy, seg.ts, c, threads=threads, device="cpu", progress=False).history
+        out[trainer] = {
+            "best_val_mse": h["best_val_loss"],
+            "best_epoch": h["best_epoch"],
+            "total_s": h["total_seconds"],
+            "val_mse_per_epoch": h["val_loss"],
+        }
+        log.info("bench: %s trainer: best val %.3e at epoch %d, %.0f s", trainer, h["best_val_loss"],
+                 h["best_epoch"], h["total_seconds"])
+    out["val_mse_ratio_fast_over_plain"] = out["fast"]["best_val_mse"] / out["plain"]["best_val_mse"]
+    out["speedup"] = _ratio(out["plain"]["total_s"], out["fast"]["total_s"])
+    return out
+
+
 def _stream_stats(res: dict, first: int) -> dict:
     lat = res["latency_s"][first:] * 1e3
     comp = res["compute_s"][first:] * 1e3
@@ -326,18 +357,18 @@ def to_markdown(res: dict) -> str:
         "| section | quantity | plain | fast | ratio |",
         "|---|---|---|---|---|",
     ]
-    b = res["batch_inference"]
-    if "skipped" in b:
+    b = res.get("batch_inference")
+    if b and "skipped" in b:
         lines.append(f"| batch inference | skipped: {b['skipped']} | | | |")
-    else:
+    elif b:
         lines.append(
             f"| batch inference | {b['n_windows']} windows ({b['n_samples']} samples), s | "
             f"{_fmt(b['plain_s'])} | {_fmt(b['fast_s'])} | {_fmt(b['speedup'], 'x')} |"
         )
-    t = res["training"]
-    if "skipped" in t:
+    t = res.get("training")
+    if t and "skipped" in t:
         lines.append(f"| training | skipped: {t['skipped']} | | | |")
-    else:
+    elif t:
         p, f = t["plain"], t["fast"]
         lines += [
             f"| training | windows / s | {_fmt(p['windows_per_s'])} | {_fmt(f['windows_per_s'])} | {_fmt(t['speedup'], 'x')} |",
@@ -346,9 +377,19 @@ def to_markdown(res: dict) -> str:
             f"| training | s for {PAPER_EPOCHS} epochs (extrapolated) | {_fmt(p['paper_50_epochs_s'])} | "
             f"{_fmt(f['paper_50_epochs_s'])} | |",
         ]
-    s = res["streaming"]
-    q = s["partitioned"]
-    for backend in ("numpy", "torch"):
+    tq = res.get("training_quality")
+    if tq:
+        p, f = tq["plain"], tq["fast"]
+        what = f"{tq['epochs']} epochs on {tq['seconds']:.0f} s of data"
+        lines += [
+            f"| training quality ({what}) | best validation MSE (scaled) | {_fmt(p['best_val_mse'])} | "
+            f"{_fmt(f['best_val_mse'])} | {_fmt(tq['val_mse_ratio_fast_over_plain'], 'x')} (fast / plain) |",
+            f"| training quality ({what}) | wall time, s | {_fmt(p['total_s'])} | {_fmt(f['total_s'])} | "
+            f"{_fmt(tq['speedup'], 'x')} |",
+        ]
+    s = res.get("streaming")
+    q = s["partitioned"] if s else None
+    for backend in ("numpy", "torch") if s else ():
         pl = s[f"plain_{backend}"]
         lines += [
             f"| streaming ({backend} matvec vs partitioned) | latency p50, ms | {_fmt(pl['latency_p50_ms'])} | "
@@ -358,10 +399,10 @@ def to_markdown(res: dict) -> str:
             f"| streaming ({backend} matvec vs partitioned) | mean compute / sample, ms | "
             f"{_fmt(pl['compute_mean_ms'])} | {_fmt(q['compute_mean_ms'])} | {_fmt(s[f'compute_ratio_vs_{backend}'], 'x')} |",
         ]
-    c = res["controller"]
-    if "skipped" in c:
+    c = res.get("controller")
+    if c and "skipped" in c:
         lines.append(f"| controller | skipped: {c['skipped']} | | | |")
-    else:
+    elif c:
         lines.append(
             f"| controller ({c['n_samples']} samples) | s (per-sample loop vs transfer function) | "
             f"{_fmt(c['per_sample_loop_s'])} | {_fmt(c['transfer_function_s'])} | {_fmt(c['speedup'], 'x')} |"
@@ -372,26 +413,30 @@ def to_markdown(res: dict) -> str:
             f"| workflow | snakemake --cores {w['cores']} from empty results (rc {w['returncode']}) | "
             f"{_fmt(w['wall_s'], ' s')} | peak RSS {_fmt(w['peak_rss_children_mb'], ' MB')} | |"
         )
-    lines += [
-        "",
-        f"Streaming: {q['steps']} steps for the partitioned predictor ({s['direct_taps']} direct taps; "
-        f"p99.9 latency {_fmt(q['latency_p999_ms'])} ms, max {_fmt(q['latency_max_ms'])} ms; compute p99 "
-        f"{_fmt(q['compute_p99_ms'])} ms, max {_fmt(q['compute_max_ms'])} ms), "
-        f"{s['plain_numpy']['steps']} steps for each plain matvec; one thread. "
-        "Latency = time in push (sample in, forecast out); compute = push + background.",
-        "",
-    ]
+    lines.append("")
+    if q:
+        lines += [
+            f"Streaming: {q['steps']} steps for the partitioned predictor ({s['direct_taps']} direct taps; "
+            f"p99.9 latency {_fmt(q['latency_p999_ms'])} ms, max {_fmt(q['latency_max_ms'])} ms; compute p99 "
+            f"{_fmt(q['compute_p99_ms'])} ms, max {_fmt(q['compute_max_ms'])} ms), "
+            f"{s['plain_numpy']['steps']} steps for each plain matvec; one thread. "
+            "Latency = time in push (sample in, forecast out); compute = push + background.",
+            "",
+        ]
     return "\n".join(lines)
 
 
 def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, repeats: int = 5,
-              workflow: str | os.PathLike | None = None, threads: int | None = 1) -> dict:
+              workflow: str | os.PathLike | None = None, threads: int | None = 1,
+              trainer_quality_s: float | None = None, sections: tuple[str, ...] | None = None) -> dict:
     """Run every section; write ``bench.json`` and ``bench.md`` into ``out_dir``; return the results.
 
     ``threads``: torch threads for batch inference and training (both ways alike). The
     default 1 gives reproducible ratios on a shared machine (multi-threaded small FFTs and
     matmuls suffer most from other processes' load); ``None`` takes ``model.threads``.
-    Streaming always runs on one thread.
+    Streaming always runs on one thread. ``trainer_quality_s`` adds the plain-vs-fast
+    training comparison on that many seconds of data (slow: minutes to an hour).
+    ``sections`` restricts the run to some of batch, training, streaming, controller.
     """
     import torch
 
@@ -418,15 +463,24 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
         "model": {**mcfg.to_dict(), "n_parameters": model.n_parameters(), "weights": "random (seed 0)"},
         "machine": machine_facts(threads),
     }
-    log.info("bench: batch inference on %d samples", n_batch)
-    res["batch_inference"] = bench_batch(model, n_batch, repeats)
-    log.info("bench: training throughput on %d samples", n_train)
-    res["training"] = bench_training(mcfg, ts, n_train, min(repeats, 3), threads)
+    want = set(sections or ("batch", "training", "streaming", "controller"))
+    if "batch" in want:
+        log.info("bench: batch inference on %d samples", n_batch)
+        res["batch_inference"] = bench_batch(model, n_batch, repeats)
+    if "training" in want:
+        log.info("bench: training throughput on %d samples", n_train)
+        res["training"] = bench_training(mcfg, ts, n_train, min(repeats, 3), threads)
     torch.set_num_threads(threads)
-    log.info("bench: streaming, %d steps", steps)
-    res["streaming"] = bench_streaming(model, steps, plain_steps)
-    log.info("bench: controller simulation on %d samples", n_ctl)
-    res["controller"] = bench_controller(cfg, ts, n_ctl, repeats)
+    if "streaming" in want:
+        log.info("bench: streaming, %d steps", steps)
+        res["streaming"] = bench_streaming(model, steps, plain_steps)
+    if "controller" in want:
+        log.info("bench: controller simulation on %d samples", n_ctl)
+        res["controller"] = bench_controller(cfg, ts, n_ctl, repeats)
+    if trainer_quality_s:
+        log.info("bench: plain vs fast trainer on %.0f s of data", trainer_quality_s)
+        res["training_quality"] = bench_training_quality(
+            mcfg, 2.0 if quick else trainer_quality_s, 2 if quick else mcfg.epochs, threads)
     if workflow is not None:
         log.info("bench: whole workflow with %s", workflow)
         res["workflow"] = workflow_run(workflow, cores=2)

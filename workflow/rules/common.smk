@@ -79,3 +79,16 @@ def dataset_dir(index_path):
 def sibling(path, name):
     """results/<name>/<name2> from any results/<name>/<folder>/<file>."""
     return os.path.join(os.path.dirname(os.path.dirname(path)), name)
+
+
+def measured_latency_input(wildcards):
+    """The benchmark whose streaming p99 latency replaces model_latency_ms, when asked for."""
+    return ["results/bench/bench.json"] if config["control"]["use_measured_latency"] else []
+
+
+def measured_latency_arg(bench):
+    """``--model-latency-ms <streaming p99>`` from the benchmark, or nothing."""
+    if not bench:
+        return ""
+    with open(bench[0]) as f:
+        return f"--model-latency-ms {json.load(f)['streaming']['latency_p99_ms']:.6f}"

@@ -4,6 +4,7 @@
 rule tune:
     input:
         index=f"{RES}/data/index.csv",
+        bench=measured_latency_input,
     output:
         pid=f"{RES}/control/pid.json",
         feedforward=f"{RES}/control/feedforward.npz",
@@ -14,6 +15,7 @@ rule tune:
         ),
     params:
         outdir=lambda wc, output: os.path.dirname(output.pid),
+        latency=lambda wc, input: measured_latency_arg(input.bench),
         cfg=cfg_json("model", "control"),
     log:
         f"{LOGS}/tune.log",
@@ -23,7 +25,7 @@ rule tune:
     conda:
         "../envs/pipeline.yaml"
     shell:
-        "predictive-pointing tune --config {params.cfg} --index {input.index} --out-dir {params.outdir} > {log} 2>&1"
+        "predictive-pointing tune --config {params.cfg} --index {input.index} --out-dir {params.outdir} {params.latency} > {log} 2>&1"
 
 
 rule simulate:

@@ -32,6 +32,7 @@ class PatchMLPConfig:
     epochs: int = 50
     batch_size: int = 256
     lr: float = 1e-3  # Adam learning rate
+    lr_schedule: str = "constant"  # "constant" or "cosine" (per-step cosine decay to 0 over all epochs)
     val_fraction: float = 0.2  # last 20 % of the training minute validates
     seed: int = 0
     trainer: str = "fast"  # "fast" (FFT chunks) or "plain" (reference)
@@ -47,6 +48,8 @@ class PatchMLPConfig:
             raise ConfigError(f"model.horizon must be >= 1, got {self.horizon}")
         if not 0.0 < self.val_fraction < 1.0:
             raise ConfigError(f"model.val_fraction must be in (0, 1), got {self.val_fraction}")
+        if self.lr_schedule not in ("constant", "cosine"):
+            raise ConfigError(f"model.lr_schedule must be 'constant' or 'cosine', got {self.lr_schedule!r}")
         if self.trainer not in ("fast", "plain"):
             raise ConfigError(f"model.trainer must be 'fast' or 'plain', got {self.trainer!r}")
 

@@ -202,6 +202,13 @@ def train_patchmlp(
     rng = np.random.default_rng(cfg.seed)
     model = PatchMLP(cfg).to(dev)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    steps_per_epoch = (
+        -(-ws.n_train // cfg.batch_size) if cfg.trainer == "plain" else len(_fast_chunks(np.random.default_rng(0), ws.n_train, cfg.chunk))
+    )
+    sched = (
+        torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, cfg.epochs * (steps_per_epoch + 1)))
+        if cfg.lr_schedule == "cosine" else None
+    )
 
     history: dict = {
         "trainer": cfg.trainer,
@@ -224,6 +231,8 @@ def train_patchmlp(
                 loss = F.mse_loss(model(x), y)
                 loss.backward()
                 opt.step()
+                if sched is not None:
+                    sched.step()
                 total += loss.item() * len(idx)
                 count += len(idx)
         else:
@@ -233,6 +242,8 @@ def train_patchmlp(
                 loss = F.mse_loss(fast_outputs(model, piece), y)  # filters rebuilt: differentiable
                 loss.backward()
                 opt.step()
+                if sched is not None:
+                    sched.step()
                 total += loss.item() * (j1 - j0)
                 count += j1 - j0
         train_loss = total / count

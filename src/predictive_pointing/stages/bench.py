@@ -30,17 +30,24 @@ def add_parser(sub) -> None:
     p.add_argument("--repeats", type=int, default=5, help="repeats per measurement; medians are reported (default 5)")
     p.add_argument("--threads", type=int, default=1,
                    help="torch threads for batch inference and training, both ways alike (default 1; 0: model.threads)")
+    p.add_argument("--trainer-quality", type=float, default=None, metavar="SECONDS",
+                   help="also train plain and fast (model.epochs each) on SECONDS of the synthetic training "
+                        "segment and compare their best validation MSE and wall time (slow)")
+    p.add_argument("--sections", default=None,
+                   help="comma-separated subset of batch,training,streaming,controller (default: all)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     main(args.config, args.out, quick=args.quick, workflow=args.workflow, repeats=args.repeats,
-         threads=args.threads or None)
+         threads=args.threads or None, trainer_quality_s=args.trainer_quality,
+         sections=tuple(args.sections.split(",")) if args.sections else None)
     return 0
 
 
 def main(config=None, out: str = "results/bench", *, quick: bool = False, workflow=None, repeats: int = 5,
-         threads: int | None = 1) -> dict:
+         threads: int | None = 1, trainer_quality_s: float | None = None,
+         sections: tuple[str, ...] | None = None) -> dict:
     """Run the benchmark with ``config`` (path, JSON string or dict); return the results dict."""
     from pathlib import Path
 
@@ -50,7 +57,11 @@ def main(config=None, out: str = "results/bench", *, quick: bool = False, workfl
     if int(repeats) < 1:
         raise ConfigError(f"--repeats must be >= 1, got {repeats}")
     cfg = load_config(config)
-    res = run_bench(cfg, out, quick=quick, repeats=repeats, workflow=workflow, threads=threads)
+    bad = sorted(set(sections or ()) - {"batch", "training", "streaming", "controller"})
+    if bad:
+        raise ConfigError(f"--sections: unknown section(s) {', '.join(bad)}")
+    res = run_bench(cfg, out, quick=quick, repeats=repeats, workflow=workflow, threads=threads,
+                    trainer_quality_s=trainer_quality_s, sections=sections)
     for name in ("bench.json", "bench.md"):
         print(Path(out) / name)
     return res
