@@ -28,7 +28,7 @@ model:                     # the paper's Patch-MLP (section "Patch MLP")
   epochs: 50               # passes over the training windows
   batch_size: 256          # windows per Adam step (the paper does not say; see README)
   lr: 0.001                # Adam learning rate
-  lr_schedule: constant    # constant | cosine (per-step decay to 0; the paper does not say)
+  lr_schedule: cosine      # constant | cosine (per-step decay to 0); the paper does not say (see README)
   val_fraction: 0.2        # last 20 % of the training minute validates (temporal split)
   seed: 0                  # torch and numpy seed (same seed and threads -> same losses)
   trainer: fast            # fast (FFT over contiguous windows, same model and loss) | plain (reference)

@@ -119,3 +119,20 @@ def test_failures_table_and_line_association(tmp_path):
     fail.to_csv(tmp_path / "f.csv", index=False)
     again = diagnostics.line_association(pd.read_csv(tmp_path / "f.csv"), 67.7, 1.0)
     assert again == assoc
+
+
+def test_synthetic_twin_line_found_exactly_where_the_index_says():
+    """Ground truth: the 67.7 Hz line is found in every flagged segment and in no other."""
+    from predictive_pointing.data.synthetic import SyntheticParams, generate_segment
+
+    params = SyntheticParams(n_segments=12, duration_s=8.0, novel_line_segments=[3, 7, 8])
+    train = generate_segment(params, 0)
+    for number in range(1, params.n_segments):
+        seg = generate_segment(params, number)
+        found = []
+        for axis in range(2):
+            found += [f for f, _ in diagnostics.novel_peaks(seg.xy[axis], train.xy[axis], seg.ts, nperseg=4096)]
+        has_line = any(abs(f - 67.7) < 1.0 for f in found)
+        assert has_line == (number in params.novel_line_segments), (number, found)
+        assert has_line == np.isfinite(seg.novel_line_hz)
+        assert all(abs(f - 67.7) < 1.0 for f in found), (number, found)  # no other novel peak

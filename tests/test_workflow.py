@@ -68,6 +68,25 @@ def test_quick_workflow_outputs(workdir):
         assert proc.returncode == 0, proc.stderr
 
 
+def test_line_found_exactly_in_the_segments_that_carry_it(workdir):
+    import pandas as pd
+
+    res = workdir / "results" / "quick"
+    fails = pd.read_csv(res / "diagnostics" / "failures.csv", dtype={"novel_peaks_hz": str})
+    truth = fails["novel_line_hz_truth"].notna()
+    found = fails["novel_peaks_hz"].fillna("").map(
+        lambda s: any(abs(float(f) - 67.7) < 1.0 for f in s.split(";") if f))
+    assert truth.any() and (found == truth).all()
+
+
+def test_bench_times_simulation_of_the_run(workdir):
+    from predictive_pointing.stages.bench import main
+
+    out = main(str(workdir / "config" / "quick.yaml"), str(workdir / "bench"), quick=True, repeats=1,
+               sections=("controller",), simulation_of=str(workdir / "results" / "quick"))
+    assert out["simulation"]["n_segments"] == 5 and out["simulation"]["total_s"] > 0
+
+
 def test_second_dry_run_has_nothing_to_do(workdir):
     assert _planned_rules(_snakemake(workdir, "-n")) == set()
 

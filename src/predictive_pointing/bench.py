@@ -201,6 +201,36 @@ def bench_training_quality(mcfg, seconds: float, epochs: int, threads: int, seed
     return out
 
 
+def bench_simulation(results_dir: str | os.PathLike, cfg: dict) -> dict:
+    """Simulate every test segment of a finished run and evaluate them, in one process.
+
+    Uses the real stage functions (``simulate.main`` per segment, then ``evaluate.main``)
+    on the run's own forecasts and tuned PID, writing into a temporary folder; this is the
+    compute of the per-segment Snakemake jobs without their process start-up.
+    """
+    import tempfile
+
+    from .data.segments import read_index
+    from .stages import evaluate as evaluate_stage
+    from .stages import simulate as simulate_stage
+
+    results = Path(results_dir)
+    index_path = results / "data" / "index.csv"
+    index = read_index(index_path)
+    ids = list(index.loc[index["role"] == "test", "segment_id"])
+    with tempfile.TemporaryDirectory(prefix="pp-bench-sim-") as tmp:
+        tmp = Path(tmp)
+        t0 = time.perf_counter()
+        for sid in ids:
+            simulate_stage.main(cfg, index_path, results / "forecasts" / f"{sid}.npz", results / "control", sid,
+                                tmp / "simulate" / f"{sid}.npz")
+        t1 = time.perf_counter()
+        evaluate_stage.main(cfg, index_path, tmp / "simulate", tmp)
+        t2 = time.perf_counter()
+    return {"results_dir": str(results), "n_segments": len(ids), "simulate_s": t1 - t0, "evaluate_s": t2 - t1,
+            "total_s": t2 - t0, "per_segment_s": (t1 - t0) / max(1, len(ids))}
+
+
 def _stream_stats(res: dict, first: int) -> dict:
     lat = res["latency_s"][first:] * 1e3
     comp = res["compute_s"][first:] * 1e3
@@ -407,6 +437,12 @@ def to_markdown(res: dict) -> str:
             f"| controller ({c['n_samples']} samples) | s (per-sample loop vs transfer function) | "
             f"{_fmt(c['per_sample_loop_s'])} | {_fmt(c['transfer_function_s'])} | {_fmt(c['speedup'], 'x')} |"
         )
+    sm = res.get("simulation")
+    if sm:
+        lines.append(
+            f"| simulation + evaluation ({sm['n_segments']} test segments of {sm['results_dir']}, one process) | s | "
+            f"| {_fmt(sm['total_s'])} (simulate {_fmt(sm['simulate_s'])}, evaluate {_fmt(sm['evaluate_s'])}) | |"
+        )
     w = res.get("workflow")
     if w:
         lines.append(
@@ -428,7 +464,8 @@ def to_markdown(res: dict) -> str:
 
 def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, repeats: int = 5,
               workflow: str | os.PathLike | None = None, threads: int | None = 1,
-              trainer_quality_s: float | None = None, sections: tuple[str, ...] | None = None) -> dict:
+              trainer_quality_s: float | None = None, sections: tuple[str, ...] | None = None,
+              simulation_of: str | os.PathLike | None = None) -> dict:
     """Run every section; write ``bench.json`` and ``bench.md`` into ``out_dir``; return the results.
 
     ``threads``: torch threads for batch inference and training (both ways alike). The
@@ -477,6 +514,9 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
     if "controller" in want:
         log.info("bench: controller simulation on %d samples", n_ctl)
         res["controller"] = bench_controller(cfg, ts, n_ctl, repeats)
+    if simulation_of:
+        log.info("bench: simulation + evaluation of every test segment of %s", simulation_of)
+        res["simulation"] = bench_simulation(simulation_of, cfg)
     if trainer_quality_s:
         log.info("bench: plain vs fast trainer on %.0f s of data", trainer_quality_s)
         res["training_quality"] = bench_training_quality(

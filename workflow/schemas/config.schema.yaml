@@ -45,7 +45,7 @@ properties:
       epochs: {type: integer, minimum: 1, default: 50}
       batch_size: {type: integer, minimum: 1, default: 256}
       lr: {type: number, exclusiveMinimum: 0, default: 0.001}
-      lr_schedule: {type: string, enum: [constant, cosine], default: constant}
+      lr_schedule: {type: string, enum: [constant, cosine], default: cosine}
       val_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.2}
       seed: {type: integer, minimum: 0, default: 0}
       trainer: {type: string, enum: [fast, plain], default: fast}

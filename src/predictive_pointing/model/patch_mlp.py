@@ -32,7 +32,7 @@ class PatchMLPConfig:
     epochs: int = 50
     batch_size: int = 256
     lr: float = 1e-3  # Adam learning rate
-    lr_schedule: str = "constant"  # "constant" or "cosine" (per-step cosine decay to 0 over all epochs)
+    lr_schedule: str = "cosine"  # "constant" or "cosine" (per-step cosine decay to 0 over all epochs)
     val_fraction: float = 0.2  # last 20 % of the training minute validates
     seed: int = 0
     trainer: str = "fast"  # "fast" (FFT chunks) or "plain" (reference)

@@ -33,6 +33,8 @@ def add_parser(sub) -> None:
     p.add_argument("--trainer-quality", type=float, default=None, metavar="SECONDS",
                    help="also train plain and fast (model.epochs each) on SECONDS of the synthetic training "
                         "segment and compare their best validation MSE and wall time (slow)")
+    p.add_argument("--simulation-of", default=None, metavar="RESULTS_DIR",
+                   help="also time simulate + evaluate of every test segment of a finished run (e.g. results/synthetic)")
     p.add_argument("--sections", default=None,
                    help="comma-separated subset of batch,training,streaming,controller (default: all)")
     p.set_defaults(func=run)
@@ -40,14 +42,14 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     main(args.config, args.out, quick=args.quick, workflow=args.workflow, repeats=args.repeats,
-         threads=args.threads or None, trainer_quality_s=args.trainer_quality,
+         threads=args.threads or None, trainer_quality_s=args.trainer_quality, simulation_of=args.simulation_of,
          sections=tuple(args.sections.split(",")) if args.sections else None)
     return 0
 
 
 def main(config=None, out: str = "results/bench", *, quick: bool = False, workflow=None, repeats: int = 5,
          threads: int | None = 1, trainer_quality_s: float | None = None,
-         sections: tuple[str, ...] | None = None) -> dict:
+         sections: tuple[str, ...] | None = None, simulation_of=None) -> dict:
     """Run the benchmark with ``config`` (path, JSON string or dict); return the results dict."""
     from pathlib import Path
 
@@ -61,7 +63,7 @@ def main(config=None, out: str = "results/bench", *, quick: bool = False, workfl
     if bad:
         raise ConfigError(f"--sections: unknown section(s) {', '.join(bad)}")
     res = run_bench(cfg, out, quick=quick, repeats=repeats, workflow=workflow, threads=threads,
-                    trainer_quality_s=trainer_quality_s, sections=sections)
+                    trainer_quality_s=trainer_quality_s, sections=sections, simulation_of=simulation_of)
     for name in ("bench.json", "bench.md"):
         print(Path(out) / name)
     return res
