@@ -18,13 +18,13 @@ def _two_panels(plt, sharey=False):
     return fig, axs
 
 
-def _finish(fig, axs, ylabel, xlabel, title, synthetic, legend=True):
+def _finish(fig, axs, ylabel, xlabel, title, synthetic, legend=True, legend_loc="upper right"):
     for i, ax in enumerate(axs):
         ax.set_title(f"{AXES[i].upper()} axis", fontsize=8)
         ax.set_xlabel(xlabel)
     axs[0].set_ylabel(ylabel)
     if legend:
-        axs[1].legend(loc="upper right", framealpha=0.9)
+        axs[1].legend(loc=legend_loc, framealpha=0.9)
     fig.suptitle(title, fontsize=9)
     style.mark_synthetic(fig, synthetic)
 
@@ -93,11 +93,12 @@ def plot_cumulative_rms(f, crms: dict, stem: str | os.PathLike, fmax: float = 30
             ax.annotate(f"{c[i][keep][-1]:.3g}", (f[keep][-1], c[i][keep][-1]), xytext=(-2, 2),
                         textcoords="offset points", ha="right", va="bottom", fontsize=6,
                         color=color(name))
+    top = max(float(np.nanmax(np.asarray(c, dtype=float)[:, keep])) for c in crms.values()) if crms else 1.0
     for ax in axs:
         ax.set_xlim(0, fmax)
-        ax.set_ylim(bottom=0)
+        ax.set_ylim(0, 1.12 * top)  # room for the end-value labels
     _finish(fig, axs, f"cumulative RMS ({units})", "frequency (Hz)",
-            "Cumulative RMS of the residual jitter", synthetic)
+            "Cumulative RMS of the residual jitter", synthetic, legend_loc="lower right")
     return style.save(fig, stem)
 
 

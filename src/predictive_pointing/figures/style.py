@@ -59,10 +59,14 @@ def apply_style() -> None:
 
 
 def mark_synthetic(fig, synthetic: bool = True) -> None:
-    """Stamp a visible 'synthetic data' mark in the figure's corner."""
+    """Stamp a visible 'synthetic data' mark just above the figure's upper right corner.
+
+    Placed outside the figure area (saved with a tight bounding box), so it never covers a
+    title, an axis label or data.
+    """
     if synthetic:
         fig.text(
-            0.995, 0.005, "SYNTHETIC DATA (PHELIX twin)", ha="right", va="bottom",
+            0.995, 1.005, "SYNTHETIC DATA (PHELIX twin)", ha="right", va="bottom",
             fontsize=7, color="#b00020", alpha=0.8, fontweight="bold",
         )
 
