@@ -32,7 +32,7 @@ model:                     # the paper's Patch-MLP (section "Patch MLP")
   val_fraction: 0.2        # last 20 % of the training minute validates (temporal split)
   seed: 0                  # torch and numpy seed (same seed and threads -> same losses)
   trainer: fast            # fast (FFT over contiguous windows, same model and loss) | plain (reference)
-  chunk: 2048              # fast trainer: contiguous windows per FFT chunk
+  chunk: 1024              # fast trainer: contiguous windows per FFT chunk (one Adam step each)
   device: cpu              # cpu | cuda (used when present)
   threads: 2               # torch threads for training and inference
 

@@ -49,7 +49,7 @@ properties:
       val_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.2}
       seed: {type: integer, minimum: 0, default: 0}
       trainer: {type: string, enum: [fast, plain], default: fast}
-      chunk: {type: integer, minimum: 1, default: 2048}
+      chunk: {type: integer, minimum: 1, default: 1024}
       device: {type: string, enum: [cpu, cuda], default: cpu}
       threads: {type: integer, minimum: 1, default: 2}
   predictors:

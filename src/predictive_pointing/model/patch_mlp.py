@@ -36,7 +36,7 @@ class PatchMLPConfig:
     val_fraction: float = 0.2  # last 20 % of the training minute validates
     seed: int = 0
     trainer: str = "fast"  # "fast" (FFT chunks) or "plain" (reference)
-    chunk: int = 2048  # fast trainer: contiguous windows per FFT chunk
+    chunk: int = 1024  # fast trainer: contiguous windows per FFT chunk
 
     def __post_init__(self):
         self.hidden = tuple(int(h) for h in self.hidden)
