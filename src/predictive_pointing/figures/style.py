@@ -59,16 +59,19 @@ def apply_style() -> None:
 
 
 def mark_synthetic(fig, synthetic: bool = True) -> None:
-    """Stamp a visible 'synthetic data' mark just above the figure's upper right corner.
+    """Stamp a visible 'synthetic data' mark below everything already drawn, at the right.
 
-    Placed outside the figure area (saved with a tight bounding box), so it never covers a
-    title, an axis label or data.
+    Call it last: it measures the figure's tight bounding box (titles, legends, labels) and
+    places the mark just under it, so it never covers an axis label, a legend or data.
     """
-    if synthetic:
-        fig.text(
-            0.995, 1.005, "SYNTHETIC DATA (PHELIX twin)", ha="right", va="bottom",
-            fontsize=7, color="#b00020", alpha=0.8, fontweight="bold",
-        )
+    if not synthetic:
+        return
+    bbox = fig.get_tightbbox(fig.canvas.get_renderer())  # inches
+    w, h = fig.get_figwidth(), fig.get_figheight()
+    fig.text(
+        bbox.x1 / w, bbox.y0 / h - 0.01, "SYNTHETIC DATA (PHELIX twin)", ha="right", va="top",
+        fontsize=7, color="#b00020", alpha=0.8, fontweight="bold",
+    )
 
 
 def save(fig, stem: str | os.PathLike, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
