@@ -1,14 +1,10 @@
 """Each figure function renders from small fixed inputs to a valid PNG and PDF."""
 
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-_spec = importlib.util.spec_from_file_location("_tiny", Path(__file__).with_name("test_make_all.py"))
-_tiny = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_tiny)
+import tiny_results as _tiny
 check_images = _tiny.check_images
 
 TS = 0.000244

@@ -1,14 +1,9 @@
 """The figures stage: CLI help and a run on a tiny results folder."""
 
-import importlib.util
-from pathlib import Path
 
 from predictive_pointing import cli
 
-_spec = importlib.util.spec_from_file_location(
-    "_tiny", Path(__file__).parents[1] / "figures" / "test_make_all.py")
-_tiny = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_tiny)
+import tiny_results as _tiny
 
 
 def test_help(capsys):

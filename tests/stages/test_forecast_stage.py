@@ -14,7 +14,7 @@ from predictive_pointing.stages import forecast as forecast_stage
 from predictive_pointing.stages import train as train_stage
 
 
-from _tiny_dataset import CFG, TS, make_dataset  # noqa: E402
+from tiny_dataset import CFG, TS, make_dataset  # noqa: E402
 
 torch.set_num_threads(1)
 

@@ -1,18 +1,13 @@
 """The record stage: selection of segments and a run on a tiny results folder."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
 from predictive_pointing import cli
 from predictive_pointing.errors import ConfigError
 
-_spec = importlib.util.spec_from_file_location(
-    "_tiny", Path(__file__).parents[1] / "figures" / "test_make_all.py")
-_tiny = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_tiny)
+import tiny_results as _tiny
 
 
 def test_help(capsys):

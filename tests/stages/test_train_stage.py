@@ -12,7 +12,7 @@ from predictive_pointing.forecast.linear import LinearForecaster
 from predictive_pointing.model.checkpoint import load_checkpoint
 from predictive_pointing.stages import train as train_stage
 
-from _tiny_dataset import CFG, TS, make_dataset  # noqa: E402
+from tiny_dataset import CFG, TS, make_dataset  # noqa: E402
 
 torch.set_num_threads(1)
 
