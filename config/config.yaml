@@ -37,6 +37,7 @@ model:                     # the paper's Patch-MLP (section "Patch MLP")
   threads: 2               # torch threads for training and inference
 
 predictors: [persistence, linear, patchmlp]   # forecasters feeding the predictive PID; the oracle is always added
+controllers: [feedforward]  # further controllers (control/registry.py): feedforward (control-aware FIR), ...
 
 linear:                    # least-squares (Wiener) predictor on the same window
   orders: [8, 16, 32, 64, 128, 256]   # candidate orders per axis, chosen by validation MSE
@@ -76,3 +77,7 @@ figures:
 record:
   segments: [train, showcase, degraded]   # which segments get a Rerun recording
   decimate: 4              # keep every n-th sample in recordings
+
+sweep:                     # design-space sweep (snakemake sweep; not part of `all`)
+  table: config/sweep.tsv  # one row per point, columns are dotted config keys (control.*, model.horizon)
+  metric: rms              # rms | p2v | fwhm: the metric of the heat maps (summary.csv has all three)

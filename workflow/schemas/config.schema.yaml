@@ -58,6 +58,12 @@ properties:
     uniqueItems: true
     minItems: 1
     default: [persistence, linear, patchmlp]
+  controllers:
+    description: controllers beyond the traditional PID and the predictive PIDs (names of control.registry.FACTORIES)
+    type: array
+    items: {type: string, pattern: "^[a-z][a-z0-9_]*$"}
+    uniqueItems: true
+    default: [feedforward]
   linear:
     type: object
     additionalProperties: false
@@ -127,3 +133,10 @@ properties:
     properties:
       segments: {type: array, items: {type: string}, default: [train, showcase, degraded]}
       decimate: {type: integer, minimum: 1, default: 4}
+  sweep:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      table: {type: string, default: config/sweep.tsv}
+      metric: {type: string, enum: [rms, p2v, fwhm], default: rms}

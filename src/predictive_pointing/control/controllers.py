@@ -1,0 +1,286 @@
+"""One interface for every controller, and the simulation of a set of them on one segment.
+
+A controller is a named object that turns a recorded signal ``xy (2, n)`` into a mirror
+command ``u (2, n)`` and the mirror position ``m = G u`` it leaves (residual ``d - m``).
+All share a :class:`Loop`: the sample period, the timing model, the true mirror, the
+mirror model the controllers assume, and the PID gains tuned once on the training segment.
+
+Causal contract (DESIGN section 5): the command at ``k`` may depend on ``xy[:, :k - lag + 1]``
+only, with ``lag = Controller.lag(loop)``. A learned controller needs
+``lag >= timing.latency_samples`` (``ceil((delay + model_latency) / Ts)``); the traditional
+PID follows the exactly interpolated ``d(k Ts - delay)``, which reaches ``d[k - floor(delay/Ts)]``.
+:func:`causality_violation` checks the contract the same way for every controller:
+change the signal after ``k - lag`` and measure how much the command up to ``k`` moved.
+
+LTI controllers (``lti = True``) are simulated over the whole segment as transfer
+functions (``scipy.signal.lfilter``); time-varying ones (adaptive, supervised) bring
+their own per-sample simulation and are checked against the LTI path where both apply.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError, DataError
+from .closed_loop import ServoLoop
+from .pid import PIDGains, pid_tf
+from .timing import TimingModel
+
+#: tolerance of the closed loop's settling after a controller's warm-up switch
+SETTLE_TOL = 1e-3
+
+
+@dataclass
+class Loop:
+    """What every controller on a segment shares (plant, model of it, timing, gains)."""
+
+    ts: float
+    timing: TimingModel
+    mirror: object  # python-control TransferFunction, discrete at ts: the true mirror
+    gains: PIDGains
+    mirror_model: object | None = None  # what the controllers assume; None -> the true mirror
+
+    def __post_init__(self):
+        if self.mirror_model is None:
+            self.mirror_model = self.mirror
+        for name, sys in (("mirror", self.mirror), ("mirror_model", self.mirror_model)):
+            if not np.isclose(float(sys.dt), self.ts, rtol=1e-9):
+                raise ConfigError(f"Loop: {name} is discrete at dt={sys.dt}, the data at ts={self.ts}")
+
+    @cached_property
+    def servo(self) -> ServoLoop:
+        """The PID-mirror loop (true mirror) that every PID-based controller uses."""
+        return ServoLoop(self.mirror, pid_tf(self.gains, self.ts))
+
+
+@dataclass
+class Result:
+    """One controller on one segment: command, mirror position and what else it reports."""
+
+    command: np.ndarray  # (2, n) mirror command u
+    mirror: np.ndarray  # (2, n) mirror position m = G u
+    reference: np.ndarray | None = None  # PID reference where there is one
+    events: object | None = None  # pandas.DataFrame of switches / updates, or None
+    extra: dict = field(default_factory=dict)  # named arrays worth saving or plotting
+
+    def residual(self, xy: np.ndarray) -> np.ndarray:
+        """Residual on the beam, ``d - m``."""
+        return np.asarray(xy, dtype=float) - self.mirror
+
+
+class Controller(abc.ABC):
+    """A named controller with a causal contract (see the module docstring)."""
+
+    #: table and file key, e.g. "traditional", "linear", "feedforward_adaptive"
+    name: str = "controller"
+    #: True: linear time-invariant, simulated exactly as a transfer function
+    lti: bool = True
+    #: names of the controllers whose results :meth:`run` needs (run first)
+    requires: tuple[str, ...] = ()
+
+    @property
+    def warmup(self) -> int:
+        """Leading samples before which the controller is not yet valid."""
+        return 0
+
+    @abc.abstractmethod
+    def lag(self, loop: Loop) -> int:
+        """The command at ``k`` depends on ``xy[:, :k - lag + 1]`` only."""
+
+    @abc.abstractmethod
+    def run(self, xy: np.ndarray, loop: Loop, done: Mapping[str, Result]) -> Result:
+        """Simulate the whole segment ``xy (2, n)``; ``done`` holds the results it requires."""
+
+    def check_lag(self, loop: Loop) -> None:
+        """Refuse a learned controller that would see data not yet measured and processed."""
+        need = loop.timing.latency_samples
+        if self.lag(loop) < need:
+            raise ConfigError(
+                f"controller {self.name!r}: its command at k uses samples up to k - {self.lag(loop)}, but "
+                f"(control.delay_ms + control.model_latency_ms) / ts allows only k - {need}"
+            )
+
+
+class PIDController(Controller):
+    """A controller that is the shared PID-mirror loop following some reference."""
+
+    def reference(self, xy: np.ndarray, loop: Loop) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def run(self, xy, loop, done=None) -> Result:
+        ref = self.reference(xy, loop)
+        m, u = loop.servo.simulate(ref)
+        return Result(command=u, mirror=m, reference=ref)
+
+
+class TraditionalPID(PIDController):
+    """The traditional PID: follows the signal seen ``delay`` late, ``d(k Ts - delay)``."""
+
+    name = "traditional"
+
+    def lag(self, loop):
+        return int(np.floor(loop.timing.delay_samples + 1e-9))
+
+    def reference(self, xy, loop):
+        return loop.timing.delayed(xy)
+
+
+class PredictivePID(PIDController):
+    """The predictive PID: follows a forecaster's ``d[k + lead]`` (the paper's controller).
+
+    ``forecast`` is either a :class:`~predictive_pointing.forecast.base.Forecaster` (run on
+    the segment) or a precomputed ``(2, n)`` array (the workflow's ``forecasts/<id>.npz``)
+    with its ``warmup``. Before the forecast exists it follows the traditional reference, so
+    every loop starts the same way.
+    """
+
+    def __init__(self, name: str, forecast, warmup: int | None = None, horizon: int | None = None):
+        self.name = str(name)
+        self._forecast = forecast
+        if isinstance(forecast, np.ndarray):
+            if warmup is None:
+                raise ConfigError(f"controller {name!r}: a precomputed forecast needs its warmup")
+            self._warmup = int(warmup)
+            self._horizon = horizon
+        else:
+            self._warmup = int(forecast.warmup) if warmup is None else int(warmup)
+            self._horizon = int(forecast.horizon)
+
+    @property
+    def warmup(self) -> int:
+        return self._warmup
+
+    def lag(self, loop):
+        horizon = loop.timing.horizon if self._horizon is None else self._horizon
+        return int(horizon) - loop.timing.lead
+
+    def forecast(self, xy: np.ndarray) -> np.ndarray:
+        if isinstance(self._forecast, np.ndarray):
+            f = np.asarray(self._forecast, dtype=float)
+            if f.shape != np.shape(xy):
+                raise DataError(f"controller {self.name!r}: forecast has shape {f.shape}, signal {np.shape(xy)}")
+            return f
+        return self._forecast.predict(xy)
+
+    def reference(self, xy, loop):
+        timing = loop.timing
+        traditional = timing.delayed(xy)
+        r = timing.predictive_reference(self.forecast(xy))
+        switch = self.warmup + max(0, -timing.lead)
+        r[:, :switch] = traditional[:, :switch]
+        bad = ~np.isfinite(r)
+        r[bad] = traditional[bad]
+        return r
+
+
+class Feedforward(Controller):
+    """The control-aware linear feedforward: an FIR command straight to the mirror, no PID."""
+
+    def __init__(self, fir, name: str = "feedforward"):
+        self.fir = fir
+        self.name = name
+
+    def lag(self, loop):
+        return int(self.fir.L)
+
+    def run(self, xy, loop, done=None) -> Result:
+        from .feedforward import mirror_filter
+
+        u = self.fir.command(xy)
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror))
+
+
+@dataclass
+class SegmentSimulation:
+    """Every controller's result on one segment and the samples the metrics count."""
+
+    results: dict  # name -> Result, in run order
+    valid_from: int
+    settle: int
+
+    @property
+    def controllers(self) -> list[str]:
+        return list(self.results)
+
+    def residuals(self, xy: np.ndarray) -> dict:
+        return {c: r.residual(xy) for c, r in self.results.items()}
+
+
+def run_order(controllers: Sequence[Controller]) -> list[Controller]:
+    """Controllers sorted so that each runs after the ones it requires (stable otherwise)."""
+    by_name = {}
+    for c in controllers:
+        if c.name in by_name:
+            raise ConfigError(f"controllers: {c.name!r} is listed twice")
+        by_name[c.name] = c
+    order, state = [], {}
+
+    def visit(c, path):
+        if state.get(c.name) == "done":
+            return
+        if state.get(c.name) == "busy":
+            raise ConfigError(f"controllers: circular requirement {' -> '.join(path + [c.name])}")
+        state[c.name] = "busy"
+        for req in c.requires:
+            if req not in by_name:
+                raise ConfigError(f"controller {c.name!r} requires {req!r}, which is not configured")
+            visit(by_name[req], path + [c.name])
+        state[c.name] = "done"
+        order.append(c)
+
+    for c in controllers:
+        visit(c, [])
+    return order
+
+
+def simulate_controllers(xy: np.ndarray, loop: Loop, controllers: Sequence[Controller]) -> SegmentSimulation:
+    """Run every controller on ``xy (2, n)``; metrics count from the same ``valid_from`` for all.
+
+    ``valid_from = max warm-up + max(0, -lead) + settle``, where ``settle`` is the number of
+    samples for the slowest closed-loop mode to decay to :data:`SETTLE_TOL` after a
+    controller's warm-up switch.
+    """
+    xy = np.asarray(xy, dtype=float)
+    n = xy.shape[1]
+    settle = loop.servo.settling_samples(SETTLE_TOL, cap=max(n // 10, 1))
+    warmup = max([c.warmup for c in controllers] + [0])
+    valid_from = int(warmup) + max(0, -loop.timing.lead) + settle
+    if valid_from >= n - 1:
+        raise DataError(f"segment of {n} samples: valid_from={valid_from} (warmup {warmup} + settle {settle}) leaves none")
+    results: dict = {}
+    for c in run_order(controllers):
+        results[c.name] = c.run(xy, loop, results)
+    return SegmentSimulation(results=results, valid_from=valid_from, settle=settle)
+
+
+def causality_violation(controller: Controller, xy: np.ndarray, loop: Loop, k: int, done=None,
+                        seed: int = 0) -> float:
+    """Largest change of the command at samples ``<= k`` when ``xy`` changes after ``k - lag``.
+
+    The causal contract holds iff this is 0. Requirements (``controller.requires``) are
+    rerun on the changed signal too, from ``done``'s controllers if given (a mapping
+    name -> Controller), so a supervisor is checked with its candidates.
+    """
+    xy = np.asarray(xy, dtype=float)
+    first = int(k) - controller.lag(loop) + 1
+    if not 0 < first < xy.shape[1]:
+        raise ValueError(f"causality_violation: k={k} with lag {controller.lag(loop)} changes nothing inside the series")
+    rng = np.random.default_rng(seed)
+    changed = xy.copy()
+    scale = float(np.std(xy)) or 1.0
+    changed[:, first:] += rng.normal(0.0, 3.0 * scale, size=changed[:, first:].shape)
+    deps = list(done.values()) if done else []
+
+    def command(signal):
+        sim = simulate_controllers(signal, loop, deps + [controller]) if deps else None
+        if sim is not None:
+            return sim.results[controller.name].command
+        return controller.run(signal, loop, {}).command
+
+    a, b = command(xy), command(changed)
+    return float(np.max(np.abs(a[:, : k + 1] - b[:, : k + 1])))
