@@ -33,7 +33,7 @@ model:                     # the paper's Patch-MLP (section "Patch MLP")
   seed: 0                  # torch and numpy seed (same seed and threads -> same losses)
   trainer: fast            # fast (FFT over contiguous windows, same model and loss) | plain (reference)
   chunk: 1024              # fast trainer: contiguous windows per FFT chunk (one Adam step each)
-  device: cpu              # cpu | cuda (used when present)
+  device: auto             # auto (CUDA when torch sees a GPU, else CPU) | cpu | cuda (an error without a GPU); training and forecasting
   threads: 2               # torch threads for training and inference
 
 predictors: [persistence, linear, patchmlp]   # forecasters feeding the predictive PID; the oracle is always added

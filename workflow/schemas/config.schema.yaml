@@ -50,7 +50,7 @@ properties:
       seed: {type: integer, minimum: 0, default: 0}
       trainer: {type: string, enum: [fast, plain], default: fast}
       chunk: {type: integer, minimum: 1, default: 1024}
-      device: {type: string, enum: [cpu, cuda], default: cpu}
+      device: {type: string, enum: [auto, cpu, cuda], default: auto}
       threads: {type: integer, minimum: 1, default: 2}
   predictors:
     type: array

@@ -35,11 +35,15 @@ class PatchMLPForecaster(Forecaster):
         self.history: dict | None = None
 
     @classmethod
-    def from_checkpoint(cls, path: str | os.PathLike, method: str = "plain", horizon: int | None = None) -> "PatchMLPForecaster":
-        """Load ``path`` (see :func:`model.checkpoint.load_checkpoint`)."""
+    def from_checkpoint(cls, path: str | os.PathLike, method: str = "plain", horizon: int | None = None,
+                        device: str = "cpu") -> "PatchMLPForecaster":
+        """Load ``path`` (see :func:`model.checkpoint.load_checkpoint`) onto ``device``
+        (``model.device``: auto | cpu | cuda, see :func:`model.device.resolve_device`)."""
         from ..model.checkpoint import load_checkpoint
+        from ..model.device import resolve_device
 
         model, scaler, meta = load_checkpoint(path)
+        model = model.to(resolve_device(device))
         if horizon is not None and int(horizon) != model.cfg.horizon:
             raise ConfigError(f"{path}: checkpoint horizon {model.cfg.horizon} differs from model.horizon {horizon}")
         return cls(model, scaler, method=method, ts=meta["ts"])

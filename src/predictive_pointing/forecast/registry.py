@@ -24,8 +24,12 @@ def _horizon(cfg: dict) -> int:
         raise ConfigError("config: key model.horizon is required to build a forecaster") from None
 
 
-def load_forecaster(name: str, cfg: dict, models_dir: str | os.PathLike, method: str = "fast") -> Forecaster:
-    """The forecaster ``name``: persistence/oracle from the config, linear/patchmlp from ``models_dir``."""
+def load_forecaster(name: str, cfg: dict, models_dir: str | os.PathLike, method: str = "fast",
+                    device: str = "auto") -> Forecaster:
+    """The forecaster ``name``: persistence/oracle from the config, linear/patchmlp from ``models_dir``.
+
+    ``device`` (the config's ``model.device``) is where the Patch-MLP runs.
+    """
     horizon = _horizon(cfg)
     models_dir = Path(models_dir)
     if name == "persistence":
@@ -46,7 +50,8 @@ def load_forecaster(name: str, cfg: dict, models_dir: str | os.PathLike, method:
     if name == "patchmlp":
         from .patchmlp import PatchMLPForecaster
 
-        return PatchMLPForecaster.from_checkpoint(models_dir / MODEL_FILES["patchmlp"], method=method, horizon=horizon)
+        return PatchMLPForecaster.from_checkpoint(models_dir / MODEL_FILES["patchmlp"], method=method, horizon=horizon,
+                                                  device=device)
     raise ConfigError(f"predictors: unknown predictor {name!r}, expected one of {', '.join(PREDICTORS)}")
 
 

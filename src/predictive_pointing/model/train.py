@@ -148,15 +148,7 @@ def git_revision() -> str:
     return rev if out.returncode == 0 and rev else "unknown"
 
 
-def resolve_device(device: str) -> torch.device:
-    """``"cpu"`` or ``"cuda"``; asking for CUDA where there is none is an error."""
-    if device == "cpu":
-        return torch.device("cpu")
-    if device == "cuda" or device.startswith("cuda:"):
-        if not torch.cuda.is_available():
-            raise ConfigError(f"model.device is {device!r} but torch {torch.__version__} sees no CUDA device")
-        return torch.device(device)
-    raise ConfigError(f"model.device must be 'cpu' or 'cuda', got {device!r}")
+from .device import resolve_device  # noqa: E402  (the one reading of model.device: auto | cpu | cuda)
 
 
 def _plain_batches(rng: np.random.Generator, n_train: int, batch: int):
