@@ -63,3 +63,31 @@ def test_record_overview(tmp_path):
     assert got["/gains/rms/x/patchmlp"] == 5 and got["/gains/fwhm/y/traditional"] == 5
     assert got["/degraded/p2v/x"] == 1
     _verify(path)
+
+
+def _recording_ids(path):
+    from rerun.chunk import RrdReader
+
+    return [e.recording_id for e in RrdReader(str(path)).recordings()]
+
+
+def test_recording_ids_differ_between_datasets_and_runs(tmp_path):
+    # the viewer merges files with the same recording id: quick's and the full run's overviews must not
+    seg = pd.DataFrame([dict(segment_id="s1", hours=0.5, controller=c, axis=a, g_rms=0.5, g_p2v=0.6, g_fwhm=0.4)
+                        for c in ("traditional", "patchmlp") for a in "xy"])
+    raw = np.vstack([np.sin(np.arange(200) / 10), np.cos(np.arange(200) / 10)])
+    ids = {}
+    for dataset, run in (("quick", "r1"), ("synthetic", "r1"), ("quick", "r2")):
+        recording.record_overview(tmp_path / f"{dataset}-{run}-ov.rrd", seg, dataset=dataset, run_id=run)
+        recording.record_segment(tmp_path / f"{dataset}-{run}-s1.rrd", "s1", 1e-3, raw, {}, {}, {},
+                                 dataset=dataset, run_id=run)
+        ids[dataset, run] = (_recording_ids(tmp_path / f"{dataset}-{run}-ov.rrd"),
+                             _recording_ids(tmp_path / f"{dataset}-{run}-s1.rrd"))
+    assert ids["quick", "r1"] == (["quick/r1/overview"], ["quick/r1/segment-s1"])
+    flat = [i for pair in ids.values() for ids_ in pair for i in ids_]
+    assert len(flat) == len(set(flat)) == 6
+    # no run id given: each call draws a fresh one
+    recording.record_overview(tmp_path / "a.rrd", seg, dataset="quick")
+    recording.record_overview(tmp_path / "b.rrd", seg, dataset="quick")
+    assert _recording_ids(tmp_path / "a.rrd") != _recording_ids(tmp_path / "b.rrd")
+    assert recording.recording_id("my data", "r 1", "segment-x") == "my_data/r_1/segment-x"

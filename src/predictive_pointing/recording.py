@@ -6,11 +6,19 @@ column-wise with ``send_columns`` on a ``time`` duration timeline (seconds), car
 default blueprint, and is written atomically (temporary sibling, then rename). Values are
 float32 and decimated so that a file stays well under 100 MB; non-finite samples (the
 forecasters' warm-up) are left out rather than logged as NaN.
+
+Recording ids are ``<dataset>/<run>/<what>`` (:func:`recording_id`): the viewer merges
+every file that shares an application and recording id into one recording, so the ids
+of two datasets (say ``quick`` and ``synthetic``), or of two runs of the same dataset,
+must differ, or the overviews of both would show as one.
 """
 
 from __future__ import annotations
 
 import os
+import re
+import uuid
+from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +32,17 @@ TIMELINE = "time"
 #: budget for the logged samples of one file; a logged sample costs about 20 bytes on disk
 #: (float32 value, int64 time stamp, chunk overhead; measured with rerun 0.41)
 MAX_BYTES = 80e6
+
+
+def new_run_id() -> str:
+    """A fresh id for one run of the record stage: UTC time and 8 random hex digits."""
+    return f"{datetime.now(timezone.utc):%Y%m%dT%H%M%SZ}-{uuid.uuid4().hex[:8]}"
+
+
+def recording_id(dataset: str, run_id: str, what: str) -> str:
+    """``<dataset>/<run_id>/<what>`` with characters other than ``[A-Za-z0-9._-]`` made ``_``."""
+    parts = [re.sub(r"[^A-Za-z0-9._-]", "_", str(p)) or "_" for p in (dataset or "dataset", run_id, what)]
+    return "/".join(parts)
 
 
 def _rgb(name: str) -> list[int]:
@@ -80,8 +99,12 @@ def effective_decimation(n: int, n_series: int, decimate: int, max_bytes: float 
 
 def record_segment(path: str | os.PathLike, segment_id: str, ts: float, raw, residuals: dict,
                    mirrors: dict, forecasts: dict, decimate: int = 4, synthetic: bool = True,
-                   truth=None, role: str = "", title: str = "") -> dict:
+                   truth=None, role: str = "", title: str = "", dataset: str = "",
+                   run_id: str | None = None) -> dict:
     """Write one segment's recording to ``path``; return ``{entity: rows}`` logged.
+
+    Its recording id is :func:`recording_id` ``(dataset, run_id, "segment-<id>")``; a
+    fresh ``run_id`` (:func:`new_run_id`) is drawn when none is given.
 
     ``raw`` (2, n) is the recorded signal, ``residuals[c]`` / ``mirrors[c]`` the residual
     and mirror position of controller ``c``, ``forecasts[p]`` (2, n) predictor ``p``'s
@@ -101,7 +124,7 @@ def record_segment(path: str | os.PathLike, segment_id: str, ts: float, raw, res
     k = np.arange(0, n, step)
     t = k * float(ts)
     rows: dict[str, int] = {}
-    rec = _new_stream(f"segment-{segment_id}")
+    rec = _new_stream(recording_id(dataset, run_id or new_run_id(), f"segment-{segment_id}"))
     views = []
     for i, axis in enumerate(AXES):
         base = f"/{axis}"
@@ -133,24 +156,27 @@ def record_segment(path: str | os.PathLike, segment_id: str, ts: float, raw, res
             f"Ts = {ts * 1e3:.4g} ms, every {step}-th sample logged ({n} samples in the segment). "
             "Residual = recorded signal − mirror position; forecasts are drawn against the "
             "recorded (true) position; warm-up samples without a forecast are absent.")
-    _finish(rec, f"segment {segment_id}", synthetic,
-            {"segment_id": str(segment_id), "ts_s": float(ts), "decimate": int(step), "role": role}, text)
+    _finish(rec, _title(dataset, f"segment {segment_id}"), synthetic,
+            {"segment_id": str(segment_id), "ts_s": float(ts), "decimate": int(step), "role": role,
+             "dataset": str(dataset)}, text)
     _save(rec, path, blueprint)
     return rows
 
 
 def record_overview(path: str | os.PathLike, segments_df, failures_df=None, synthetic: bool = True,
-                    controllers: tuple[str, ...] = ("traditional", "patchmlp")) -> dict:
+                    controllers: tuple[str, ...] = ("traditional", "patchmlp"), dataset: str = "",
+                    run_id: str | None = None) -> dict:
     """Per-segment gains (RMS, P2V, FWHM; x, y) over the test, as ``/gains/<metric>/<axis>/<c>``
     against a ``time`` timeline (time since training); degraded segments marked at
-    ``/degraded/<metric>/<axis>``. Returns ``{entity: rows}``."""
+    ``/degraded/<metric>/<axis>``. Returns ``{entity: rows}``. Recording id:
+    :func:`recording_id` ``(dataset, run_id, "overview")`` (a fresh run id when none is given)."""
     import rerun as rr
     import rerun.blueprint as rrb
 
     seg = segments_df.copy()
     seg["segment_id"] = seg["segment_id"].astype(str)
     rows: dict[str, int] = {}
-    rec = _new_stream("overview")
+    rec = _new_stream(recording_id(dataset, run_id or new_run_id(), "overview"))
     bad = set()
     if failures_df is not None and len(failures_df) and "degraded" in failures_df:
         mask = failures_df["degraded"].astype(str).str.strip().str.lower().isin(["true", "1", "1.0"])
@@ -185,9 +211,15 @@ def record_overview(path: str | os.PathLike, segments_df, failures_df=None, synt
             "against the time since the training segment. "
             + (f"Failure segments (all three metrics worse): {', '.join(sorted(bad))}." if bad
                else "No failure segment."))
-    _finish(rec, "overview", synthetic, {"n_segments": int(seg["segment_id"].nunique())}, text)
+    _finish(rec, _title(dataset, "overview"), synthetic,
+            {"n_segments": int(seg["segment_id"].nunique()), "dataset": str(dataset)}, text)
     _save(rec, path, blueprint)
     return rows
+
+
+def _title(dataset: str, what: str) -> str:
+    """The name the viewer lists: ``<dataset>: <what>`` (just ``what`` without a dataset)."""
+    return f"{dataset}: {what}" if dataset else what
 
 
 def _save(rec, path: str | os.PathLike, blueprint) -> None:

@@ -44,3 +44,27 @@ def test_unknown_selection(tmp_path):
     cfg["record"]["segments"] = ["nope"]
     with pytest.raises(ConfigError):
         record.main(cfg, results, index, tmp_path / "rec")
+
+
+def test_recording_ids_name_dataset_and_run(tmp_path):
+    from rerun.chunk import RrdReader
+
+    from predictive_pointing.stages import record
+
+    def ids(path):
+        return [e.recording_id for e in RrdReader(str(path)).recordings()]
+
+    cfg = json.loads(json.dumps(_tiny.CFG))
+    cfg["record"]["segments"] = ["train"]
+    seen = []
+    for name in ("quick", "synthetic", "quick"):
+        results, index = _tiny.build_tiny_results(tmp_path / f"run{len(seen)}" / name, n=1200)
+        out = results / "recordings"
+        record.main(cfg, results, index, out)
+        man = json.loads((out / "manifest.json").read_text())
+        assert man["dataset"] == name
+        assert ids(out / "overview.rrd") == [man["overview_recording_id"]]
+        assert man["overview_recording_id"] == f"{name}/{man['run_id']}/overview"
+        assert ids(out / "s0.rrd") == [man["segments"][0]["recording_id"]] == [f"{name}/{man['run_id']}/segment-s0"]
+        seen.append(man["overview_recording_id"])
+    assert len(set(seen)) == 3  # two datasets, and two runs of the same one

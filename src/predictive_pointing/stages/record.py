@@ -3,7 +3,9 @@
 Writes ``<out-dir>/<segment_id>.rrd`` for each selected segment (config ``record.segments``:
 ``train``, ``showcase``, ``degraded`` or explicit segment ids), ``<out-dir>/overview.rrd``
 (per-segment gains over the test) and ``<out-dir>/manifest.json`` (what was recorded and
-why; written last, so it is the rule's completion marker).
+why; written last, so it is the rule's completion marker). Recording ids carry the
+dataset (the results folder's name) and a fresh run id, also in the manifest, so that
+recordings of different datasets or runs never merge in the viewer.
 """
 
 from __future__ import annotations
@@ -76,7 +78,9 @@ def main(cfg: dict, results_dir: str | Path, index: str | Path, out_dir: str | P
     if failures is None and "degraded" in spec:
         raise DataError(f"{fail_path}: not found (needed for record.segments 'degraded'; run evaluate first)")
     chosen = select_segments(spec, idx, failures, float(cfg.get("figures", {}).get("showcase_after_min", 135)))
-    paths, manifest = [], {"synthetic": synthetic, "decimate": decimate, "segments": []}
+    dataset, run_id = results.resolve().name, recording.new_run_id()
+    paths = []
+    manifest = {"synthetic": synthetic, "decimate": decimate, "dataset": dataset, "run_id": run_id, "segments": []}
     for sid, reason in chosen.items():
         sim = load_simulation(results / "simulate" / f"{sid}.npz")
         fc_path = results / "forecasts" / f"{sid}.npz"
@@ -88,18 +92,21 @@ def main(cfg: dict, results_dir: str | Path, index: str | Path, out_dir: str | P
         ts = sim["ts"] if np.isfinite(sim["ts"]) else float(idx.set_index("segment_id").loc[sid, "ts_s"])
         path = out / f"{sid}.rrd"
         recording.record_segment(path, sid, ts, sim["raw"], sim["residual"], sim["mirror"], forecasts,
-                                 decimate=decimate, synthetic=synthetic, role=reason)
+                                 decimate=decimate, synthetic=synthetic, role=reason, dataset=dataset,
+                                 run_id=run_id)
         paths.append(path)
-        manifest["segments"].append({"segment_id": sid, "reason": reason, "file": path.name})
+        manifest["segments"].append({"segment_id": sid, "reason": reason, "file": path.name,
+                                     "recording_id": recording.recording_id(dataset, run_id, f"segment-{sid}")})
         log.info("recorded %s (%s) -> %s", sid, reason, path)
     seg_path = results / "tables" / "segments.csv"
     if not seg_path.is_file():
         raise DataError(f"{seg_path}: not found (run the evaluate stage first)")
     overview = out / "overview.rrd"
     recording.record_overview(overview, pd.read_csv(seg_path, dtype={"segment_id": str}), failures,
-                              synthetic=synthetic)
+                              synthetic=synthetic, dataset=dataset, run_id=run_id)
     paths.append(overview)
     manifest["overview"] = overview.name
+    manifest["overview_recording_id"] = recording.recording_id(dataset, run_id, "overview")
     write_json(out / "manifest.json", manifest)
     paths.append(out / "manifest.json")
     return paths
