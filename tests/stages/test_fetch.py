@@ -107,3 +107,100 @@ def test_module_imports_no_heavy_libraries():
     env = {**os.environ, "PYTHONPATH": str(Path(fetch.__file__).parents[2])}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
     assert out.stdout.strip() == "[]"
+
+
+# ------------------------------------------------------------ the workflow's fetch -> prepare
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _recording(n: int, phase: float) -> bytes:
+    lines = ["t,x,y"] + [f"{k * 1e-3:.6f},{(k * 7 + phase) % 5:.3f},{(k * 3 + phase) % 11:.3f}" for k in range(n)]
+    return ("\n".join(lines) + "\n").encode()
+
+
+@pytest.fixture
+def record_site():
+    """A fake Invenio record 9 with two 300-sample recordings on 127.0.0.1."""
+    files = {"m1.csv": _recording(300, 0.0), "m2.csv": _recording(300, 1.0)}
+
+    class Handler(BaseHTTPRequestHandler):
+        def do_GET(self):  # noqa: N802
+            base = f"http://127.0.0.1:{self.server.server_address[1]}"
+            if self.path == "/api/records/9":
+                body = json.dumps({"files": [
+                    {"key": k, "size": len(v), "checksum": "md5:" + hashlib.md5(v).hexdigest(),
+                     "links": {"self": f"{base}/files/{k}"}} for k, v in files.items()]}).encode()
+                ctype = "application/json"
+            elif self.path.startswith("/files/") and self.path[7:] in files:
+                body, ctype = files[self.path[7:]], "text/csv"
+            else:
+                self.send_error(404)
+                return
+            self.send_response(200)
+            self.send_header("Content-Type", ctype)
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, *args):
+            pass
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    thread = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
+    thread.start()
+    yield f"http://127.0.0.1:{server.server_address[1]}"
+    server.shutdown()
+    server.server_close()
+    thread.join(timeout=5)
+
+
+def _workflow(tmp_path, data: dict) -> Path:
+    """A scratch copy of the workflow with a config file ``rodare.yaml`` holding ``data``."""
+    import shutil
+
+    import yaml
+
+    work = tmp_path / "wf"
+    work.mkdir()
+    for item in ("Snakefile", "workflow", "config"):
+        src = ROOT / item
+        (shutil.copytree if src.is_dir() else shutil.copy)(src, work / item)
+    cfg = {"data": data, "model": {"window": 100, "patch": 10, "horizon": 5}}
+    (work / "rodare.yaml").write_text(yaml.safe_dump(cfg))
+    return work
+
+
+def _snakemake(work: Path, *args: str) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
+    return subprocess.run([sys.executable, "-m", "snakemake", *args, "--cores", "1", "--configfile", "rodare.yaml"],
+                          cwd=work, env=env, capture_output=True, text=True, timeout=300)
+
+
+def test_workflow_fetches_into_data_path_dry_run(tmp_path):
+    # data.path is rodare's download folder: fetch must write there, prepare read there
+    work = _workflow(tmp_path, {"source": "rodare", "path": "downloads/phelix"})
+    proc = _snakemake(work, "-n", "results/rodare/data/index.csv")
+    text = proc.stdout + proc.stderr
+    assert proc.returncode == 0, text[-3000:]
+    assert "MissingInputException" not in text
+    assert "output: downloads/phelix/manifest.json" in text
+    assert "input: downloads/phelix/manifest.json" in text  # prepare reads what fetch wrote
+    # without data.path: results/<name>/raw, as before
+    (work / "rodare.yaml").write_text(json.dumps({"data": {"source": "rodare", "name": "phx"}}))
+    proc = _snakemake(work, "-n", "results/phx/data/index.csv")
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
+    assert "output: results/phx/raw/manifest.json" in proc.stdout + proc.stderr
+
+
+@pytest.mark.slow
+def test_workflow_fetch_then_prepare_from_data_path(record_site, tmp_path):
+    work = _workflow(tmp_path, {"source": "rodare", "path": "downloads/phelix",
+                                "rodare": {"url": record_site, "record": 9, "timeout_s": 5, "retries": 1}})
+    proc = _snakemake(work, "results/rodare/data/index.csv")
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
+    assert sorted(p.name for p in (work / "downloads" / "phelix").iterdir()) == ["m1.csv", "m2.csv", "manifest.json"]
+    assert not (work / "results" / "rodare" / "raw").exists()
+    import pandas as pd
+
+    index = pd.read_csv(work / "results" / "rodare" / "data" / "index.csv")
+    assert sorted(index["segment_id"]) == ["m1", "m2"] and (index["n_samples"] == 300).all()

@@ -1,11 +1,37 @@
 # Data stage: fetch (RODARE only) -> prepare (checkpoint: the index drives per-segment jobs) -> summary.
 
+# Where fetch downloads to and prepare reads from: data.path when set (rodare: the download
+# folder), else results/<name>/raw. fetch's output is the folder's manifest.json (written
+# last), not the folder itself, so Snakemake never deletes a user's data folder before a rerun.
+RAW = (config["data"]["path"] or f"{RES}/raw") if config["data"]["source"] == "rodare" else f"{RES}/raw"
+
+
+def prepare_input(wildcards):
+    """rodare: fetch's manifest; local: the recordings folder; synthetic: nothing."""
+    source = config["data"]["source"]
+    if source == "rodare":
+        return {"raw": f"{RAW}/manifest.json"}
+    if source == "local":
+        return {"raw": config["data"]["path"]}
+    return {}
+
+
+def prepare_raw_arg(wildcards, input):
+    """``--raw <folder>`` for rodare and local, nothing for synthetic."""
+    source = config["data"]["source"]
+    if source == "rodare":
+        return f"--raw {shlex.quote(RAW)}"
+    if source == "local":
+        return f"--raw {shlex.quote(str(input.raw))}"
+    return ""
+
 
 rule fetch:
     output:
-        raw=directory(f"{RES}/raw"),
+        manifest=f"{RAW}/manifest.json",
     params:
         cfg=cfg_json("data"),
+        dest=shlex.quote(RAW),
     log:
         f"{LOGS}/fetch.log",
     benchmark:
@@ -14,12 +40,12 @@ rule fetch:
     conda:
         "../envs/pipeline.yaml"
     shell:
-        "predictive-pointing fetch --config {params.cfg} --dest {output.raw} --no-progress > {log} 2>&1"
+        "predictive-pointing fetch --config {params.cfg} --dest {params.dest} --no-progress > {log} 2>&1"
 
 
 checkpoint prepare:
     input:
-        raw=prepare_raw,
+        unpack(prepare_input),
     output:
         index=f"{RES}/data/index.csv",
         segments=directory(f"{RES}/data/segments"),
@@ -27,7 +53,7 @@ checkpoint prepare:
         outdir=lambda wc, output: os.path.dirname(output.index),
         cfg=cfg_json("data"),
         min_samples=config["model"]["window"] + config["model"]["horizon"],
-        raw=lambda wc, input: f"--raw {input.raw}" if input.raw else "",
+        raw=prepare_raw_arg,
     log:
         f"{LOGS}/prepare.log",
     benchmark:
