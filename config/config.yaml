@@ -27,8 +27,15 @@ model:                     # the paper's Patch-MLP (section "Patch MLP")
   horizon: 5               # forecast offset Delta in samples (1.22 ms at Ts = 0.244 ms)
   epochs: 50               # passes over the training windows
   batch_size: 256          # windows per Adam step (the paper does not say; see README)
-  lr: 0.001                # Adam learning rate
+  lr: 0.001                # Adam learning rate with init: random (the paper's setting)
   lr_schedule: cosine      # constant | cosine (per-step decay to 0); the paper does not say (see README)
+  init: linear             # linear: warm start = the least-squares linear predictor set exactly into this
+                           #   architecture (its front end is a linear FIR bank), then fine-tuned with finetune_lr;
+                           #   random: PyTorch's init trained with lr (the paper; 50 epochs stay ~1.6x above linear,
+                           #   docs/measurements/training_quality/)
+  init_orders: [8, 16, 32, 64, 128, 256]   # init linear: LS orders per axis (<= window), the best on validation
+  init_ridge: 1.0e-6       # init linear: relative Tikhonov regularisation of that LS fit
+  finetune_lr: 1.0e-5      # Adam learning rate after the linear warm start (measured: larger LRs leave it)
   val_fraction: 0.2        # last 20 % of the training minute validates (temporal split)
   seed: 0                  # torch and numpy seed (same seed and threads -> same losses)
   trainer: fast            # fast (FFT over contiguous windows, same model and loss) | plain (reference)
@@ -47,6 +54,19 @@ control:
   mirror:
     f_hz: 200.0            # natural frequency of the tip-tilt mirror
     zeta: 0.35             # damping ratio
+  sensing: upstream        # upstream (paper: every controller sees d, delay_ms late) | downstream (the sensor
+                           # after the mirror reads d - m + noise; the PID acts on it, the others on d_hat = y + G_model u)
+  noise:                   # white sensor noise (both sensings; none by default, as in the paper)
+    level: 0.0             # std as a fraction of the training segment's raw RMS, per axis
+    floor: false           # true: add the recording's own white-noise floor (pid.json noise_floor) in quadrature
+    floor_band: 0.8        # the floor is the median PSD above this fraction of Nyquist (training segment)
+    seed: 0                # segment <id>'s noise is drawn from (seed, crc32(id)): the same for every controller
+  mirror_error:            # the true mirror vs control.mirror (the model every controller is designed with)
+    f_pct: 0.0             # natural frequency off by this many per cent
+    zeta_pct: 0.0          # damping ratio off by this many per cent
+  relaxation:              # downstream loop through d_hat, closed by waveform relaxation (control/downstream.py)
+    tol: 1.0e-6            # stop when max |u_i - u_(i-1)| <= tol x std(d + noise)
+    max_iter: 30           # controller runs before the loop is reported as diverging
   delay_ms: 0.6            # system latency seen by the traditional PID
   model_latency_ms: 0.3    # inference latency of the forecaster
   use_measured_latency: false   # true: take model latency from results/bench (streaming p99)
@@ -56,20 +76,35 @@ control:
     kp: 0.5                # used when tune is false (and as the tuner's start)
     ki: 0.05               # per-sample integral gain (eq. 1: Ki * sum e)
     kd: 0.0                # derivative gain, in seconds (eq. 1: Kd (e[k]-e[k-1]) / Ts)
-    min_stability_margin: 0.5   # tuner keeps min |1 + C G| >= this (peak sensitivity <= 2: >= 6 dB, >= 29 deg)
+    min_stability_margin: 0.5   # tuner keeps min |1 + L| >= this (peak sensitivity <= 2: >= 6 dB, >= 29 deg); L = C G, downstream C D G
+    tune_skip_s: 0.05      # seconds at the start of the training segment the tuner ignores (loop start)
+    starts: 3              # Nelder-Mead runs: from kp/ki/kd and from the best starts - 1 points of the start grid
+    maxiter: 200           # iterations (and evaluations) per Nelder-Mead run
+    max_pole_radius: 0.9999   # candidates with a closed-loop pole this far out count as unstable
   feedforward:
     taps: 64               # FIR length per axis
     ridge: 1.0e-6          # relative Tikhonov regularisation
     mismatch_pct: [-10, -5, 5, 10]   # mirror-model errors (f and zeta) for the sensitivity test
+    sensitivity_fit_fraction: 0.8    # the sensitivity test fits on this first part of the training segment, tests on the rest
+
+realism:                   # robustness table tables/realism.csv (snakemake realism; reductions vs the PID in the same loop)
+  sensing: [downstream]    # sensings of the grid (upstream | downstream)
+  noise_levels: [0.0, floor, 0.05]   # sensor noise: fractions of the training raw RMS, or floor (the recording's own)
+  mirror_error_pct: [0, -10, 10]     # true mirror f and zeta off from the model by these per cent (both at once)
+  segments: 3              # test segments, evenly spaced in time
+  duration_s: 10.0         # first seconds of each (null: the whole segment)
 
 metrics:
   fwhm_bins: 200           # histogram bins over [min, max] for FWHM (half-max crossings interpolated)
+  paper_controller: patchmlp   # the predictive controller set beside the paper's table and in its figures (absent: the first predictive PID)
 
 diagnostics:
   nperseg: 8192            # Welch segment length for spectra (0.5 Hz resolution at 0.244 ms)
   fmax_hz: 300.0           # highest frequency considered
   excess_db: 10.0          # a peak is novel if it exceeds the training spectrum by this much
   prominence_db: 6.0       # and stands out of its own spectrum's neighbourhood by this much
+  line_hz: 67.7            # a line to ask about in diagnostics/line_association.csv (null: only lines found in degraded minutes)
+  line_tol_hz: 1.0         # peaks within this distance count as the same line
 
 figures:
   showcase_after_min: 135  # the paper's showcase segment: about 2 h 15 min after training
@@ -81,3 +116,20 @@ record:
 sweep:                     # design-space sweep (snakemake sweep; not part of `all`)
   table: config/sweep.tsv  # one row per point, columns are dotted config keys (control.*, model.horizon)
   metric: rms              # rms | p2v | fwhm: the metric of the heat maps (summary.csv has all three)
+
+control_learning:          # control-aware learning (stage train-control, model/control_train.py; DESIGN section 5)
+  epochs: 10               # passes over the training items (from a warm start few are enough)
+  lr: 1.0e-5               # Adam learning rate (warm start: small, or the first steps undo it)
+  lr_schedule: cosine      # constant | cosine (per step, to 0 over all epochs)
+  chunk: 1024              # contiguous residual samples per Adam step (FFT front end + mirror convolution)
+  max_seconds: 60          # per variant: stop after the epoch that passes this wall time (0: no limit)
+  seed: 0                  # torch and numpy seed
+  response_tol: 1.0e-6     # mirror / PID-loop impulse responses truncated below this fraction of their peak
+  inference: fast          # fast (FFT overlap-save) | plain (window by window, exactly causal) in simulate
+  feedforward: {}          # overrides of epochs / lr / lr_schedule / chunk / max_seconds / seed for the neural FFs
+  forecaster: {}           # the same overrides for patchmlp_control (forecaster fine-tuned on the PID residual)
+  robust:                  # feedforward_robust (linear) and feedforward_neural_robust
+    spread_pct: 10         # drawn mirrors: f and zeta each uniform in (1 +- spread/100) x the model's
+    n_draws: 8             # drawn mirrors (stacked LS regressors / mean residual power over them)
+    seed: 0                # seed of the draws
+    sensitivity_pct: [-20, -10, -5, 5, 10, 20]   # true-mirror errors of the sensitivity table (with control.feedforward.mismatch_pct)

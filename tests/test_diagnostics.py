@@ -100,7 +100,7 @@ def test_failures_table_and_line_association(tmp_path):
         rows += metric_rows(s.segment_id, s.start_time, float(i), raw,
                             {"traditional": 0.5 * raw, "patchmlp": mlp}, valid_from=0, fwhm_bins=100)
     seg_df = pd.DataFrame(rows)
-    fail = diagnostics.failures_table(index_df, seg_df, {"nperseg": 8192, "fmax_hz": 300.0})
+    fail = diagnostics.failures_table(index_df, seg_df, {"nperseg": 8192, "fmax_hz": 300.0, "excess_db": 10.0, "prominence_db": 6.0}, "patchmlp")
     assert list(fail.columns) == diagnostics.FAILURE_COLUMNS + ["novel_line_hz_truth"]
     assert list(fail["segment_id"]) == ["t0", "t1", "t2"]
     assert list(fail["degraded"]) == [False, True, False]

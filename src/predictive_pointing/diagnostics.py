@@ -16,9 +16,6 @@ import pandas as pd
 from .errors import DataError
 from .metrics import AXES, METRICS
 
-#: defaults of the config section ``diagnostics``
-DIAG_DEFAULTS = {"nperseg": 8192, "fmax_hz": 300.0, "excess_db": 10.0, "prominence_db": 6.0}
-
 FAILURE_COLUMNS = [
     "segment_id", "start_time", "hours", "degraded_rms", "degraded_p2v", "degraded_fwhm",
     "degraded", "novel_peaks_hz", "novel_excess_db",
@@ -135,8 +132,8 @@ def novel_peaks(
 def failures_table(
     index_df: pd.DataFrame,
     segments_df: pd.DataFrame,
-    cfg_diag: dict | None = None,
-    predictor: str = "patchmlp",
+    cfg_diag: dict,
+    predictor: str,
     baseline: str = "traditional",
 ) -> pd.DataFrame:
     """One row per test segment of ``index_df`` (from ``read_index``): failure flags and novel lines.
@@ -148,7 +145,7 @@ def failures_table(
     """
     from .data.segments import read_segment, train_segment
 
-    cfg = {**DIAG_DEFAULTS, **(cfg_diag or {})}
+    cfg = cfg_diag  # the config's ``diagnostics`` section (validated, defaults filled)
     nperseg, fmax = int(cfg["nperseg"]), float(cfg["fmax_hz"])
     flags = degraded_flags(segments_df, predictor=predictor, baseline=baseline).set_index("segment_id")
     train = train_segment(index_df)
@@ -191,7 +188,7 @@ def _peak_list(value) -> list[float]:
     return [float(v) for v in s.split(";") if v.strip()] if s else []
 
 
-def line_association(failures_df: pd.DataFrame, freq_hz: float = 67.7, tol_hz: float = 1.0) -> dict:
+def line_association(failures_df: pd.DataFrame, freq_hz: float, tol_hz: float) -> dict:
     """How a novel line at ``freq_hz`` (± ``tol_hz``) goes with the failures.
 
     Counts degraded (all three metrics) and good segments, and of each how many carry the
@@ -220,3 +217,36 @@ def line_association(failures_df: pd.DataFrame, freq_hz: float = 67.7, tol_hz: f
         out["n_truth_degraded"] = int((tr & deg).sum())
         out["n_detected_without_truth"] = int((~tr & has).sum())
     return out
+
+
+def candidate_lines(failures_df: pd.DataFrame, tol_hz: float, configured=None) -> list[float]:
+    """The lines worth asking about: novel peaks found in degraded segments, plus ``configured``.
+
+    Peaks of all degraded segments are clustered (neighbours within ``tol_hz`` form one
+    line, reported at the cluster's median); a configured frequency (e.g. the paper's
+    67.7 Hz) is added unless a found line lies within ``tol_hz`` of it. Sorted by frequency.
+    """
+    deg = failures_df["degraded"].astype(bool).to_numpy()
+    peaks = sorted(p for v, d in zip(failures_df["novel_peaks_hz"], deg) if d for p in _peak_list(v))
+    lines, cluster = [], []
+    for p in peaks:
+        if cluster and p - cluster[-1] > tol_hz:
+            lines.append(float(np.median(cluster)))
+            cluster = []
+        cluster.append(p)
+    if cluster:
+        lines.append(float(np.median(cluster)))
+    for f in [configured] if configured is not None else []:
+        if not any(abs(f - g) <= tol_hz for g in lines):
+            lines.append(float(f))
+    return sorted(lines)
+
+
+def line_association_table(failures_df: pd.DataFrame, tol_hz: float, configured=None) -> pd.DataFrame:
+    """:func:`line_association` for every :func:`candidate_lines` line, one row each.
+
+    With no degraded segment and no configured line the table is empty (with its columns).
+    """
+    rows = [line_association(failures_df, f, tol_hz) for f in candidate_lines(failures_df, tol_hz, configured)]
+    cols = list(line_association(failures_df, 0.0, tol_hz))
+    return pd.DataFrame(rows, columns=cols)

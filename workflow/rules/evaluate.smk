@@ -13,10 +13,13 @@ rule evaluate:
         drift=report(f"{RES}/tables/drift.csv", caption="../report/drift.rst", category="4. Results"),
         failures=report(f"{RES}/diagnostics/failures.csv", caption="../report/failures.rst", category="5. Failures"),
         association=f"{RES}/diagnostics/line_association.csv",
+        by_controller=report(
+            f"{RES}/diagnostics/failures_by_controller.csv", caption="../report/failures_by_controller.rst", category="5. Failures"
+        ),
     params:
         simdir=lambda wc, input: sibling(input.index, "simulate"),
         outdir=lambda wc, input: dataset_dir(input.index),
-        cfg=cfg_json("metrics", "diagnostics"),
+        cfg=cfg_json("predictors", "metrics", "diagnostics"),
     log:
         f"{LOGS}/evaluate.log",
     benchmark:

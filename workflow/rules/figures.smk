@@ -35,7 +35,7 @@ rule figures:
     params:
         resdir=lambda wc, input: dataset_dir(input.index),
         outdir=lambda wc, output: os.path.dirname(output.png[0]),
-        cfg=cfg_json("model", "control", "metrics", "diagnostics", "figures"),
+        cfg=cfg_json("predictors", "model", "control", "metrics", "diagnostics", "figures"),
     log:
         f"{LOGS}/figures.log",
     benchmark:

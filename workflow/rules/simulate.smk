@@ -1,4 +1,4 @@
-# Controllers: PID tuned once on the training segment, then every segment simulated.
+# Controllers: PID tuned once on the training segment, then every segment forecast and simulated.
 
 
 rule tune:
@@ -28,18 +28,23 @@ rule tune:
         "predictive-pointing tune --config {params.cfg} --index {input.index} --out-dir {params.outdir} {params.latency} > {log} 2>&1"
 
 
+# One process per segment forecasts with every predictor and simulates every controller
+# (Python start-up and imports dominate a segment's work; see README "Performance").
 rule simulate:
     input:
         index=f"{RES}/data/index.csv",
-        forecasts=f"{RES}/forecasts/{{seg}}.npz",
+        models=model_files,
         pid=f"{RES}/control/pid.json",
         feedforward=f"{RES}/control/feedforward.npz",
     output:
+        forecasts=f"{RES}/forecasts/{{seg}}.npz",
         npz=f"{RES}/simulate/{{seg}}.npz",
         csv=f"{RES}/simulate/{{seg}}.csv",
+        events=f"{RES}/simulate/events/{{seg}}.csv",
     params:
         control=lambda wc, input: os.path.dirname(input.pid),
-        cfg=cfg_json("model", "control", "metrics"),
+        models=lambda wc, output: sibling(output.forecasts, "models"),
+        cfg=cfg_json("model", "linear", "predictors", "controllers", "control", "metrics"),
     log:
         f"{LOGS}/simulate/{{seg}}.log",
     benchmark:
@@ -48,5 +53,6 @@ rule simulate:
     conda:
         "../envs/pipeline.yaml"
     shell:
-        "predictive-pointing simulate --config {params.cfg} --index {input.index} --forecasts {input.forecasts}"
+        "predictive-pointing simulate --config {params.cfg} --index {input.index} --forecast"
+        " --models-dir {params.models} --forecasts {output.forecasts} --threads {threads}"
         " --control-dir {params.control} --segment {wildcards.seg} --out {output.npz} > {log} 2>&1"

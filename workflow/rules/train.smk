@@ -64,24 +64,3 @@ rule validation_table:
     shell:
         "predictive-pointing forecast --config {params.cfg} --index {input.index} --models-dir {params.models}"
         " --validation-table {output.table} --threads {threads} > {log} 2>&1"
-
-
-rule forecast:
-    input:
-        index=f"{RES}/data/index.csv",
-        models=model_files,
-    output:
-        f"{RES}/forecasts/{{seg}}.npz",
-    params:
-        models=lambda wc, output: sibling(output[0], "models"),
-        cfg=cfg_json("model", "linear", "predictors"),
-    log:
-        f"{LOGS}/forecast/{{seg}}.log",
-    benchmark:
-        f"{BENCH}/forecast/{{seg}}.tsv"
-    threads: 1
-    conda:
-        "../envs/pipeline.yaml"
-    shell:
-        "predictive-pointing forecast --config {params.cfg} --index {input.index} --models-dir {params.models}"
-        " --segment {wildcards.seg} --out {output} --threads {threads} > {log} 2>&1"

@@ -46,6 +46,10 @@ properties:
       batch_size: {type: integer, minimum: 1, default: 256}
       lr: {type: number, exclusiveMinimum: 0, default: 0.001}
       lr_schedule: {type: string, enum: [constant, cosine], default: cosine}
+      init: {type: string, enum: [random, linear], default: linear}
+      init_orders: {type: array, items: {type: integer, minimum: 1}, minItems: 1, default: [8, 16, 32, 64, 128, 256]}
+      init_ridge: {type: number, minimum: 0, default: 1.0e-6}
+      finetune_lr: {type: number, exclusiveMinimum: 0, default: 1.0e-5}
       val_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.2}
       seed: {type: integer, minimum: 0, default: 0}
       trainer: {type: string, enum: [fast, plain], default: fast}
@@ -83,6 +87,30 @@ properties:
         properties:
           f_hz: {type: number, exclusiveMinimum: 0, default: 200.0}
           zeta: {type: number, exclusiveMinimum: 0, default: 0.35}
+      sensing: {type: string, enum: [upstream, downstream], default: upstream}
+      noise:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          level: {type: number, minimum: 0, default: 0.0}
+          floor: {type: boolean, default: false}
+          floor_band: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.8}
+          seed: {type: integer, minimum: 0, default: 0}
+      mirror_error:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          f_pct: {type: number, exclusiveMinimum: -100, default: 0.0}
+          zeta_pct: {type: number, exclusiveMinimum: -100, default: 0.0}
+      relaxation:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          tol: {type: number, exclusiveMinimum: 0, default: 1.0e-6}
+          max_iter: {type: integer, minimum: 1, default: 30}
       delay_ms: {type: number, minimum: 0, default: 0.6}
       model_latency_ms: {type: number, minimum: 0, default: 0.3}
       use_measured_latency: {type: boolean, default: false}
@@ -97,6 +125,10 @@ properties:
           ki: {type: number, default: 0.05}
           kd: {type: number, default: 0.0}
           min_stability_margin: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.5}
+          tune_skip_s: {type: number, minimum: 0, default: 0.05}
+          starts: {type: integer, minimum: 1, default: 3}
+          maxiter: {type: integer, minimum: 1, default: 200}
+          max_pole_radius: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.9999}
       feedforward:
         type: object
         additionalProperties: false
@@ -105,12 +137,28 @@ properties:
           taps: {type: integer, minimum: 1, default: 64}
           ridge: {type: number, minimum: 0, default: 1.0e-6}
           mismatch_pct: {type: array, items: {type: number}, default: [-10, -5, 5, 10]}
+          sensitivity_fit_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.8}
+  realism:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      sensing: {type: array, items: {type: string, enum: [upstream, downstream]}, minItems: 1, uniqueItems: true, default: [downstream]}
+      noise_levels:
+        type: array
+        minItems: 1
+        items: {anyOf: [{type: number, minimum: 0}, {type: string, enum: [floor]}]}
+        default: [0.0, floor, 0.05]
+      mirror_error_pct: {type: array, items: {type: number, exclusiveMinimum: -100}, minItems: 1, default: [0, -10, 10]}
+      segments: {type: integer, minimum: 1, default: 3}
+      duration_s: {type: ["number", "null"], exclusiveMinimum: 0, default: 10.0}
   metrics:
     type: object
     additionalProperties: false
     default: {}
     properties:
       fwhm_bins: {type: integer, minimum: 3, default: 200}
+      paper_controller: {type: string, default: patchmlp}
   diagnostics:
     type: object
     additionalProperties: false
@@ -120,6 +168,8 @@ properties:
       fmax_hz: {type: number, exclusiveMinimum: 0, default: 300.0}
       excess_db: {type: number, minimum: 0, default: 10.0}
       prominence_db: {type: number, minimum: 0, default: 6.0}
+      line_hz: {type: [number, "null"], exclusiveMinimum: 0, default: null}
+      line_tol_hz: {type: number, exclusiveMinimum: 0, default: 1.0}
   figures:
     type: object
     additionalProperties: false
@@ -140,3 +190,42 @@ properties:
     properties:
       table: {type: string, default: config/sweep.tsv}
       metric: {type: string, enum: [rms, p2v, fwhm], default: rms}
+  control_learning:
+    type: object
+    additionalProperties: false
+    default: {}
+    $defs: &cl_train
+      epochs: {type: integer, minimum: 0}
+      lr: {type: number, exclusiveMinimum: 0}
+      lr_schedule: {type: string, enum: [constant, cosine]}
+      chunk: {type: integer, minimum: 1}
+      max_seconds: {type: number, minimum: 0}
+      seed: {type: integer, minimum: 0}
+    properties:
+      epochs: {type: integer, minimum: 0, default: 10}
+      lr: {type: number, exclusiveMinimum: 0, default: 1.0e-5}
+      lr_schedule: {type: string, enum: [constant, cosine], default: cosine}
+      chunk: {type: integer, minimum: 1, default: 1024}
+      max_seconds: {type: number, minimum: 0, default: 60}
+      seed: {type: integer, minimum: 0, default: 0}
+      response_tol: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 1.0e-6}
+      inference: {type: string, enum: [fast, plain], default: fast}
+      feedforward:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties: *cl_train
+      forecaster:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties: *cl_train
+      robust:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          spread_pct: {type: number, minimum: 0, exclusiveMaximum: 100, default: 10}
+          n_draws: {type: integer, minimum: 1, default: 8}
+          seed: {type: integer, minimum: 0, default: 0}
+          sensitivity_pct: {type: array, items: {type: number}, default: [-20, -10, -5, 5, 10, 20]}

@@ -19,7 +19,6 @@ FIGURES = (
     "gains_over_time", "failure_spectra", "allan", "cumulative_rms", "bode",
     "prediction_error", "predictor_comparison",
 )
-PREDICTIVE = "patchmlp"
 BASELINE = "traditional"
 
 
@@ -106,13 +105,15 @@ def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
     index = read_index(index_csv)
     synthetic = bool((index["source"].astype(str) == "synthetic").any())
     units = str(index["units"].dropna().iloc[0]) if index["units"].notna().any() else ""
-    fig_cfg = cfg.get("figures", {})
-    diag = cfg.get("diagnostics", {})
-    ctl = cfg.get("control", {})
-    nperseg = int(diag.get("nperseg", 8192))
-    fmax = float(diag.get("fmax_hz", 300.0))
-    sid = showcase_id(index, float(fig_cfg.get("showcase_after_min", 135)))
+    from ..config import load_config
+    from ..evaluation import paper_controller
+
+    cfg = load_config(cfg)
+    diag, ctl = cfg["diagnostics"], cfg["control"]
+    nperseg, fmax = int(diag["nperseg"]), float(diag["fmax_hz"])
+    sid = showcase_id(index, float(cfg["figures"]["showcase_after_min"]))
     sim = load_simulation(results / "simulate" / f"{sid}.npz")
+    predictive = paper_controller(sim["controllers"], cfg["metrics"]["paper_controller"], cfg["predictors"])
     row = index.set_index("segment_id").loc[sid]
     ts = sim["ts"] if np.isfinite(sim["ts"]) else float(row["ts_s"])
     v0 = sim["valid_from"]
@@ -121,14 +122,13 @@ def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
              - pd.to_datetime(index.loc[index["role"] == "train", "start_time"].iloc[0], utc=True))
     when = f"segment {sid}, {hours.total_seconds() / 3600:.2f} h after training" if pd.notna(hours) else f"segment {sid}"
     log.info("showcase: %s", when)
-    shown = {"raw": sim["raw"], **{c: res[c] for c in (BASELINE, PREDICTIVE) if c in res}}
+    shown = {"raw": sim["raw"], **{c: res[c] for c in (BASELINE, predictive) if c in res}}
     paths: list[Path] = []
 
     def stem(name):
         return out / name
 
-    mirror_cfg = ctl.get("mirror", {})
-    f_hz, zeta = float(mirror_cfg.get("f_hz", 200.0)), float(mirror_cfg.get("zeta", 0.35))
+    f_hz, zeta = float(ctl["mirror"]["f_hz"]), float(ctl["mirror"]["zeta"])
     t_step, y_step = step_response(f_hz, zeta, ts)
     paths += control_figs.plot_mirror_step(t_step, y_step, stem("mirror_step"), f_hz, zeta, synthetic)
 
@@ -169,7 +169,7 @@ def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
         seg = read_segment(r["path"], {**r.to_dict(), "segment_id": s})
         fs_, a = fft_amplitude(seg.xy, ts, fmax=fmax)
         amps[s] = np.vstack([np.interp(ftr, fs_, a[i]) for i in range(2)])
-    peaks = novel_peaks(fails, bad) or [float(cfg.get("data", {}).get("synthetic", {}).get("novel_line_hz", 67.7))]
+    peaks = novel_peaks(fails, bad) or ([float(diag["line_hz"])] if diag["line_hz"] is not None else [])
     paths += ffig.plot_failure_spectra(ftr, amp_train, amps, stem("failure_spectra"), peaks_hz=tuple(peaks),
                                        fmax=fmax, ylabel=f"FFT amplitude ({units})", synthetic=synthetic)
 
@@ -179,29 +179,27 @@ def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
 
         gains_ = PIDGains.from_dict(json.loads(pid_path.read_text()))
     else:
-        p = ctl.get("pid", {})
-        gains_ = PIDGains(p.get("kp", 0.5), p.get("ki", 0.05), p.get("kd", 0.0))
+        p = ctl["pid"]
+        gains_ = PIDGains(p["kp"], p["ki"], p["kd"])
         log.warning("%s not found: Bode plot with the config's PID gains", pid_path)
     paths += control_figs.plot_bode(mirror_tf(f_hz, zeta, ts), pid_tf(gains_, ts), stem("bode"), ts,
                                     synthetic=synthetic)
 
     truth = sim["raw"]
     fc_path = results / "forecasts" / f"{sid}.npz"
+    # the paper's forecaster if it is one, else the first configured predictor
+    forecaster = predictive if predictive in cfg["predictors"] else cfg["predictors"][0]
     pred = None
     if fc_path.is_file():  # forecast[:, k] estimates d[k] (any lead)
         with np.load(fc_path, allow_pickle=False) as z:
-            if PREDICTIVE in z.files:
-                pred = z[PREDICTIVE].astype(np.float64)
+            if forecaster in z.files:
+                pred = z[forecaster].astype(np.float64)
     if pred is None:
-        pred = sim["ref"].get(PREDICTIVE)
-    if pred is None:
-        raise DataError(f"{fc_path}: no '{PREDICTIVE}' forecast for the showcase segment")
-    delayed_sig = sim["ref"].get(BASELINE)
-    if delayed_sig is None:
-        delayed_sig = prediction_error.delayed(truth, ts, float(ctl.get("delay_ms", 0.6)) * 1e-3)
+        raise DataError(f"{fc_path}: no {forecaster!r} forecast for the showcase segment")
+    delayed_sig = prediction_error.delayed(truth, ts, float(ctl["delay_ms"]) * 1e-3)
     paths += prediction_error.plot_prediction_error(ts, truth, pred, delayed_sig, stem("prediction_error"),
                                                     valid_from=v0, units=units,
-                                                    delay_ms=float(ctl.get("delay_ms", 0.6)),
+                                                    delay_ms=float(ctl["delay_ms"]), name=forecaster,
                                                     synthetic=synthetic)
 
     red = _read_csv(results / "tables" / "reductions.csv", "tables/reductions.csv")

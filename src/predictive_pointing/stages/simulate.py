@@ -32,13 +32,24 @@ def add_parser(sub) -> None:
     p.add_argument("--control-dir", required=True, help="folder with pid.json and feedforward.npz (tune stage)")
     p.add_argument("--segment", required=True, help="segment id")
     p.add_argument("--out", required=True, help="output .npz (the metric rows go to the same path with .csv)")
-    p.add_argument("--models-dir", default=None, help="trained models (for controllers that load their own)")
+    p.add_argument("--models-dir", default=None, help="trained models (forecasters; controllers that load their own)")
+    p.add_argument("--forecast", action="store_true",
+                   help="first forecast the segment with every predictor into --forecasts (needs --models-dir): "
+                        "one process for both stages, as the workflow runs it")
+    p.add_argument("--threads", type=int, default=None, help="torch threads for --forecast (default: model.threads)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    out = main(load_config(args.config), args.index, args.forecasts, args.control_dir, args.segment, args.out,
-               args.models_dir)
+    cfg = load_config(args.config)
+    if args.forecast:
+        from ..errors import ConfigError
+        from . import forecast
+
+        if not args.models_dir:
+            raise ConfigError("simulate --forecast needs --models-dir")
+        forecast.main(cfg, args.index, args.models_dir, segment=args.segment, out=args.forecasts, threads=args.threads)
+    out = main(cfg, args.index, args.forecasts, args.control_dir, args.segment, args.out, args.models_dir)
     for path in out.values():
         print(path)
     return 0
