@@ -4,8 +4,15 @@
 data:
   source: synthetic        # synthetic (offline PHELIX twin) | rodare (record 4034) | local (your folder)
   name: null               # results folder name under results/; null -> the source's name
-  path: null               # local: folder of recordings (csv/tsv/txt/npy/npz); rodare: download folder (null -> results/<name>/raw)
+  path: null               # local: folder of recordings (csv/tsv/txt/dat/npy/npz/mat/h5); rodare: download folder (null -> results/<name>/raw)
   train_segment: 0         # position (in time order) of the segment that trains; all others test
+  columns:                 # local/rodare: which columns hold time, x and y, where detection cannot tell
+    time: null             #   a header/field/variable/dataset name, or a 0-based position for files without a header; null: detect
+    x: null                #   (detected: t, time, timestamp, zeit, "Time [s]" ...; x, x_pos, "X centroid [px]" ...)
+    y: null
+  time_unit: auto          # auto (a unit in the name, "Time [ms]", else seconds; date-time text is parsed) | s | ms | us | ns | datetime
+  time_format: null        # strftime format of date-time text that is not ISO 8601 or dd.mm.yyyy hh:mm:ss.f, e.g. "%m/%d/%Y %H:%M:%S.%f"
+  decimal: auto            # auto (a decimal comma, 0,183, is recognised unless "," separates the columns) | "." | ","
   rodare:
     url: https://rodare.hzdr.de   # Invenio site
     record: 4034                   # PHELIX pointing data (111 one-minute files)
@@ -18,6 +25,11 @@ data:
     ts_ms: 0.244             # sample period of the PHELIX MAS
     novel_line_hz: 67.7      # the "gantry" line absent from training
     novel_line_segments: [27, 28, 29, 64, 65, 93]   # test segments carrying it (never the training one)
+    novel_line_onset_s: null # null: the line fills its minutes; a number: it starts that far into each (variants)
+    mode_scale: 1.0          # variants: every structural mode's frequency times this
+    scale: 1.0               # variants: output units per micrometre
+    offset: [0.0, 0.0]       # variants: constant beam position added (output units)
+    units: um                # unit label of the output
 
 model:                     # the paper's Patch-MLP (section "Patch MLP")
   window: 2000             # N samples per axis
@@ -133,3 +145,30 @@ control_learning:          # control-aware learning (stage train-control, model/
     n_draws: 8             # drawn mirrors (stacked LS regressors / mean residual power over them)
     seed: 0                # seed of the draws
     sensitivity_pct: [-20, -10, -5, 5, 10, 20]   # true-mirror errors of the sensitivity table (with control.feedforward.mismatch_pct)
+
+adaptive:                  # online adaptation (control/adaptive.py): exponentially-forgetting least squares
+  feedforward:             # feedforward_adaptive: the control-aware FIR, adapted from the offline fit
+    enabled: true          # false: the offline filter, frozen (equals feedforward exactly)
+    mode: block            # block (refit every `block` samples; measured: ~8x cheaper than rls, same gains) | rls (per sample, numba)
+    memory_ms: 1000.0      # forgetting time constant (lambda = exp(-Ts/memory)): ~4100 samples at 0.244 ms
+    block: 256             # targets per refit (62 ms): recovery ~0.1 s from a line's onset; 1024 -> ~0.3-0.5 s
+    blend: 1.0             # CACAO gain g: h <- (1-g) h + g h_ls per refit (g < 1 only slowed recovery)
+    prior_samples: 4096    # the offline fit counts as this many samples of the segment's first block (forgotten); .inf freezes
+    anchor: 0.0            # persistent pull to the offline fit, x trace(R)/taps (1e-6 and more cost 5-10 % RMS in tests)
+    intercept: true        # adapt a constant command offset too (robust to the beam's absolute offset)
+  linear:                  # linear_adaptive: the linear predictor's leading lags adapted, feeding the predictive PID
+    enabled: true          # false: the offline predictor (equals linear)
+    mode: block            # block | rls (as above)
+    memory_ms: 1000.0      # forgetting time constant
+    block: 256             # targets per refit
+    blend: 1.0             # CACAO gain
+    prior_samples: 4096    # weight of the offline coefficients (forgotten); .inf freezes
+    anchor: 0.0            # persistent pull to the offline coefficients
+    max_order: 32          # lags per axis adapted (the rest stay offline): cost ~ (1 + 2 max_order)^2 per sample
+
+supervisor:                # supervised (control/supervisor.py): traditional PID in shadow vs one learned controller
+  learned: feedforward_adaptive   # the learned candidate (must be in `controllers` too)
+  window_ms: 50.0          # sliding window of the residual power comparison
+  ratio: 1.2               # hysteresis: switch only when the other's power x ratio < the active one's
+  dwell_ms: 100.0          # minimum time between two switches of one axis
+  blend_ms: 10.0           # bumpless transfer: the command crossfades over this time

@@ -194,3 +194,30 @@ def test_generate_refuses_line_on_training_segment():
         generate_segment(p, 1, train_segment=2)
     with pytest.raises(ConfigError, match="out of range"):
         generate_segment(p, 4)
+
+
+def test_variants_line_onset_modes_and_units():
+    """Twin variants: a line that starts mid-minute, shifted modes, other units and an offset."""
+    base = dict(seed=7, n_segments=3, duration_s=2.0, novel_line_hz=41.0, novel_line_segments=[2])
+    p0 = SyntheticParams.from_config(base)
+    late = SyntheticParams.from_config({**base, "novel_line_onset_s": 1.0})
+    a, b = generate_segment(p0, 2), generate_segment(late, 2)
+    n1 = int(1.0 / p0.ts_s)
+    none = generate_segment(SyntheticParams.from_config({**base, "novel_line_segments": []}), 2)
+    np.testing.assert_allclose(b.xy[:, :n1], none.xy[:, :n1], atol=1e-12)  # no line before the onset
+    np.testing.assert_allclose(b.xy[:, n1 + 500:], a.xy[:, n1 + 500:], atol=1e-12)  # the full line after the rise
+    assert np.std(a.xy[:, :n1] - none.xy[:, :n1]) > 0.1 * np.std(none.xy[:, :n1])
+    px = SyntheticParams.from_config({**base, "scale": 0.5, "offset": [320.0, 240.0], "units": "px"})
+    c = generate_segment(px, 1)
+    np.testing.assert_allclose(c.xy, 0.5 * generate_segment(p0, 1).xy + np.array([[320.0], [240.0]]))
+    assert c.units == "px"
+    shifted = SyntheticParams.from_config({**base, "duration_s": 20.0, "mode_scale": 1.3})
+    from scipy.signal import welch
+
+    f, p = welch(generate_segment(shifted, 0).xy[0], fs=1 / shifted.ts_s, nperseg=8192)
+    band = (f > 12) & (f < 20)  # 12.9 Hz x 1.3 = 16.8 Hz, the strongest x mode
+    assert abs(f[band][np.argmax(p[band])] - 12.9 * 1.3) < 0.5
+    with pytest.raises(ConfigError, match="novel_line_onset_s"):
+        SyntheticParams.from_config({**base, "novel_line_onset_s": 5.0})
+    with pytest.raises(ConfigError, match="mode_scale"):
+        SyntheticParams.from_config({**base, "mode_scale": 10.0})

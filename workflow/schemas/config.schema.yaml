@@ -12,6 +12,17 @@ properties:
       name: {type: ["string", "null"], pattern: "^[A-Za-z0-9_.-]+$", default: null}
       path: {type: ["string", "null"], default: null}
       train_segment: {type: integer, minimum: 0, default: 0}
+      columns:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          time: {type: ["string", "integer", "null"], minimum: 0, default: null}
+          x: {type: ["string", "integer", "null"], minimum: 0, default: null}
+          y: {type: ["string", "integer", "null"], minimum: 0, default: null}
+      time_unit: {type: string, enum: [auto, s, ms, us, ns, datetime], default: auto}
+      time_format: {type: ["string", "null"], minLength: 1, default: null}
+      decimal: {type: string, enum: [auto, ".", ","], default: auto}
       rodare:
         type: object
         additionalProperties: false
@@ -32,6 +43,11 @@ properties:
           ts_ms: {type: number, exclusiveMinimum: 0, default: 0.244}
           novel_line_hz: {type: number, exclusiveMinimum: 0, default: 67.7}
           novel_line_segments: {type: array, items: {type: integer, minimum: 0}, default: [27, 28, 29, 64, 65, 93]}
+          novel_line_onset_s: {type: ["number", "null"], minimum: 0, default: null}
+          mode_scale: {type: number, exclusiveMinimum: 0, default: 1.0}
+          scale: {type: number, exclusiveMinimum: 0, default: 1.0}
+          offset: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [0.0, 0.0]}
+          units: {type: string, minLength: 1, default: um}
   model:
     type: object
     additionalProperties: false
@@ -229,3 +245,44 @@ properties:
           n_draws: {type: integer, minimum: 1, default: 8}
           seed: {type: integer, minimum: 0, default: 0}
           sensitivity_pct: {type: array, items: {type: number}, default: [-20, -10, -5, 5, 10, 20]}
+  adaptive:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      feedforward:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          enabled: {type: boolean, default: true}
+          mode: {type: string, enum: [block, rls], default: block}
+          memory_ms: {type: number, exclusiveMinimum: 0, default: 1000.0}
+          block: {type: integer, minimum: 1, default: 256}
+          blend: {type: number, exclusiveMinimum: 0, maximum: 1, default: 1.0}
+          prior_samples: {type: number, minimum: 0, default: 4096}
+          anchor: {type: number, minimum: 0, default: 0.0}
+          intercept: {type: boolean, default: true}
+      linear:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          enabled: {type: boolean, default: true}
+          mode: {type: string, enum: [block, rls], default: block}
+          memory_ms: {type: number, exclusiveMinimum: 0, default: 1000.0}
+          block: {type: integer, minimum: 1, default: 256}
+          blend: {type: number, exclusiveMinimum: 0, maximum: 1, default: 1.0}
+          prior_samples: {type: number, minimum: 0, default: 4096}
+          anchor: {type: number, minimum: 0, default: 0.0}
+          max_order: {type: integer, minimum: 1, default: 32}
+  supervisor:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      learned: {type: string, pattern: "^[a-z][a-z0-9_]*$", default: feedforward_adaptive}
+      window_ms: {type: number, exclusiveMinimum: 0, default: 50.0}
+      ratio: {type: number, minimum: 1, default: 1.2}
+      dwell_ms: {type: number, minimum: 0, default: 100.0}
+      blend_ms: {type: number, minimum: 0, default: 10.0}

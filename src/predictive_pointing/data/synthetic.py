@@ -145,6 +145,11 @@ class SyntheticParams:
     ts_ms: float = 0.244              # sample period of the PHELIX MAS
     novel_line_hz: float = 67.7       # the "gantry" line absent from training
     novel_line_segments: list[int] = field(default_factory=lambda: [27, 28, 29, 64, 65, 93])
+    novel_line_onset_s: float | None = None   # None: the whole minute; else the line starts this far into it
+    mode_scale: float = 1.0           # variants: every structural mode's frequency times this
+    scale: float = 1.0                # variants: output units per micrometre (e.g. px/um)
+    offset: tuple[float, float] = (0.0, 0.0)   # variants: constant beam position added (output units)
+    units: str = "um"                 # unit label of the output
 
     @classmethod
     def from_config(cls, d: dict | None, train_segment: int = 0) -> "SyntheticParams":
@@ -158,9 +163,18 @@ class SyntheticParams:
         for key in ("seed", "n_segments"):
             if key in d:
                 kw[key] = _as_int(d[key], key)
-        for key in ("duration_s", "ts_ms", "novel_line_hz"):
+        for key in ("duration_s", "ts_ms", "novel_line_hz", "mode_scale", "scale"):
             if key in d:
                 kw[key] = _as_float(d[key], key)
+        if d.get("novel_line_onset_s") is not None:
+            kw["novel_line_onset_s"] = _as_float(d["novel_line_onset_s"], "novel_line_onset_s")
+        if "offset" in d:
+            off = d["offset"]
+            if not isinstance(off, (list, tuple)) or len(off) != 2:
+                raise ConfigError(f"data.synthetic.offset: expected [x, y], got {off!r}")
+            kw["offset"] = (_as_float(off[0], "offset"), _as_float(off[1], "offset"))
+        if "units" in d:
+            kw["units"] = str(d["units"])
         if "novel_line_segments" in d:
             segs = d["novel_line_segments"] or []
             if not isinstance(segs, (list, tuple)):
@@ -191,6 +205,15 @@ class SyntheticParams:
             raise ConfigError(
                 f"data.synthetic.novel_line_hz: expected in (0, {nyquist:.1f}) Hz, got {self.novel_line_hz}"
             )
+        if self.novel_line_onset_s is not None and not 0 <= self.novel_line_onset_s < self.duration_s:
+            raise ConfigError(
+                f"data.synthetic.novel_line_onset_s: expected in [0, {self.duration_s}) s, got {self.novel_line_onset_s}"
+            )
+        top = max(m.f_hz for m in MODES) * self.mode_scale
+        if not 0 < self.mode_scale or top >= nyquist:
+            raise ConfigError(f"data.synthetic.mode_scale: expected > 0 with every mode below {nyquist:.1f} Hz, got {self.mode_scale}")
+        if not self.scale > 0:
+            raise ConfigError(f"data.synthetic.scale: expected > 0, got {self.scale}")
         if not 0 <= train_segment < self.n_segments:
             raise ConfigError(f"data.train_segment: expected in [0, {self.n_segments - 1}], got {train_segment}")
         for s in self.novel_line_segments:
@@ -281,7 +304,7 @@ def modes_xy(params: SyntheticParams, number: int, hours: float) -> np.ndarray:
     rng = _rng(params, number, _MODES)
     out = np.zeros((2, n))
     for mode in MODES:
-        a = resonator(mode.f_hz, mode.zeta, ts)
+        a = resonator(mode.f_hz * params.mode_scale, mode.zeta, ts)
         k = day_factor(mode, hours)
         rows = 1 if mode.shared else 2
         y = ar2_stationary(a, rng.standard_normal((rows, n)), rng)
@@ -308,7 +331,21 @@ def novel_line_xy(params: SyntheticParams, number: int, other_rms: np.ndarray) -
     w = ar2_stationary(a, rng.standard_normal((1, params.n_samples)), rng)[0]
     w /= np.std(w)
     ratio = np.array([rng.uniform(*NOVEL_LINE.ratio_x), rng.uniform(*NOVEL_LINE.ratio_y)])
-    return (ratio * other_rms)[:, None] * w[None, :]
+    line = (ratio * other_rms)[:, None] * w[None, :]
+    if params.novel_line_onset_s is not None:
+        line *= onset_envelope(params.n_samples, params.ts_s, params.novel_line_onset_s)[None, :]
+    return line
+
+
+#: rise time (s) of a line that starts mid-minute (raised cosine: a gantry accelerating)
+ONSET_RISE_S = 0.05
+
+
+def onset_envelope(n: int, ts: float, onset_s: float) -> np.ndarray:
+    """0 before ``onset_s``, a raised-cosine rise over :data:`ONSET_RISE_S`, then 1."""
+    t = np.arange(n) * ts - onset_s
+    ramp = np.clip(t / ONSET_RISE_S, 0.0, 1.0)
+    return 0.5 - 0.5 * np.cos(np.pi * ramp)
 
 
 def outliers_xy(params: SyntheticParams, number: int, axis_rms: np.ndarray) -> np.ndarray:
@@ -350,6 +387,7 @@ def generate_segment(params: SyntheticParams, number: int, train_segment: int = 
     bumps = outliers_xy(params, number, other_rms)
     if number != train_segment:
         xy += bumps
+    xy = params.scale * xy + np.asarray(params.offset, dtype=float)[:, None]
     return Segment(
         segment_id=f"seg{number:03d}",
         xy=xy,
@@ -358,7 +396,7 @@ def generate_segment(params: SyntheticParams, number: int, train_segment: int = 
         role="train" if number == train_segment else "test",
         source="synthetic",
         provenance=f"{GENERATOR} v{GENERATOR_VERSION} (synthetic PHELIX twin), seed={params.seed}, segment={number}",
-        units="um",
+        units=params.units,
         novel_line_hz=float(params.novel_line_hz) if flagged else float("nan"),
         extra={"outliers": bool(bumps.any()) and number != train_segment},
     )
