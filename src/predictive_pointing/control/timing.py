@@ -142,10 +142,9 @@ class TimingModel:
 
     @classmethod
     def from_dict(cls, d: dict) -> "TimingModel":
-        return cls(
-            ts=d["ts"],
-            delay_ms=d.get("delay_ms", 0.6),
-            model_latency_ms=d.get("model_latency_ms", 0.3),
-            horizon=d.get("horizon", 5),
-            lead=d.get("lead", 0),
-        )
+        """From :meth:`to_dict`'s output (e.g. ``pid.json``'s ``timing``); every field is required."""
+        missing = [k for k in ("ts", "delay_ms", "model_latency_ms", "horizon", "lead") if k not in d]
+        if missing:
+            raise ConfigError(f"timing: lacks {', '.join(missing)} (written by an older tune stage? rerun it)")
+        return cls(ts=d["ts"], delay_ms=d["delay_ms"], model_latency_ms=d["model_latency_ms"],
+                   horizon=d["horizon"], lead=d["lead"])

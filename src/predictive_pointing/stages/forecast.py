@@ -42,7 +42,7 @@ def run(args) -> int:
 
 def predictor_names(cfg: dict) -> list[str]:
     """The config's predictors, in order, with ``oracle`` appended once."""
-    names = list(dict.fromkeys(cfg.get("predictors", ["persistence", "linear", "patchmlp"])))
+    names = list(dict.fromkeys(cfg["predictors"]))
     return names if "oracle" in names else names + ["oracle"]
 
 
@@ -67,16 +67,17 @@ def main(
     if (validation_table is None) == (segment is None or out is None):
         raise ConfigError("forecast: give either --segment and --out, or --validation-table")
     names = predictor_names(cfg)
-    section = cfg.get("model", {})
+    cfg = config_mod.load_config(cfg)
+    section = cfg["model"]
     if "patchmlp" in names:
         import torch
 
-        torch.set_num_threads(int(threads or section.get("threads", 2)))
+        torch.set_num_threads(int(threads or section["threads"]))
     frame = read_index(index)
     forecasters = {n: load_forecaster(n, cfg, models_dir, method=method, device=section["device"]) for n in names}
     if validation_table is not None:
         seg = train_segment(frame)
-        table = make_table(seg.xy, seg.ts, forecasters, float(section.get("val_fraction", 0.2)))
+        table = make_table(seg.xy, seg.ts, forecasters, float(section["val_fraction"]))
         write_csv(validation_table, table)
         log.info("validation table of %d predictors -> %s", len(table), validation_table)
         return Path(validation_table)
