@@ -9,7 +9,7 @@ data:
   columns:                 # local/rodare: which columns hold time, x and y, where detection cannot tell
     time: null             #   a header/field/variable/dataset name, or a 0-based position for files without a header; null: detect
     x: null                #   (detected: t, time, timestamp, zeit, "Time [s]" ...; x, x_pos, "X centroid [px]" ...)
-    y: null
+    y: null                #   as x, for the vertical axis
   time_unit: auto          # auto (a unit in the name, "Time [ms]", else seconds; date-time text is parsed) | s | ms | us | ns | datetime
   time_format: null        # strftime format of date-time text that is not ISO 8601 or dd.mm.yyyy hh:mm:ss.f, e.g. "%m/%d/%Y %H:%M:%S.%f"
   decimal: auto            # auto (a decimal comma, 0,183, is recognised unless "," separates the columns) | "." | ","

@@ -247,3 +247,188 @@ def test_ragged_rows_name_the_line(tmp_path):
     path = tmp_path / "r.csv"
     path.write_text("# export\nt,x,y\n0,1,2\n0.000244,1,2,9\n")
     _bad(path, "same number of columns", "line 4", "expected 3 fields, saw 4")
+
+
+# ------------------------------------------------------------------ recordings as labs write them
+from datetime import datetime, timedelta, timezone  # noqa: E402
+
+from predictive_pointing.data.local import ReadOptions  # noqa: E402
+
+TS_LAB = 1 / 4096  # 244.140625 us: written to the microsecond, the spacings read 244 or 245 us
+START = datetime(2024, 5, 13, 10, 15, 0, 244)
+
+
+def _stamps(n, start=START, fmt="%Y-%m-%d %H:%M:%S.%f"):
+    return [(start + timedelta(microseconds=round(k * TS_LAB * 1e6))).strftime(fmt) for k in range(n)]
+
+
+def _lab(n=N):
+    k = np.arange(n)
+    return np.round(100 + 3 * np.sin(k * 0.31), 3), np.round(-20 + 2 * np.cos(k * 0.17), 3)
+
+
+def test_datetime_timestamps_give_ts_and_the_true_start(tmp_path):
+    x, y = _lab(3000)
+    rows = [f"{s},{a},{b}" for s, a, b in zip(_stamps(3000), x, y)]
+    path = tmp_path / "m1.csv"
+    path.write_text("timestamp,x,y\n" + "\n".join(rows) + "\n")
+    t, xy = load_file(path)
+    epoch = START.replace(tzinfo=timezone.utc).timestamp()
+    assert t[0] == pytest.approx(epoch, abs=1e-6)
+    assert infer_ts(t, path) == pytest.approx(TS_LAB, rel=1e-5)  # mean spacing: not quantised to 244 us
+    np.testing.assert_array_equal(xy, np.vstack([x, y]))
+    # no header at all, and the date-time as the first field: still data, not a header
+    path2 = tmp_path / "m2.csv"
+    path2.write_text("\n".join(rows[:100]) + "\n")
+    assert load_file(path2)[0][0] == pytest.approx(epoch, abs=1e-6)
+
+
+def test_datetime_variants(tmp_path):
+    x, y = _lab()
+    epoch = START.replace(tzinfo=timezone.utc).timestamp()
+    # whitespace-separated: the date and the time are two words, one timestamp
+    (tmp_path / "a.txt").write_text("time x y\n" + "\n".join(f"{s} {a} {b}" for s, a, b in zip(_stamps(N), x, y)))
+    # ISO 8601 with T and an offset: converted to UTC
+    iso = _stamps(N, START + timedelta(hours=2), "%Y-%m-%dT%H:%M:%S.%f+02:00")
+    (tmp_path / "b.csv").write_text("Time,X,Y\n" + "\n".join(f"{s},{a},{b}" for s, a, b in zip(iso, x, y)))
+    # German: dd.mm.yyyy, decimal commas, semicolons
+    de = [s.replace(".", ",") for s in _stamps(N, fmt="%d.%m.%Y %H:%M:%S.%f")]
+    de = [s[:10].replace(",", ".") + s[10:] for s in de]
+    (tmp_path / "c.csv").write_text("Zeit;X;Y\n" + "\n".join(
+        f"{s};{str(a).replace('.', ',')};{str(b).replace('.', ',')}" for s, a, b in zip(de, x, y)))
+    for name in ("a.txt", "b.csv", "c.csv"):
+        t, xy = load_file(tmp_path / name)
+        assert t[0] == pytest.approx(epoch, abs=1e-6), name
+        assert np.ptp(np.diff(t)) < 2e-6, name
+        np.testing.assert_array_equal(xy, np.vstack([x, y]), err_msg=name)
+
+
+def test_descriptive_and_german_headers_and_decimal_commas(tmp_path):
+    x, y = _lab()
+    t = np.arange(N) * TS
+    (tmp_path / "a.csv").write_text("Time [ms],X centroid [px],Y centroid [px],Intensity [a.u.]\n" + "\n".join(
+        f"{float(a) * 1e3!r},{b},{c},7" for a, b, c in zip(t, x, y)))
+    (tmp_path / "b.csv").write_text("Zeit [s];X;Y\n" + "\n".join(
+        f"{a:.7f};{b};{c}".replace(".", ",") for a, b, c in zip(t, x, y)))
+    (tmp_path / "c.txt").write_text("t (us)\tX-Position\tY-Position\tx width\n" + "\n".join(
+        f"{a * 1e6:.3f}\t{b}\t{c}\t1.5" for a, b, c in zip(t, x, y)))
+    (tmp_path / "d.csv").write_text("\n".join(f"{a:.7f};{b};{c}".replace(".", ",") for a, b, c in zip(t, x, y)))
+    for name in ("a.csv", "b.csv", "c.txt", "d.csv"):
+        tt, xy = load_file(tmp_path / name)
+        np.testing.assert_allclose(tt, t, rtol=0, atol=1e-9, err_msg=name)
+        np.testing.assert_array_equal(xy, np.vstack([x, y]), err_msg=name)
+
+
+def test_config_keys_name_what_detection_cannot_guess(tmp_path):
+    x, y = _lab()
+    t = np.arange(N) * TS
+    path = tmp_path / "a.csv"
+    path.write_text("Zeitpunkt (Takt);Strahl horizontal;Strahl vertikal\n" + "\n".join(
+        f"{round(a * 1e6)};{b};{c}" for a, b, c in zip(t, x, y)))
+    msg = _bad(path, "missing column(s) time, x, y", "data.columns.time", "data.columns.x")
+    assert "Strahl horizontal" in msg
+    opts = ReadOptions(columns={"time": "Zeitpunkt (Takt)", "x": "strahl horizontal", "y": "Strahl vertikal"},
+                       time_unit="us")
+    tt, xy = load_file(path, options=opts)
+    np.testing.assert_allclose(tt, np.round(t * 1e6) * 1e-6, atol=1e-12)
+    np.testing.assert_array_equal(xy, np.vstack([x, y]))
+    # a name that is not there
+    with pytest.raises(DataError, match=r"data\.columns\.x is 'X'.*names none"):
+        load_file(path, options=ReadOptions(columns={"time": 0, "x": "X", "y": 2}))
+    # header-less: positions; extra columns in front
+    path2 = tmp_path / "b.txt"
+    path2.write_text("\n".join(f"17 {b} {float(a)!r} {c}" for a, b, c in zip(t, x, y)))
+    tt, xy = load_file(path2, options=ReadOptions(columns={"time": 2, "x": 1, "y": 3}))
+    np.testing.assert_array_equal(tt, t)
+    np.testing.assert_array_equal(xy, np.vstack([x, y]))
+    with pytest.raises(DataError, match="no names; give the column's 0-based position"):
+        load_file(path2, options=ReadOptions(columns={"time": "t", "x": 1, "y": 3}))
+    # ambiguous: say which key settles it
+    path3 = tmp_path / "c.csv"
+    path3.write_text("t,x_left,x_right,y\n" + "\n".join(f"{float(a)!r},{b},{b},{c}" for a, b, c in zip(t, x, y)))
+    _bad(path3, "column x is ambiguous", "x_left", "set data.columns.x")
+
+
+def test_errors_say_which_key_to_set(tmp_path):
+    x, y = _lab(5)
+    # decimal commas with commas separating the columns cannot be read, but the hint is there for quoted ones
+    path = tmp_path / "a.csv"
+    path.write_text("t;x;y\n0.0;1.0;2.0\n0.000244;1,5;2.0\n0.000488;1.0;2.0\n")
+    _bad(path, "non-numeric value '1,5'", "line 3", "data.decimal")
+    path = tmp_path / "b.csv"
+    stamps = _stamps(5, fmt="%m/%d/%Y %H:%M:%S.%f")
+    path.write_text("time,x,y\n" + "\n".join(f"{s},{a},{b}" for s, a, b in zip(stamps, x, y)))
+    _bad(path, "non-numeric value", "'time'", "line 2", "data.time_format")
+    t, xy = load_file(path, options=ReadOptions(time_format="%m/%d/%Y %H:%M:%S.%f"))
+    assert t[0] == pytest.approx(START.replace(tzinfo=timezone.utc).timestamp(), abs=1e-6)
+    bad = stamps[:3] + ["13/45/2024 10:15:00.000900"] + stamps[4:]
+    path.write_text("time,x,y\n" + "\n".join(f"{s},{a},{b}" for s, a, b in zip(bad, x, y)))
+    _bad(path, "date-time '13/45/2024", "line 5", "data.time_format", options=ReadOptions(time_format="%m/%d/%Y %H:%M:%S.%f"))
+    with pytest.raises(DataError, match="data.decimal is ','"):
+        load_file(tmp_path / "b.csv", options=ReadOptions(decimal=","))
+    path = tmp_path / "c.csv"
+    path.write_text("t,x,y\n0,1,2\n1,1,2\n")
+    _bad(path, "data.time_unit is 'datetime'", options=ReadOptions(time_unit="datetime"))
+
+
+def test_matlab_files(tmp_path):
+    from scipy.io import savemat
+
+    x, y = _lab()
+    t = np.arange(N) * TS
+    savemat(tmp_path / "vars.mat", {"time_ms": (t * 1e3)[:, None], "x": x[:, None], "y": y[None, :], "gain": 3.0})
+    savemat(tmp_path / "struct.mat", {"rec": {"Zeit": t, "X": x, "Y": y}})
+    savemat(tmp_path / "matrix.mat", {"data": np.column_stack([t, x, y])})
+    savemat(tmp_path / "named.mat", {"tt": t, "horiz": x, "vert": y})
+    for name in ("vars.mat", "struct.mat", "matrix.mat"):
+        tt, xy = load_file(tmp_path / name)
+        np.testing.assert_allclose(tt, t, rtol=1e-12, atol=1e-15, err_msg=name)
+        np.testing.assert_array_equal(xy, np.vstack([x, y]), err_msg=name)
+    _bad(tmp_path / "named.mat", "missing column(s) time, x, y among variables", "data.columns.x")
+    tt, xy = load_file(tmp_path / "named.mat", options=ReadOptions(columns={"time": "tt", "x": "horiz", "y": "vert"}))
+    np.testing.assert_array_equal(xy, np.vstack([x, y]))
+    (tmp_path / "junk.mat").write_bytes(b"MATLAB 5.0 MAT-file, junk" + bytes(200))
+    _bad(tmp_path / "junk.mat", "MATLAB")
+
+
+def test_hdf5_files(tmp_path):
+    h5py = pytest.importorskip("h5py")
+    x, y = _lab()
+    t = np.arange(N) * TS
+    with h5py.File(tmp_path / "groups.h5", "w") as f:
+        g = f.create_group("beam")
+        g["time [s]"], g["x_pos"], g["y_pos"] = t, x, y
+        f["meta/intensity"] = np.ones(N)
+    table = np.zeros(N, dtype=[("Time", "f8"), ("X", "f8"), ("Y", "f8")])
+    table["Time"], table["X"], table["Y"] = t, x, y
+    with h5py.File(tmp_path / "table.hdf5", "w") as f:
+        f["run/table"] = table
+    with h5py.File(tmp_path / "matrix.h5", "w") as f:
+        f["data"] = np.vstack([t, x, y])
+    with h5py.File(tmp_path / "stamps.h5", "w") as f:
+        f["timestamp"] = np.array(_stamps(N), dtype="S")
+        f["x"], f["y"] = x, y
+    for name in ("groups.h5", "table.hdf5", "matrix.h5"):
+        tt, xy = load_file(tmp_path / name)
+        np.testing.assert_array_equal(tt, t, err_msg=name)
+        np.testing.assert_array_equal(xy, np.vstack([x, y]), err_msg=name)
+    tt, _ = load_file(tmp_path / "stamps.h5")
+    assert tt[0] == pytest.approx(START.replace(tzinfo=timezone.utc).timestamp(), abs=1e-6)
+    tt, xy = load_file(tmp_path / "groups.h5", options=ReadOptions(columns={"time": "beam/time [s]", "x": "x_pos", "y": "y_pos"}))
+    np.testing.assert_array_equal(xy, np.vstack([x, y]))
+    (tmp_path / "junk.h5").write_bytes(b"not hdf5" * 10)
+    _bad(tmp_path / "junk.h5", "not a readable HDF5 file")
+
+
+def test_load_folder_orders_datetime_recordings_by_their_start(tmp_path):
+    x, y = _lab(50)
+    for name, minutes in (("b.csv", 0), ("a.csv", 5), ("c.csv", 10)):
+        stamps = _stamps(50, START + timedelta(minutes=minutes))
+        (tmp_path / name).write_text("time,x,y\n" + "\n".join(f"{s},{a},{b}" for s, a, b in zip(stamps, x, y)))
+        os.utime(tmp_path / name, (1000.0 - minutes, 1000.0 - minutes))  # mtimes in the other order
+    segs = load_folder(tmp_path, min_samples=10)
+    assert [s.segment_id for s in segs] == ["b", "a", "c"]
+    assert [s.start_time for s in segs] == ["2024-05-13T10:15:00.000+00:00", "2024-05-13T10:20:00.000+00:00",
+                                            "2024-05-13T10:25:00.000+00:00"]
+    assert all(s.extra["start_from"] == "timestamps" for s in segs)
+    assert segs[0].ts == pytest.approx(TS_LAB, rel=1e-3)

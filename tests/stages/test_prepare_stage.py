@@ -48,3 +48,30 @@ def test_local_source_reads_folder_and_refuses_short_files(tmp_path):
     with pytest.raises((DataError, ConfigError)):
         prepare.main(_cfg(source="local", path=str(rec)), tmp_path / "out2", min_samples=5000)
     assert not (tmp_path / "out2" / "index.csv").exists()
+
+
+def test_local_source_reads_lab_files_with_the_configured_columns(tmp_path):
+    # German headers the detector does not know, decimal commas, date-time stamps: data.columns names them
+    from datetime import datetime, timedelta
+
+    rec = tmp_path / "rec"
+    rec.mkdir()
+    n, ts = 2100, 1 / 4096
+    for i, minutes in enumerate((10, 0)):  # file order and time order differ
+        start = datetime(2024, 5, 13, 10, 15) + timedelta(minutes=minutes)
+        lines = ["Datum Uhrzeit;Strahl horizontal [px];Strahl vertikal [px]"]
+        for k in range(n):
+            stamp = (start + timedelta(microseconds=round(k * ts * 1e6))).strftime("%d.%m.%Y %H:%M:%S,%f")
+            lines.append(f"{stamp};" + f"{100 + np.sin(k / 7 + i):.4f};{-3 + np.cos(k / 5):.4f}".replace(".", ","))
+        (rec / f"minute{i}.csv").write_text("\n".join(lines) + "\n")
+    data = dict(source="local", path=str(rec))
+    with pytest.raises(DataError, match="data.columns"):
+        prepare.main(_cfg(**data), tmp_path / "out0", min_samples=2005)
+    assert not (tmp_path / "out0" / "index.csv").exists() and not (tmp_path / "out0" / "segments").exists()
+    data["columns"] = {"time": "Datum Uhrzeit", "x": "Strahl horizontal [px]", "y": "Strahl vertikal [px]"}
+    index = read_index(prepare.main(_cfg(**data), tmp_path / "out", min_samples=2005))
+    assert list(index["segment_id"]) == ["minute1", "minute0"]
+    assert list(index["start_time"]) == ["2024-05-13T10:15:00.000+00:00", "2024-05-13T10:25:00.000+00:00"]
+    assert index["ts_s"].iloc[0] == pytest.approx(ts, rel=1e-5)
+    seg = read_segment(index.iloc[1]["path"], index.iloc[1])
+    assert seg.xy[0, 0] == pytest.approx(100 + np.sin(0 / 7 + 0), abs=1e-4)

@@ -1,7 +1,8 @@
 """Stage ``prepare``: turn any data source into the canonical segment folder.
 
 ``synthetic`` generates the PHELIX twin; ``local`` reads a folder of recordings;
-``rodare`` reads the files that ``fetch`` downloaded (same loader as ``local``). The
+``rodare`` reads the files that ``fetch`` downloaded (same loader as ``local``, with the
+columns, time unit and decimal separator of ``data.columns``/``time_unit``/``decimal``). The
 index is written last, so a folder without ``index.csv`` is never taken for finished.
 """
 
@@ -76,6 +77,7 @@ def main(cfg: dict, out: str | Path, raw: str | Path | None = None, jobs: int = 
         segments = local.load_folder(
             folder, train_segment=train, min_samples=min_samples, source=source,
             provenance_prefix=f"rodare record {data['rodare']['record']}: " if source == "rodare" else "",
+            options=local.ReadOptions.from_config(data),
         )
     else:  # the schema already refuses this
         raise ConfigError(f"data.source: unknown source {source!r}")
