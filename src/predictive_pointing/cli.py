@@ -15,7 +15,7 @@ import sys
 from .errors import PointingError
 
 #: subcommand modules, in pipeline order
-STAGES = ["fetch", "prepare", "summary", "train", "forecast", "tune", "simulate", "evaluate", "figures", "record", "bench"]
+STAGES = ["fetch", "prepare", "summary", "train", "forecast", "tune", "simulate", "evaluate", "figures", "record", "bench", "sweep"]
 
 
 def build_parser() -> argparse.ArgumentParser:
