@@ -14,9 +14,11 @@ N = 3000
 CONTROLLERS = ["traditional", "persistence", "patchmlp", "oracle", "feedforward"]
 
 
-def build_tiny_results(root: Path, n: int = N) -> tuple[Path, Path]:
+def build_tiny_results(root: Path, n: int = N, controllers=CONTROLLERS) -> tuple[Path, Path]:
     """A results folder with every file the figures and record stages read; returns
-    ``(results_dir, index_csv)``. Four segments: s0 train, s1-s3 test, s2 degraded."""
+    ``(results_dir, index_csv)``. Four segments: s0 train, s1-s3 test, s2 degraded.
+    ``controllers``: a subset of :data:`CONTROLLERS` (starting with ``traditional``)."""
+    CONTROLLERS = list(controllers)
     rng = np.random.default_rng(1)
     t = np.arange(n) * TS
     starts = ["2024-01-01T10:00:00", "2024-01-01T11:00:00", "2024-01-01T12:15:00", "2024-01-01T13:00:00"]
@@ -50,7 +52,7 @@ def build_tiny_results(root: Path, n: int = N) -> tuple[Path, Path]:
         h = int(sid[1])
         for c in CONTROLLERS:
             for axis in "xy":
-                g = 0.6 - 0.1 * CONTROLLERS.index(c) + (0.3 if (sid == "s2" and c == "patchmlp") else 0)
+                g = 0.6 - 0.1 * CONTROLLERS.index(c) + (0.3 if (sid == "s2" and c == CONTROLLERS[2 % len(CONTROLLERS)]) else 0)
                 seg_rows.append(dict(segment_id=sid, start_time=starts[h], hours=float(h), controller=c, axis=axis,
                                      rms=g, p2v=g, fwhm=g, rms_raw=1, p2v_raw=1, fwhm_raw=1,
                                      g_rms=g, g_p2v=g * 1.1, g_fwhm=g * 0.9))

@@ -132,11 +132,12 @@ def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
     t_step, y_step = step_response(f_hz, zeta, ts)
     paths += control_figs.plot_mirror_step(t_step, y_step, stem("mirror_step"), f_hz, zeta, synthetic)
 
-    paths += timeseries.plot_trajectories(ts, sim["raw"], res, stem("trajectories"), valid_from=v0,
+    paths += timeseries.plot_trajectories(ts, sim["raw"], res, stem("trajectories"), controllers=(BASELINE, predictive),
+                                          valid_from=v0,
                                           units=units, title=f"Beam-centre trajectories ({when})",
                                           synthetic=synthetic)
     paths += distribution.plot_distribution(sim["raw"], res, stem("distribution"), valid_from=v0,
-                                            units=units, synthetic=synthetic)
+                                            controllers=(BASELINE, predictive), units=units, synthetic=synthetic)
 
     valid = {k: v[:, v0:] for k, v in shown.items()}
     f, psds = spectra_figs.compute_psds(valid, ts, nperseg, fmax)
@@ -156,7 +157,8 @@ def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
     segments = _read_csv(results / "tables" / "segments.csv", "tables/segments.csv")
     fail_path = results / "diagnostics" / "failures.csv"
     fails = _read_csv(fail_path, "diagnostics/failures.csv")
-    paths += gains.plot_gains_over_time(segments, stem("gains_over_time"), fails, synthetic=synthetic)
+    paths += gains.plot_gains_over_time(segments, stem("gains_over_time"), fails, controllers=(BASELINE, predictive),
+                                        synthetic=synthetic)
 
     bad = degraded_ids(fails)
     by_id = index.set_index("segment_id")
