@@ -3,6 +3,12 @@
 The schema is ``workflow/schemas/config.schema.yaml`` (the one the Snakefile validates
 with); defaults are filled from it, so a partial config (e.g. one section passed by a
 rule as JSON) is completed exactly as Snakemake would complete it.
+
+Both the schema and the default config are read from the package's ``resources/``
+folder, never through the source tree, so a non-editable install (``pip install .``)
+works too: in the repository ``resources/*.yaml`` are symbolic links to
+``workflow/schemas/config.schema.yaml`` and ``config/{config,quick}.yaml`` (one file each,
+nothing to keep in step), and a wheel holds copies of them.
 """
 
 from __future__ import annotations
@@ -16,13 +22,20 @@ import yaml
 
 from .errors import ConfigError
 
+#: the source checkout's root; only meaningful for an editable install
 REPO_ROOT = Path(__file__).resolve().parents[2]
-SCHEMA_PATH = REPO_ROOT / "workflow" / "schemas" / "config.schema.yaml"
-DEFAULT_CONFIG = REPO_ROOT / "config" / "config.yaml"
+#: package data (see the module docstring)
+RESOURCES = Path(__file__).resolve().parent / "resources"
+SCHEMA_PATH = RESOURCES / "config.schema.yaml"
+DEFAULT_CONFIG = RESOURCES / "config.yaml"
 
 
 def load_schema() -> dict:
-    return yaml.safe_load(SCHEMA_PATH.read_text())
+    """The config schema (package data)."""
+    try:
+        return yaml.safe_load(SCHEMA_PATH.read_text())
+    except OSError as exc:
+        raise ConfigError(f"{SCHEMA_PATH}: config schema not readable ({exc.strerror}); reinstall the package") from None
 
 
 def load_config(source: str | os.PathLike | dict | None = None, validate: bool = True) -> dict:
@@ -92,7 +105,7 @@ def add_config_argument(parser) -> None:
     parser.add_argument(
         "--config",
         default=str(DEFAULT_CONFIG),
-        help="YAML/JSON config file, or an inline JSON object (default: config/config.yaml)",
+        help="YAML/JSON config file, or an inline JSON object (default: the packaged copy of config/config.yaml)",
     )
 
 
