@@ -59,3 +59,67 @@ def test_fft_amplitude_reads_the_sine_amplitude():
     assert f[k] == pytest.approx(f0)
     assert a[k] == pytest.approx(0.7, rel=1e-6)
     assert a[0] == pytest.approx(0.0, abs=1e-9)
+
+
+def _colored(n, seed):
+    """White noise + a random walk + a 31 Hz line: a variant, not the twin."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * TS
+    return 0.5 * rng.normal(size=n) + 0.01 * np.cumsum(rng.normal(size=n)) + 0.3 * np.sin(2 * np.pi * 31.0 * t) + 7.0
+
+
+def test_allan_deviation_matches_allantools():
+    import allantools
+
+    xy = np.vstack([_colored(50_000, 3), 2.0 * _colored(50_000, 4)])
+    taus, adev = spectra.allan_deviation(xy, TS)
+    for i in range(2):
+        ref_taus, ref, _, _ = allantools.oadev(xy[i], rate=1.0 / TS, data_type="freq", taus=taus)
+        np.testing.assert_allclose(ref_taus, taus)
+        np.testing.assert_allclose(adev[i], ref, rtol=1e-9)
+
+
+def test_allan_confidence_intervals_match_allantools():
+    import allantools
+
+    x = _colored(20_000, 5)
+    res = spectra.allan_deviation_ci(x, TS, taus=np.array([1, 8, 64, 512, 4096]) * TS)
+    assert res.adev.shape == res.lo.shape == res.hi.shape == res.edf.shape == (5,)
+    assert np.all(res.lo < res.adev) and np.all(res.adev < res.hi)
+    np.testing.assert_allclose(res.adev, spectra.allan_deviation(x, TS, taus=res.taus)[1])
+    compared = 0
+    for k, tau in enumerate(res.taus):
+        m = int(round(tau / TS))
+        if x.size // m < spectra.MIN_NOISE_ID_POINTS:
+            continue  # allantools cannot identify the noise there
+        alpha = allantools.autocorr_noise_id(x, m, data_type="freq", dmin=0, dmax=2)[0]
+        if not -2 <= alpha <= 2:  # no power law (the 31 Hz line): the widest interval instead
+            assert np.isnan(res.alpha[k])
+            assert res.edf[k] == pytest.approx(min(allantools.edf_greenhall(a, 2, m, x.size + 1, True, False)
+                                                   for a in (-2, -1, 0, 1)))
+            continue
+        assert res.alpha[k] == alpha
+        lo, hi = allantools.confidence_interval_noiseID(x, res.adev[k], m, dev_type="oadev", data_type="freq")
+        # allantools passes the frequency samples' count as Greenhall's N (phase points, one more)
+        assert res.lo[k] == pytest.approx(lo, rel=1e-3) and res.hi[k] == pytest.approx(hi, rel=1e-3)
+        compared += 1
+    assert compared >= 2
+    assert np.isnan(res.alpha[-1]) and res.edf[-1] <= res.edf[-2]  # 4 averages: widest interval
+    # a wider confidence level gives a wider interval
+    wide = spectra.allan_deviation_ci(x, TS, taus=res.taus, ci=0.95)
+    assert np.all(wide.lo < res.lo) and np.all(wide.hi > res.hi)
+
+
+def test_allan_confidence_interval_covers_the_truth_at_its_level():
+    # white noise of std s: the true Allan deviation is s / sqrt(m); the 1-sigma interval
+    # must contain it in about 68 % of realisations
+    s, n, m = 2.0, 3000, 10
+    hits, alphas = 0, set()
+    rng = np.random.default_rng(6)
+    trials = 300
+    for _ in range(trials):
+        res = spectra.allan_deviation_ci(rng.normal(0.0, s, size=n), TS, taus=np.array([m]) * TS)
+        hits += bool(res.lo[0] <= s / np.sqrt(m) <= res.hi[0])
+        alphas.add(float(res.alpha[0]))
+    assert 0.60 <= hits / trials <= 0.76, hits / trials
+    assert 0.0 in alphas  # white frequency noise identified as alpha = 0

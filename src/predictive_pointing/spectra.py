@@ -6,6 +6,8 @@ the sample period ``ts`` in seconds (taken from the data, never assumed).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .errors import DataError
@@ -58,7 +60,9 @@ def allan_deviation(x, ts: float, taus=None):
     white noise of standard deviation ``s`` it equals ``s / sqrt(m)`` (slope -1/2).
     ``taus`` (seconds) default to about 40 log-spaced values from ``ts`` to a quarter of
     the record; each is rounded to a whole number of samples (duplicates dropped) and
-    the returned ``taus`` are the ones used. Returns ``(taus, adev)``.
+    the returned ``taus`` are the ones used. Returns ``(taus, adev)``; with confidence
+    intervals: :func:`allan_deviation_ci`. Checked against ``allantools.oadev``
+    (``data_type="freq"``) in the tests.
     """
     x = _series(x)
     n = x.shape[-1]
@@ -77,6 +81,81 @@ def allan_deviation(x, ts: float, taus=None):
         d = phase[..., 2 * mk:] - 2.0 * phase[..., mk:-mk] + phase[..., : -2 * mk]
         adev[..., k] = np.sqrt(np.mean(d * d, axis=-1) / (2.0 * (mk * ts) ** 2))
     return m * ts, adev
+
+
+#: the 1-sigma confidence level (68.27 %), allantools' and Stable32's default
+ONE_SIGMA = 0.6826894921370859
+#: fewest ``tau``-averages for which the noise type is identified (allantools needs 30)
+MIN_NOISE_ID_POINTS = 30
+
+
+@dataclass(frozen=True)
+class AllanDeviation:
+    """Overlapping Allan deviation with its confidence interval (see :func:`allan_deviation_ci`).
+
+    ``taus`` (m,) in seconds; ``adev``, ``lo``, ``hi``, ``edf`` and ``alpha`` have the
+    input's leading shape plus (m,): ``lo <= adev <= hi`` is the ``ci`` confidence interval,
+    ``edf`` the equivalent degrees of freedom behind it, ``alpha`` the power-law noise
+    exponent used (``S_y(f) ~ f**alpha``; NaN where it could not be identified, too few
+    averages or no power law, and the widest interval over alpha = -2..2 was taken). For a figure's error bars:
+    ``yerr = [adev - lo, hi - adev]``.
+    """
+
+    taus: np.ndarray
+    adev: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    edf: np.ndarray
+    alpha: np.ndarray
+    ci: float
+
+
+def allan_deviation_ci(x, ts: float, taus=None, ci: float = ONE_SIGMA) -> AllanDeviation:
+    """:func:`allan_deviation` with confidence intervals, as allantools / Stable32 make them.
+
+    Per ``tau``: the noise type by lag-1 autocorrelation of the ``tau``-averages
+    (``allantools.autocorr_noise_id``, Riley & Greenhall 2004), Greenhall's equivalent
+    degrees of freedom of the overlapping estimator (``allantools.edf_greenhall``) and the
+    chi-squared interval (``allantools.confidence_interval``, NIST SP 1065 eq. 45). Where
+    fewer than :data:`MIN_NOISE_ID_POINTS` averages fit, or the identification gives no
+    power law (alpha outside -2..2, as a strong line at that tau does), the smallest EDF
+    over alpha = -2..2 is used (the widest interval). The intervals assume power-law
+    noise; near a resonance of the beamline they are a guide.
+    """
+    import allantools
+
+    x = _series(x)
+    taus_used, adev = allan_deviation(x, ts, taus)
+    rows = x.reshape(-1, x.shape[-1])
+    flat = adev.reshape(rows.shape[0], -1)
+    n = x.shape[-1]
+    lo, hi, edf, alpha = (np.empty_like(flat) for _ in range(4))
+    for r, row in enumerate(rows):
+        for k, tau in enumerate(taus_used):
+            m = int(round(tau / ts))
+            a = np.nan
+            if n // m >= MIN_NOISE_ID_POINTS:
+                a = int(allantools.autocorr_noise_id(row, m, data_type="freq", dmin=0, dmax=2)[0])
+                a = a if -2 <= a <= 2 else np.nan  # not power-law noise (a line): no type to assume
+            edfs = [_edf(allantools, al, m, n + 1) for al in ((a,) if np.isfinite(a) else (-2, -1, 0, 1, 2))]
+            edfs = [v for v in edfs if v is not None]
+            if not edfs:  # pragma: no cover - every alpha has a case for m >= 1
+                raise DataError(f"allan_deviation_ci: no equivalent degrees of freedom for tau = {tau:g} s")
+            e = min(edfs)
+            lo[r, k], hi[r, k] = allantools.confidence_interval(flat[r, k], e, ci)
+            edf[r, k], alpha[r, k] = e, a
+    shape = adev.shape
+    return AllanDeviation(taus=taus_used, adev=adev, lo=lo.reshape(shape), hi=hi.reshape(shape),
+                          edf=edf.reshape(shape), alpha=alpha.reshape(shape), ci=float(ci))
+
+
+def _edf(allantools, alpha: int, m: int, n_phase: int) -> float | None:
+    """Greenhall's EDF of the overlapping ADEV; ``None`` where allantools has no formula
+    (white PM with fewer than three averages)."""
+    try:
+        return float(allantools.edf_greenhall(alpha=alpha, d=2, m=m, N=n_phase, overlapping=True, modified=False))
+    except NotImplementedError:
+        return None
 
 
 def fft_amplitude(x, ts: float, fmax: float | None = None):
