@@ -4,7 +4,8 @@ from tiny_results import CFG, build_tiny_results, check_images
 
 
 def test_make_figures_writes_every_figure(tmp_path):
-    from predictive_pointing.figures.make_all import FIGURES, make_figures, showcase_id
+    from predictive_pointing.figures.make_all import FIGURES, make_figures
+    from predictive_pointing.results import showcase_id
     from predictive_pointing.data.segments import read_index
 
     results, index = build_tiny_results(tmp_path / "res")

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import DataError
+from ..results import degraded_ids, load_simulation, novel_peaks, read_table, showcase_id
 
 log = logging.getLogger(__name__)
 
@@ -20,73 +21,6 @@ FIGURES = (
     "prediction_error", "predictor_comparison",
 )
 BASELINE = "traditional"
-
-
-def load_simulation(path: str | os.PathLike) -> dict:
-    """One ``simulate/<id>.npz`` as a dict: raw, ts, valid_from, controllers and per
-    controller ``residual``/``mirror``/``ref`` dicts (float64)."""
-    path = Path(path)
-    if not path.is_file():
-        raise DataError(f"{path}: simulation result not found (run the simulate stage first)")
-    with np.load(path, allow_pickle=False) as z:
-        keys = set(z.files)
-        if "raw" not in keys:
-            raise DataError(f"{path}: lacks array 'raw'")
-        names = [str(c) for c in z["controllers"]] if "controllers" in keys else sorted(
-            k[len("residual_"):] for k in keys if k.startswith("residual_"))
-        out = {
-            "raw": z["raw"].astype(np.float64),
-            "ts": float(z["ts"]) if "ts" in keys else float("nan"),
-            "valid_from": int(z["valid_from"]) if "valid_from" in keys else 0,
-            "controllers": names,
-        }
-        for part in ("residual", "mirror", "ref"):
-            out[part] = {c: z[f"{part}_{c}"].astype(np.float64) for c in names if f"{part}_{c}" in keys}
-        # the simulate stage stores residuals only; the mirror position is raw - residual
-        for c, r in out["residual"].items():
-            out["mirror"].setdefault(c, out["raw"] - r)
-    return out
-
-
-def showcase_id(index: pd.DataFrame, after_min: float) -> str:
-    """The test segment whose start is closest to ``after_min`` minutes after training."""
-    start = pd.to_datetime(index["start_time"], utc=True, errors="coerce")
-    t0 = start[index["role"] == "train"].iloc[0]
-    test = index["role"] == "test"
-    if not test.any():
-        raise DataError("index: no test segment to show")
-    gap = ((start[test] - t0).dt.total_seconds() / 60.0 - after_min).abs()
-    if gap.isna().all():
-        return str(index.loc[test, "segment_id"].iloc[0])
-    return str(index.loc[gap.idxmin(), "segment_id"])
-
-
-def degraded_ids(failures: pd.DataFrame | None) -> list[str]:
-    """Segment ids that ``failures.csv`` marks degraded (all three metrics)."""
-    if failures is None or failures.empty or "degraded" not in failures:
-        return []
-    mask = failures["degraded"].astype(str).str.strip().str.lower().isin(["true", "1", "1.0"])
-    return [str(s) for s in failures.loc[mask, "segment_id"]]
-
-
-def novel_peaks(failures: pd.DataFrame | None, ids: list[str]) -> list[float]:
-    """The novel-peak frequencies listed for ``ids`` (rounded to 0.1 Hz, most common first)."""
-    if failures is None or "novel_peaks_hz" not in failures:
-        return []
-    vals = []
-    for s in failures.loc[failures["segment_id"].astype(str).isin(ids), "novel_peaks_hz"].dropna():
-        for tok in str(s).replace(";", " ").replace(",", " ").split():
-            try:
-                vals.append(round(float(tok), 1))
-            except ValueError:
-                continue
-    return list(pd.Series(vals, dtype=float).value_counts().index[:3]) if vals else []
-
-
-def _read_csv(path: Path, what: str) -> pd.DataFrame:
-    if not path.is_file():
-        raise DataError(f"{path}: {what} not found (run the evaluate stage first)")
-    return pd.read_csv(path, dtype={"segment_id": str})
 
 
 def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
@@ -154,9 +88,9 @@ def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
     paths += spectra_figs.plot_cumulative_rms(f, crms, stem("cumulative_rms"), fmax=fmax, units=units,
                                               synthetic=synthetic)
 
-    segments = _read_csv(results / "tables" / "segments.csv", "tables/segments.csv")
+    segments = read_table(results / "tables" / "segments.csv", "tables/segments.csv")
     fail_path = results / "diagnostics" / "failures.csv"
-    fails = _read_csv(fail_path, "diagnostics/failures.csv")
+    fails = read_table(fail_path, "diagnostics/failures.csv")
     paths += gains.plot_gains_over_time(segments, stem("gains_over_time"), fails, controllers=(BASELINE, predictive),
                                         synthetic=synthetic)
 
@@ -204,6 +138,6 @@ def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
                                                     delay_ms=float(ctl["delay_ms"]), name=forecaster,
                                                     synthetic=synthetic)
 
-    red = _read_csv(results / "tables" / "reductions.csv", "tables/reductions.csv")
+    red = read_table(results / "tables" / "reductions.csv", "tables/reductions.csv")
     paths += comparison.plot_predictor_comparison(red, stem("predictor_comparison"), synthetic=synthetic)
     return paths
