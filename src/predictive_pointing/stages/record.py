@@ -37,7 +37,7 @@ def run(args) -> int:
 def select_segments(spec: list[str], index, failures, showcase_after_min: float) -> dict[str, str]:
     """``{segment_id: reason}`` for the config's ``record.segments`` entries, in order."""
     from ..errors import ConfigError
-    from ..figures.make_all import degraded_ids, showcase_id
+    from ..results import degraded_ids, showcase_id
 
     ids = set(index["segment_id"].astype(str))
     chosen: dict[str, str] = {}
@@ -64,7 +64,7 @@ def main(cfg: dict, results_dir: str | Path, index: str | Path, out_dir: str | P
     from .. import recording
     from ..data.segments import read_index
     from ..errors import DataError
-    from ..figures.make_all import load_simulation
+    from ..results import load_simulation
     from ..io import write_json
 
     results, out = Path(results_dir), Path(out_dir)
