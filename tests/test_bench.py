@@ -31,6 +31,15 @@ def test_quick_bench_writes_json_and_markdown(tmp_path):
     if "skipped" not in t:
         assert {"windows_per_s", "paper_epoch_s", "paper_50_epochs_s"} <= set(t["plain"])
         assert "speedup" in t
+    tt = data["time_to_quality"]
+    assert tt["epochs"] == 2 and tt["linear"]["val_mse"] > 0
+    assert tt["targets"] == {"linear": tt["linear"]["val_mse"], "plain_best": tt["plain"]["best_val_mse"]}
+    for trainer in ("plain", "fast"):
+        r = tt[trainer]
+        assert len(r["points"]) == 3 and {"linear", "plain_best"} <= set(r["time_to"])
+    # the plain trainer reaches its own best by definition, at the epoch where it had it
+    assert tt["plain"]["time_to"]["plain_best"]["epoch"] <= tt["plain"]["best_epoch"]
+    assert "time to quality" in (tmp_path / "bench.md").read_text()
     c = data["controller"]
     if "skipped" not in c:
         assert {"transfer_function_s", "per_sample_loop_s", "speedup"} <= set(c)
@@ -38,6 +47,16 @@ def test_quick_bench_writes_json_and_markdown(tmp_path):
     assert md.startswith("# Benchmark") and "| section | quantity | plain | fast | ratio |" in md
     assert "streaming" in md and "batch inference" in md
     assert res["streaming"]["latency_p99_ms"] == s["latency_p99_ms"]
+
+
+def test_first_reach_known_answers():
+    points = [(1.0, 5.0), (2.0, 3.0), (3.5, 1.0)]
+    assert bench._first_reach(points, 3.0) == {"seconds": 2.0, "epoch": 1}
+    assert bench._first_reach(points, 6.0) == {"seconds": 1.0, "epoch": 0}
+    assert bench._first_reach(points, 0.5) == {"seconds": None, "epoch": None}
+    p = {"time_to": {"linear": {"seconds": 4.0}}}
+    assert bench._ratio_t(p, {"time_to": {"linear": {"seconds": 2.0}}}, "linear") == 2.0
+    assert bench._ratio_t(p, {"time_to": {"linear": {"seconds": None}}}, "linear") is None
 
 
 def test_stage_cli_help_and_quick_run(tmp_path, capsys):

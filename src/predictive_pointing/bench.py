@@ -7,7 +7,11 @@ Sections (each reports both ways and their ratio; medians over ``repeats`` runs)
   :func:`fast_infer.predict_windows_fast` (FFT overlap-save).
 * ``training``: windows per second of the plain and the fast trainer
   (:func:`train.train_patchmlp`, one epoch on a shortened series; the epoch time includes
-  the validation pass), extrapolated to a paper epoch (~196,700 windows) and 50 epochs.
+  the validation pass), extrapolated to a paper epoch (~196,700 windows) and 50 epochs;
+  and the headline, time to quality (:func:`bench_time_to_quality`): both trainers with
+  the pipeline's model settings on the full training minute, ``model.threads`` threads,
+  wall time until the validation MSE first reaches the linear predictor's and the plain
+  trainer's best.
 * ``streaming``: one thread, >= 100,000 samples: latency (time in ``push``) and compute per
   sample (``push + background``) of :class:`streaming.StreamingPredictor`, against the
   plain per-sample ``512 x 4000`` matrix-vector product (numpy and torch).
@@ -81,6 +85,12 @@ def _median(xs) -> float:
 
 def _ratio(slow: float, fast: float) -> float | None:
     return float(slow / fast) if fast and fast > 0 else None
+
+
+def _ratio_t(plain: dict, fast: dict, target: str) -> float | None:
+    """plain / fast time to ``target``; None where either never reached it."""
+    a, b = plain["time_to"][target]["seconds"], fast["time_to"][target]["seconds"]
+    return None if a is None or b is None else _ratio(a, b)
 
 
 def _series(n: int, seed: int = 0) -> np.ndarray:
@@ -167,6 +177,69 @@ def bench_training(mcfg, ts: float, n: int, repeats: int, threads: int) -> dict:
             "paper_50_epochs_s": PAPER_EPOCHS * PAPER_EPOCH_WINDOWS / _median(wps),
         }
     out["speedup"] = _ratio(out["fast"]["windows_per_s"], out["plain"]["windows_per_s"])
+    return out
+
+
+def _first_reach(points: list[tuple[float, float]], target: float) -> dict:
+    """First (seconds, epoch) at which the validation MSE is <= ``target``; None where never."""
+    for epoch, (t, v) in enumerate(points):
+        if v <= target:
+            return {"seconds": float(t), "epoch": epoch}
+    return {"seconds": None, "epoch": None}
+
+
+def bench_time_to_quality(cfg: dict, mcfg, threads: int, seconds: float = 60.0, seed: int = 4034) -> dict:
+    """Wall time until the validation MSE first reaches a target, plain and fast trainer side by side.
+
+    Data: the first ``seconds`` of the synthetic twin's training segment (60: the paper's
+    full minute). Both trainers run ``mcfg`` (the pipeline's init, epochs and schedule)
+    with ``threads`` torch threads. Targets: the linear predictor's validation MSE (fitted
+    here with the config's ``linear`` orders and ridge, same split) and the plain trainer's
+    best. Time counts from the trainer's start (scaling, the warm start's LS fit, the
+    epoch-0 validation) to the end of the first validation pass at or below the target;
+    epoch 0 is the initial weights.
+    """
+    from .data.synthetic import SyntheticParams, generate_segment
+    from .forecast.linear import LinearForecaster
+    from .model.patch_mlp import PatchMLPConfig
+    from .model.train import train_patchmlp
+
+    seg = generate_segment(SyntheticParams(seed=seed), 0)
+    n = min(seg.n_samples, int(round(seconds / seg.ts)))
+    xy = seg.xy[:, :n]
+    lin_cfg = cfg.get("linear") or {}
+    t0 = time.perf_counter()
+    lin = LinearForecaster(mcfg.horizon, orders=lin_cfg.get("orders", (8, 16, 32, 64, 128, 256)),
+                           ridge=float(lin_cfg.get("ridge", 1e-6)), window=mcfg.window,
+                           val_fraction=mcfg.val_fraction).fit(xy)
+    out: dict = {
+        "seconds": n * seg.ts, "n_samples": int(n), "threads": int(threads), "epochs": int(mcfg.epochs),
+        "init": mcfg.init, "lr": mcfg.finetune_lr if mcfg.init == "linear" else mcfg.lr,
+        "lr_schedule": mcfg.lr_schedule, "chunk": mcfg.chunk, "batch_size": mcfg.batch_size,
+        "linear": {"val_mse": float(lin.val_mse.min()), "order": int(lin.order), "fit_s": time.perf_counter() - t0},
+        "load_average_start": list(os.getloadavg()),
+    }
+    for trainer in ("plain", "fast"):
+        c = PatchMLPConfig.from_dict({**mcfg.to_dict(), "trainer": trainer})
+        h = train_patchmlp(xy, seg.ts, c, threads=threads, device="cpu", progress=False).history
+        points = [(h["init_elapsed_s"], h["init_val_loss"]), *zip(h["elapsed_s"], h["val_loss"])]
+        out[trainer] = {
+            "init_val_mse": h["init_val_loss"],
+            "best_val_mse": h["best_val_loss"],
+            "best_epoch": h["best_epoch"],
+            "total_s": h["total_seconds"],
+            "val_mse_per_epoch": h["val_loss"],
+            "elapsed_s_per_epoch": h["elapsed_s"],
+            "init_elapsed_s": h["init_elapsed_s"],
+            "points": points,
+        }
+        log.info("bench: time to quality, %s trainer: best val %.4e (linear %.4e) at epoch %d, %.0f s", trainer,
+                 h["best_val_loss"], out["linear"]["val_mse"], h["best_epoch"], h["total_seconds"])
+    targets = {"linear": out["linear"]["val_mse"], "plain_best": out["plain"]["best_val_mse"]}
+    out["targets"] = targets
+    for trainer in ("plain", "fast"):
+        out[trainer]["time_to"] = {k: _first_reach(out[trainer]["points"], v) for k, v in targets.items()}
+    out["load_average_end"] = list(os.getloadavg())
     return out
 
 
@@ -407,6 +480,28 @@ def to_markdown(res: dict) -> str:
             f"| training | s for {PAPER_EPOCHS} epochs (extrapolated) | {_fmt(p['paper_50_epochs_s'])} | "
             f"{_fmt(f['paper_50_epochs_s'])} | |",
         ]
+    tt = res.get("time_to_quality")
+    if tt:
+        p, f = tt["plain"], tt["fast"]
+        what = (f"time to quality ({tt['seconds']:.0f} s of data, {tt['epochs']} epochs, init {tt['init']}, "
+                f"lr {tt['lr']:g}, {tt['threads']} threads)")
+
+        def _s(x):
+            return _fmt(x["seconds"], " s") + (f" (epoch {x['epoch']})" if x["epoch"] is not None else " (never)")
+
+        lines += [
+            f"| {what} | s to the linear predictor's validation MSE ({_fmt(tt['targets']['linear'])}) | "
+            f"{_s(p['time_to']['linear'])} | {_s(f['time_to']['linear'])} | "
+            f"{_fmt(_ratio_t(p, f, 'linear'), 'x')} |",
+            f"| {what} | s to the plain trainer's best validation MSE ({_fmt(tt['targets']['plain_best'])}) | "
+            f"{_s(p['time_to']['plain_best'])} | {_s(f['time_to']['plain_best'])} | "
+            f"{_fmt(_ratio_t(p, f, 'plain_best'), 'x')} |",
+            f"| {what} | validation MSE at epoch 0 / best (epoch) | {_fmt(p['init_val_mse'])} / "
+            f"{_fmt(p['best_val_mse'])} ({p['best_epoch']}) | {_fmt(f['init_val_mse'])} / {_fmt(f['best_val_mse'])} "
+            f"({f['best_epoch']}) | |",
+            f"| {what} | wall time of all epochs, s | {_fmt(p['total_s'])} | {_fmt(f['total_s'])} | "
+            f"{_fmt(_ratio(p['total_s'], f['total_s']), 'x')} |",
+        ]
     tq = res.get("training_quality")
     if tq:
         p, f = tq["plain"], tq["fast"]
@@ -507,6 +602,10 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
     if "training" in want:
         log.info("bench: training throughput on %d samples", n_train)
         res["training"] = bench_training(mcfg, ts, n_train, min(repeats, 3), threads)
+        train_threads = int((cfg.get("model") or {}).get("threads", 2))
+        ttq_cfg = mcfg if not quick else type(mcfg).from_dict({**mcfg.to_dict(), "epochs": 2})
+        log.info("bench: time to quality of both trainers, %d epochs, %d threads", ttq_cfg.epochs, train_threads)
+        res["time_to_quality"] = bench_time_to_quality(cfg, ttq_cfg, train_threads, 2.0 if quick else 60.0)
     torch.set_num_threads(threads)
     if "streaming" in want:
         log.info("bench: streaming, %d steps", steps)

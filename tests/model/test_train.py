@@ -108,3 +108,81 @@ def test_bad_input():
         train_patchmlp(np.full((2, 1400), np.nan), 1.0, cfg, threads=1, progress=False)
     with pytest.raises(DataError):
         train_patchmlp(np.zeros((3, 1400)), 1.0, cfg, threads=1, progress=False)
+
+
+WARM = dict(TINY, init="linear", init_orders=(4, 8, 16), init_ridge=1e-6)
+
+
+def test_linear_warm_start_equals_the_linear_forecaster():
+    """Known answer: at step 0 the Patch-MLP's forecast is the LS linear predictor's (to ~1e-5 scaled)."""
+    from predictive_pointing.forecast.linear import LinearForecaster
+    from predictive_pointing.model.infer import predict_windows_plain
+    from predictive_pointing.model.train import linear_warm_start
+    from predictive_pointing.model.patch_mlp import MinMaxScaler
+
+    xy = _series()
+    cfg = PatchMLPConfig(**WARM)
+    torch.manual_seed(0)
+    m = PatchMLP(cfg)
+    warm = linear_warm_start(m, xy, cfg)
+    lin = LinearForecaster(cfg.horizon, orders=cfg.init_orders, ridge=cfg.init_ridge, window=cfg.window,
+                           val_fraction=cfg.val_fraction).fit(xy)
+    assert warm["order"] == lin.order and warm["val_mse"] == pytest.approx(float(lin.val_mse.min()))
+    scaler = MinMaxScaler.fit(xy)
+    z = scaler.transform(xy)
+    got = predict_windows_plain(m, z.astype(np.float32))  # (2, n - N + 1): window j -> sample j + N - 1 + h
+    want = scaler.transform(lin.predict(xy))  # (2, n), NaN before the linear warm-up
+    off = cfg.window - 1 + cfg.horizon
+    np.testing.assert_allclose(got[:, : xy.shape[1] - off], want[:, off:], rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("trainer", ["plain", "fast"])
+def test_warm_start_is_never_worse_than_linear(trainer):
+    """The returned (best-validation) weights are never worse than the warm start, which is linear's MSE."""
+    xy = _series()
+    good = train_patchmlp(xy, 2.44e-4, PatchMLPConfig(**WARM, trainer=trainer, finetune_lr=1e-4), threads=1,
+                          progress=False).history
+    lin_val = good["linear_warm_start"]["val_mse"]
+    assert good["init"] == "linear" and good["lr"] == 1e-4
+    assert good["init_val_loss"] == pytest.approx(lin_val, rel=1e-4)  # fails if the warm start is broken
+    assert good["best_val_loss"] <= good["init_val_loss"]
+    assert good["best_val_loss"] == min([good["init_val_loss"], *good["val_loss"]])
+    # an absurd fine-tuning LR wrecks training: the best weights stay the warm start's (epoch 0)
+    cfg = PatchMLPConfig(**WARM, trainer=trainer, finetune_lr=1.0, lr_schedule="constant")
+    res = train_patchmlp(xy, 2.44e-4, cfg, threads=1, progress=False)
+    h = res.history
+    assert min(h["val_loss"]) > h["init_val_loss"] and h["best_epoch"] == 0
+    ws = window_split(xy.shape[1], cfg)
+    series = torch.from_numpy(res.scaler.transform(xy).astype(np.float32))
+    assert evaluate_fast(res.model, series, ws.split, ws.n_val) == pytest.approx(lin_val, rel=1e-4)
+
+
+def test_random_init_uses_lr_and_reports_epoch_zero():
+    h = train_patchmlp(_series(), 2.44e-4, PatchMLPConfig(**TINY, lr=2e-3), threads=1, progress=False).history
+    assert h["init"] == "random" and h["lr"] == 2e-3 and h["linear_warm_start"] is None
+    assert h["init_val_loss"] > h["best_val_loss"]  # random weights are far off; training improves on them
+    assert len(h["elapsed_s"]) == 3 and all(np.diff(h["elapsed_s"]) > 0) and h["elapsed_s"][0] > h["init_elapsed_s"]
+
+
+def test_epoch_losses_logged_at_info(caplog):
+    import logging
+
+    with caplog.at_level(logging.INFO, logger="predictive_pointing.model.train"):
+        train_patchmlp(_series(), 2.44e-4, PatchMLPConfig(**WARM), threads=1, progress=False)
+    lines = [r.getMessage() for r in caplog.records if r.levelno == logging.INFO]
+    assert any("linear warm start" in s for s in lines)
+    epochs = [s for s in lines if s.startswith("patchmlp epoch")]
+    assert len(epochs) == 3 and "epoch 3/3" in epochs[-1] and "train MSE" in epochs[0] and "validation MSE" in epochs[0]
+
+
+def test_init_from_a_trained_model_continues_from_its_weights():
+    """init=(model, scaler): epoch 0 is that model on this data with its scaler; lr is cfg.lr."""
+    xy = _series()
+    first = train_patchmlp(xy, 2.44e-4, PatchMLPConfig(**WARM), threads=1, progress=False)
+    other = _series(seed=1)
+    cfg = PatchMLPConfig(**{**WARM, "lr": 3e-5, "epochs": 1})
+    h = train_patchmlp(other, 2.44e-4, cfg, threads=1, progress=False, init=(first.model, first.scaler)).history
+    ws = window_split(other.shape[1], cfg)
+    series = torch.from_numpy(first.scaler.transform(other).astype(np.float32))
+    assert h["init"] == "given" and h["lr"] == 3e-5 and h["linear_warm_start"] is None
+    assert h["init_val_loss"] == pytest.approx(evaluate_fast(first.model, series, ws.split, ws.n_val), rel=1e-6)

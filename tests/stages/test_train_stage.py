@@ -40,6 +40,20 @@ def test_train_all(tmp_path):
     assert LinearForecaster.load(models / "linear.npz").order in (4, 8)
 
 
+def test_train_linear_warm_start_not_worse_than_linear(tmp_path):
+    """init linear: the saved Patch-MLP's validation MSE is at most the warm start's, which is linear's."""
+    index = make_dataset(tmp_path / "data")
+    models = tmp_path / "models"
+    cfg = {**CFG, "model": {**CFG["model"], "init": "linear", "init_orders": [4, 8], "finetune_lr": 1e-5}}
+    train_stage.main(cfg, index, models, model="all", threads=1, progress=False)
+    hist = json.loads((models / "patchmlp_history.json").read_text())
+    lin = json.loads((models / "linear_history.json").read_text())
+    assert hist["init"] == "linear" and hist["linear_warm_start"]["order"] == lin["order"]
+    assert hist["init_val_loss"] == pytest.approx(min(lin["val_mse"]), rel=1e-4)
+    _, _, meta = load_checkpoint(models / "patchmlp.pt")
+    assert meta["init"] == "linear" and meta["best_val_loss"] <= meta["init_val_loss"]
+
+
 @pytest.mark.skipif(not config_mod.SCHEMA_PATH.is_file(), reason="config schema not written yet")
 def test_cli_inline_json(tmp_path):
     from predictive_pointing.cli import main as cli_main

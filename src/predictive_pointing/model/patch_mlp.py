@@ -31,8 +31,12 @@ class PatchMLPConfig:
     channels: int = 2  # x and y
     epochs: int = 50
     batch_size: int = 256
-    lr: float = 1e-3  # Adam learning rate
+    lr: float = 1e-3  # Adam learning rate from a random init (the paper's)
     lr_schedule: str = "cosine"  # "constant" or "cosine" (per-step cosine decay to 0 over all epochs)
+    init: str = "random"  # "random" (PyTorch default, the paper) or "linear" (warm start, see init_linear_forecast)
+    init_orders: tuple[int, ...] = (8, 16, 32, 64, 128, 256)  # init linear: LS orders, best on validation
+    init_ridge: float = 1e-6  # init linear: relative ridge of the LS fit (as linear.ridge)
+    finetune_lr: float = 1e-5  # Adam learning rate after the linear warm start
     val_fraction: float = 0.2  # last 20 % of the training minute validates
     seed: int = 0
     trainer: str = "fast"  # "fast" (FFT chunks) or "plain" (reference)
@@ -40,6 +44,7 @@ class PatchMLPConfig:
 
     def __post_init__(self):
         self.hidden = tuple(int(h) for h in self.hidden)
+        self.init_orders = tuple(int(p) for p in self.init_orders)
         if self.window <= 0 or self.patch <= 0 or self.window % self.patch:
             raise ConfigError(
                 f"model.window ({self.window}) must be a positive multiple of model.patch ({self.patch})"
@@ -50,6 +55,10 @@ class PatchMLPConfig:
             raise ConfigError(f"model.val_fraction must be in (0, 1), got {self.val_fraction}")
         if self.lr_schedule not in ("constant", "cosine"):
             raise ConfigError(f"model.lr_schedule must be 'constant' or 'cosine', got {self.lr_schedule!r}")
+        if self.init not in ("random", "linear"):
+            raise ConfigError(f"model.init must be 'random' or 'linear', got {self.init!r}")
+        if not self.lr > 0 or not self.finetune_lr > 0:
+            raise ConfigError(f"model.lr and model.finetune_lr must be > 0, got {self.lr} and {self.finetune_lr}")
         if self.trainer not in ("fast", "plain"):
             raise ConfigError(f"model.trainer must be 'fast' or 'plain', got {self.trainer!r}")
 
@@ -60,6 +69,7 @@ class PatchMLPConfig:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["hidden"] = list(self.hidden)
+        d["init_orders"] = list(self.init_orders)
         return d
 
     @classmethod
@@ -105,6 +115,77 @@ class PatchMLP(nn.Module):
 
     def n_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters())
+
+
+def init_linear_forecast(model: PatchMLP, taps: np.ndarray, bias: np.ndarray) -> None:
+    """Set the weights so that the model computes a given linear forecast exactly.
+
+    After this call ``model(x)[:, o] == sum_{c,n} taps[o, c, n] * x[:, c, n] + bias[o]`` (up
+    to float rounding), for any input. Why: the front end (embedding + first Linear) is a
+    linear FIR bank, so the paper's architecture contains every linear predictor on its
+    window; starting from the least-squares one, training can only be judged against it.
+
+    How: hidden units ``2o`` and ``2o+1`` of every layer carry ``+f_o`` and ``-f_o``
+    (``ReLU(f) - ReLU(-f) = f`` through both ReLU layers), the output layer subtracts them.
+    The embedding's first ``r`` rows become an orthonormal basis (at the default init's
+    row norm) of the patches of ``taps`` (``r`` = their rank, at most ``d_model``); the
+    other rows and every other unit keep their random init, and every weight from a
+    non-carrier unit into a carrier or an output is zero, so they do not change the output
+    now but learn from the first step on.
+
+    Parameters
+    ----------
+    taps : array (C, C, N): output axis, input axis, window position (N-1 = the last sample)
+    bias : array (C,)
+    """
+    cfg = model.cfg
+    c, p, m, d = cfg.channels, cfg.patch, cfg.n_patches, cfg.d_model
+    taps = np.asarray(taps, dtype=np.float64)
+    bias = np.asarray(bias, dtype=np.float64).reshape(-1)
+    if taps.shape != (c, c, cfg.window) or bias.shape != (c,):
+        raise ValueError(f"linear forecast needs taps {(c, c, cfg.window)} and bias ({c},), got {taps.shape}, {bias.shape}")
+    if min(cfg.hidden) < 2 * c:
+        raise ConfigError(f"model.init linear needs every hidden width >= {2 * c}, got {list(cfg.hidden)}")
+    # (C_out, M, C*P): patch i of output o's filter, laid out like PatchMLP.patches (x part then y part)
+    t = taps.reshape(c, c, m, p).transpose(0, 2, 1, 3).reshape(c, m, c * p)
+    flat = t.reshape(c * m, c * p)
+    _, sv, vt = np.linalg.svd(flat, full_matrices=False)
+    rank = int(np.sum(sv > sv[0] * 1e-10)) if sv.size and sv[0] > 0 else 0
+    if rank > d:
+        raise ConfigError(
+            f"model.init linear: the linear filter's patches span {rank} dimensions but d_model is {d}; "
+            "use a lower init order or a wider embedding"
+        )
+    with torch.no_grad():
+        emb_w = model.embed.weight.detach().double().clone()  # (d, C*P)
+        emb_b = model.embed.bias.detach().double()
+        row_norm = float(emb_w.norm(dim=1).mean())
+        basis = torch.from_numpy(vt[:rank].copy())  # (r, C*P), orthonormal rows
+        emb_w[:rank] = basis * row_norm
+        coords = torch.from_numpy(t) @ basis.T / row_norm  # (C_out, M, r)
+        first = model.mlp[0]
+        w1 = first.weight.detach().double().clone().reshape(-1, m, d)  # (H1, M, d)
+        b1 = first.bias.detach().double().clone()
+        for o in range(c):
+            for u, sign in ((2 * o, 1.0), (2 * o + 1, -1.0)):
+                w1[u] = 0.0
+                w1[u, :, :rank] = sign * coords[o]
+                b1[u] = sign * bias[o] - w1[u].sum(dim=0) @ emb_b
+        model.embed.weight.copy_(emb_w)
+        first.weight.copy_(w1.reshape(first.weight.shape))
+        first.bias.copy_(b1)
+        linears = [layer for layer in model.mlp if isinstance(layer, nn.Linear)]
+        for layer in linears[1:-1]:  # hidden -> hidden: pass +f and -f through ReLU unchanged
+            layer.weight[: 2 * c] = 0.0
+            layer.bias[: 2 * c] = 0.0
+            for o in range(c):
+                layer.weight[2 * o, 2 * o], layer.weight[2 * o, 2 * o + 1] = 1.0, -1.0
+                layer.weight[2 * o + 1, 2 * o], layer.weight[2 * o + 1, 2 * o + 1] = -1.0, 1.0
+        out = linears[-1]
+        out.weight.zero_()
+        out.bias.zero_()
+        for o in range(c):
+            out.weight[o, 2 * o], out.weight[o, 2 * o + 1] = 1.0, -1.0
 
 
 class MinMaxScaler:

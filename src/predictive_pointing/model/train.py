@@ -17,7 +17,19 @@ Trainers (same model, parameters, loss = MSE averaged over windows and both axes
   steps as the plain trainer, which is what limits its progress per epoch (taking the
   chunk's windows from several random places instead made no measurable difference).
 
-Validation loss is always computed with the exact FFT path (no_grad, blocked).
+Initialisation (``init``): ``random`` is PyTorch's default (the paper), trained with
+``lr``. ``linear`` warm-starts from the least-squares linear predictor on the same scaled
+training windows (:class:`forecast.linear.LinearForecaster`, orders ``init_orders``, the
+best on validation, ridge ``init_ridge``), set exactly into the paper's architecture by
+:func:`patch_mlp.init_linear_forecast`, then fine-tunes with ``finetune_lr``. Why: from a
+random init the min-max-scaled windows (a common offset of ~0.5 on 4000 inputs) make the
+first layer badly conditioned, and 50 epochs stay well above the linear predictor's
+validation MSE (docs/measurements/training_quality/).
+
+The validation loss is evaluated before the first step (epoch 0) and after every epoch;
+the returned weights are the best of these, so with ``init: linear`` they are never worse
+on validation than the linear warm start. Validation loss is always computed with the
+exact FFT path (no_grad, blocked).
 """
 
 from __future__ import annotations
@@ -34,7 +46,7 @@ import torch.nn.functional as F
 
 from ..errors import ConfigError, DataError
 from . import fir
-from .patch_mlp import MinMaxScaler, PatchMLP, PatchMLPConfig
+from .patch_mlp import MinMaxScaler, PatchMLP, PatchMLPConfig, init_linear_forecast
 
 log = logging.getLogger(__name__)
 
@@ -165,6 +177,25 @@ def _fast_chunks(rng: np.random.Generator, n_train: int, chunk: int) -> list[tup
     return [chunks[i] for i in rng.permutation(len(chunks))]
 
 
+def linear_warm_start(model: PatchMLP, train_xy: np.ndarray, cfg: PatchMLPConfig) -> dict:
+    """Fit the LS linear predictor on the training windows and set it into ``model`` exactly.
+
+    Returns facts for the history: chosen order, its validation MSE (float64), seconds.
+    """
+    from ..forecast.linear import LinearForecaster
+
+    t0 = time.perf_counter()
+    lin = LinearForecaster(cfg.horizon, orders=cfg.init_orders, ridge=cfg.init_ridge, window=cfg.window,
+                           val_fraction=cfg.val_fraction).fit(train_xy)
+    p, c, n = lin.order, cfg.channels, cfg.window
+    taps = np.zeros((c, c, n))  # (out axis, in axis, window position)
+    lags = lin.coef[1:].reshape(p, c, c)  # (lag, in axis, out axis): row 1 + 2l + ci
+    taps[:, :, n - p:] = lags[::-1].transpose(2, 1, 0)  # lag l sits at window position N-1-l
+    init_linear_forecast(model, taps, lin.coef[0])
+    return {"order": int(p), "orders": list(lin.orders), "ridge": lin.ridge, "val_mse": float(lin.val_mse.min()),
+            "val_mse_per_order": lin.val_mse.tolist(), "seconds": time.perf_counter() - t0}
+
+
 def train_patchmlp(
     train_xy: np.ndarray,
     ts: float,
@@ -174,8 +205,14 @@ def train_patchmlp(
     device: str = "cpu",
     progress: bool = True,
     provenance: dict | None = None,
+    init: tuple[PatchMLP, MinMaxScaler] | None = None,
 ) -> TrainResult:
-    """Train a Patch-MLP on the training segment ``(2, n)``; return the best-validation model."""
+    """Train a Patch-MLP on the training segment ``(2, n)``; return the best-validation model.
+
+    ``init=(model, scaler)`` continues from a trained model (a copy of its weights, its
+    scaler, learning rate ``cfg.lr``) instead of ``cfg.init``: fine-tuning on new data.
+    ``best_epoch`` is 0 when no epoch beat the initial weights (e.g. the warm start).
+    """
     from tqdm.auto import tqdm
 
     t_start = time.perf_counter()
@@ -187,13 +224,23 @@ def train_patchmlp(
     ws = window_split(xy.shape[1], cfg)
     torch.set_num_threads(int(threads))
     dev = resolve_device(device)
-    scaler = MinMaxScaler.fit(xy)
+    scaler = MinMaxScaler.fit(xy) if init is None else init[1]
     series = torch.from_numpy(scaler.transform(xy).astype(np.float32)).to(dev)  # (C, n)
 
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    model = PatchMLP(cfg).to(dev)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    model = PatchMLP(cfg)
+    warm = None
+    if init is not None:
+        model.load_state_dict(init[0].state_dict())
+        init_kind, lr = "given", cfg.lr
+    elif cfg.init == "linear":
+        warm = linear_warm_start(model, xy, cfg)
+        init_kind, lr = "linear", cfg.finetune_lr
+    else:
+        init_kind, lr = "random", cfg.lr
+    model = model.to(dev)
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
     steps_per_epoch = (
         -(-ws.n_train // cfg.batch_size) if cfg.trainer == "plain" else len(_fast_chunks(np.random.default_rng(0), ws.n_train, cfg.chunk))
     )
@@ -202,14 +249,27 @@ def train_patchmlp(
         if cfg.lr_schedule == "cosine" else None
     )
 
+    init_val = evaluate_fast(model, series, ws.split, ws.n_val)
     history: dict = {
         "trainer": cfg.trainer,
+        "init": init_kind,
+        "lr": lr,
+        "linear_warm_start": warm,
+        "init_val_loss": init_val,
+        "init_elapsed_s": time.perf_counter() - t_start,
         "epoch": [],
         "train_loss": [],
         "val_loss": [],
         "epoch_seconds": [],
+        "elapsed_s": [],
     }
-    best_val, best_epoch, best_state = float("inf"), -1, None
+    if warm is not None:
+        log.info("patchmlp: linear warm start (order %d, LS validation MSE %.4e, %.1f s): model validation MSE %.4e",
+                 warm["order"], warm["val_mse"], warm["seconds"], init_val)
+    else:
+        log.info("patchmlp: %s init: validation MSE %.4e", init_kind, init_val)
+    best_val, best_epoch = init_val, 0
+    best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
     bar = tqdm(range(cfg.epochs), desc=f"train patchmlp ({cfg.trainer})", disable=not progress, unit="epoch")
     for epoch in bar:
         t0 = time.perf_counter()
@@ -245,18 +305,20 @@ def train_patchmlp(
         history["train_loss"].append(train_loss)
         history["val_loss"].append(val_loss)
         history["epoch_seconds"].append(dt)
+        history["elapsed_s"].append(time.perf_counter() - t_start)
         if val_loss < best_val:
             best_val, best_epoch = val_loss, epoch + 1
             best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
         bar.set_postfix(epoch=epoch + 1, train=f"{train_loss:.3e}", val=f"{val_loss:.3e}")
-        log.debug("epoch %d: train %.4e val %.4e (%.1f s)", epoch + 1, train_loss, val_loss, dt)
-    if best_state is not None:
-        model.load_state_dict(best_state)
+        log.info("patchmlp epoch %d/%d: train MSE %.4e, validation MSE %.4e%s, %.1f s (%.0f s in all)",
+                 epoch + 1, cfg.epochs, train_loss, val_loss, " (best)" if best_epoch == epoch + 1 else "", dt,
+                 history["elapsed_s"][-1])
+    model.load_state_dict(best_state)
     model.eval()
     history.update(
         total_seconds=time.perf_counter() - t_start,
         best_epoch=best_epoch,
-        best_val_loss=best_val if best_epoch > 0 else None,
+        best_val_loss=best_val,
         threads=int(threads),
         device=str(dev),
         torch_version=torch.__version__,

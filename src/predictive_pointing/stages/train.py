@@ -115,11 +115,11 @@ def _train_patchmlp(mcfg, device, threads, seg, models_dir: Path, provenance: di
     path = models_dir / "patchmlp.pt"
     save_checkpoint(path, res.model, res.scaler, seg.ts, extra={
         "best_epoch": h["best_epoch"], "best_val_loss": h["best_val_loss"], "provenance": provenance,
-        "git_revision": h["git_revision"],
+        "git_revision": h["git_revision"], "init": h["init"], "init_val_loss": h["init_val_loss"],
     })
     hpath = models_dir / "patchmlp_history.json"
     write_json(hpath, h)
     figs = plot_loss_curve(h, models_dir / "loss_curve", synthetic=seg.source == "synthetic")
-    log.info("patchmlp: best epoch %d, validation MSE %.4e, %.1f s -> %s",
-             h["best_epoch"], h["best_val_loss"], h["total_seconds"], path)
+    log.info("patchmlp: best epoch %d (0: the %s init), validation MSE %.4e (init %.4e), %.1f s -> %s",
+             h["best_epoch"], h["init"], h["best_val_loss"], h["init_val_loss"], h["total_seconds"], path)
     return [path, hpath, *figs]
