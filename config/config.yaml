@@ -169,7 +169,6 @@ adaptive:                  # online adaptation (control/adaptive.py): exponentia
 supervisor:                # supervised (control/supervisor.py): traditional PID in shadow vs one learned controller
   learned: feedforward_adaptive   # the learned candidate (must be in `controllers` too)
   window_ms: 50.0          # sliding window of the residual power comparison
-    objective: residual    # residual (of the PID loop it feeds: d - T f, filtered-x) | forecast (forecast error, as offline)
   ratio: 1.2               # hysteresis: switch only when the other's power x ratio < the active one's
   dwell_ms: 100.0          # minimum time between two switches of one axis
   blend_ms: 10.0           # bumpless transfer: the command crossfades over this time

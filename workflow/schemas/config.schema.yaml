@@ -284,6 +284,5 @@ properties:
       learned: {type: string, pattern: "^[a-z][a-z0-9_]*$", default: feedforward_adaptive}
       window_ms: {type: number, exclusiveMinimum: 0, default: 50.0}
       ratio: {type: number, minimum: 1, default: 1.2}
-          objective: {type: string, enum: [residual, forecast], default: residual}
       dwell_ms: {type: number, minimum: 0, default: 100.0}
       blend_ms: {type: number, minimum: 0, default: 10.0}
