@@ -22,6 +22,7 @@ include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/rerun.smk"
 include: "workflow/rules/bench.smk"
+include: "workflow/rules/sweep.smk"
 
 
 rule all:

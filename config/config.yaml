@@ -165,6 +165,7 @@ adaptive:                  # online adaptation (control/adaptive.py): exponentia
     prior_samples: 4096    # weight of the offline coefficients (forgotten); .inf freezes
     anchor: 0.0            # persistent pull to the offline coefficients
     max_order: 32          # lags per axis adapted (the rest stay offline): cost ~ (1 + 2 max_order)^2 per sample
+    objective: residual    # residual (of the PID loop it feeds: d - T f, filtered-x) | forecast (forecast error, as offline)
 
 supervisor:                # supervised (control/supervisor.py): traditional PID in shadow vs one learned controller
   learned: feedforward_adaptive   # the learned candidate (must be in `controllers` too)

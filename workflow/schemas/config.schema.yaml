@@ -276,6 +276,7 @@ properties:
           prior_samples: {type: number, minimum: 0, default: 4096}
           anchor: {type: number, minimum: 0, default: 0.0}
           max_order: {type: integer, minimum: 1, default: 32}
+          objective: {type: string, enum: [residual, forecast], default: residual}
   supervisor:
     type: object
     additionalProperties: false

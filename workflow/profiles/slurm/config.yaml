@@ -1,0 +1,42 @@
+# SLURM profile: snakemake --workflow-profile workflow/profiles/slurm sweep
+# (needs the plugin: pip install -e '.[cluster]'; see README "Running on a cluster").
+# Given as --workflow-profile it replaces workflow/profiles/default; every key here is a
+# snakemake command-line option without its dashes.
+executor: slurm
+jobs: 100                        # SLURM jobs queued or running at once
+latency-wait: 60                 # seconds to wait for outputs on a shared file system
+retries: 1                       # resubmit a failed job once (node trouble)
+rerun-incomplete: true
+max-status-checks-per-second: 1
+
+# Resources of a rule that names none; mem_mb is per job, runtime in minutes.
+default-resources:
+  mem_mb: 2000
+  runtime: 30
+  cpus_per_task: 1
+  # slurm_partition: "<your partition>"
+  # slurm_account: "<your account>"
+
+# Per-rule resources (the rules carry the same in their resources: block; these win).
+# GPU: the training rules ask for gpu=1 themselves when model.device is cuda.
+set-resources:
+  prepare:          {mem_mb: 4000, runtime: 30, cpus_per_task: 2}
+  fetch:            {mem_mb: 1000, runtime: 60, cpus_per_task: 1}
+  train_patchmlp:   {mem_mb: 8000, runtime: 240, cpus_per_task: 2}
+  sweep_train_patchmlp: {mem_mb: 8000, runtime: 240, cpus_per_task: 2}
+  train_linear:     {mem_mb: 4000, runtime: 30, cpus_per_task: 1}
+  sweep_train_linear: {mem_mb: 4000, runtime: 30, cpus_per_task: 1}
+  simulate:         {mem_mb: 3000, runtime: 10, cpus_per_task: 1}
+  sweep_forecast:   {mem_mb: 3000, runtime: 10, cpus_per_task: 1}
+  sweep_point:      {mem_mb: 4000, runtime: 60, cpus_per_task: 1}
+  figures:          {mem_mb: 8000, runtime: 60, cpus_per_task: 1}
+  record:           {mem_mb: 8000, runtime: 60, cpus_per_task: 1}
+
+# The per-segment jobs (2-10 s each; 110 per dataset and per swept horizon) run 20 to a
+# SLURM job instead of flooding the queue: a group job takes 20 connected components.
+groups:
+  simulate: per_segment
+  sweep_forecast: sweep_forecasts
+group-components:
+  per_segment: 20
+  sweep_forecasts: 20
