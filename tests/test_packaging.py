@@ -20,7 +20,6 @@ import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-pytestmark = pytest.mark.slow
 
 #: what a clone holds that the build needs (resources/*.yaml link into workflow/ and config/)
 SOURCES = ("pyproject.toml", "README.md", "LICENSE", "src", "workflow", "config")
@@ -67,6 +66,7 @@ def _has_setuptools() -> bool:
     return int(setuptools.__version__.split(".")[0]) >= 68
 
 
+@pytest.mark.slow
 def test_package_comes_from_the_wheel_with_its_data(installed):
     py, _, tmp = installed
     out = _run([py, "-c", "import json, predictive_pointing.config as c; "
@@ -81,6 +81,7 @@ def test_package_comes_from_the_wheel_with_its_data(installed):
         assert packaged.read_bytes() == original.read_bytes()
 
 
+@pytest.mark.slow
 def test_default_config_loads_without_the_source_tree(installed):
     py, _, tmp = installed
     out = _run([py, "-c", "import json; from predictive_pointing.config import load_config; "
@@ -94,6 +95,7 @@ def _repo_default() -> dict:
     return load_config(yaml.safe_load((ROOT / "config" / "config.yaml").read_text()))
 
 
+@pytest.mark.slow
 def test_cli_stages_read_their_config(installed):
     _, bin_dir, tmp = installed
     exe = bin_dir / "predictive-pointing"
@@ -107,3 +109,17 @@ def test_cli_stages_read_their_config(installed):
     proc = subprocess.run([exe, "prepare", "--config", '{"data": {"sourse": "x"}}', "--out", tmp / "bad"],
                           cwd=tmp, capture_output=True, text=True, timeout=120)
     assert proc.returncode != 0 and "sourse" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_license_and_citation():
+    assert (ROOT / "LICENSE").read_text().startswith("MIT License\n\nCopyright (c) 2026 predictive-pointing contributors")
+    cff = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    assert cff["cff-version"] == "1.2.0" and cff["license"] == "MIT"
+    paper = cff["preferred-citation"]
+    assert paper["title"].startswith("Patch-MLP-Based Predictive Control")
+    assert paper["authors"][0]["family-names"] == "Wang" and len(paper["authors"]) == 11
+    assert [r["doi"] for r in cff["references"]] == ["10.14278/rodare.4034", "10.14278/rodare.4036"]
+    assert all(r["url"].startswith("https://rodare.hzdr.de/record/") for r in cff["references"])
+    tex = ROOT.parent / "shared" / "paper" / "000_4e35663e38265506.txt"
+    if tex.is_file():  # the same title as the paper's source
+        assert "\\title{" + paper["title"] + "}" in tex.read_text()

@@ -1,0 +1,564 @@
+"""Causal adaptation: exponentially-forgetting least squares of a linear-in-parameters model.
+
+One engine (:func:`forgetting_ls`) serves both adaptive controllers. The model is
+``y[j] ~ phi[j] . theta`` (``theta (p, m)``: ``m`` targets sharing one regressor row); the
+solution at target ``J`` minimises
+
+    sum_{j <= J} lam^(J - j) |y[j] - phi[j] theta|^2                    (data, forgotten)
+  + lam^(J - j0 + 1) (N0 / B) (theta - theta0)^T G1 (theta - theta0)     (prior, forgotten)
+  + mu tr(R_J) / p |theta - theta0|^2                                   (anchor, persistent)
+
+``lam = exp(-Ts / memory)``; ``G1`` is the first block's Gram matrix (``B`` rows ending at
+``J1``), so the offline solution ``theta0`` counts as ``N0`` samples with the statistics
+of the data (scale free, no training data needed); ``mu`` (relative, like the offline
+ridge) keeps directions the recent data do not excite at ``theta0``.
+
+Two update schedules, the same solution at block boundaries (tested):
+
+* ``block`` (default): every ``B`` targets ``R <- lam^B R + Phi_b^T W Phi_b``, ``r`` likewise
+  (``W = diag(lam^(J - j))``), one Cholesky solve, optionally blended with the previous
+  solution ``theta <- (1 - g) theta + g theta_ls`` (the CACAO practice). Whole blocks are
+  BLAS calls: ~0.1 s per 60 s segment and axis for 64 taps.
+* ``rls``: recursive least squares, one rank-one update per sample (numba kernel; needs
+  ``mu = 0`` and ``g = 1``). It tracks at most ``B`` samples sooner, but costs ~30 times the
+  block schedule in simulation and gains nothing measurable in tracking (README of issue
+  9 / the report): the default is ``block``.
+
+Causality: the solution used at output sample ``k`` depends only on targets
+``j <= k - lag`` (``lag >= 1``: it takes effect at least one sample after its last target).
+For the feedforward ``lag = ceil(delay / Ts) + 1`` (``d[j]`` is measured at
+``k >= j + delay / Ts``); for the linear predictor, ``lag = horizon`` in the forecast's own
+index (coefficients available when the forecast is made).
+
+Controllers:
+
+* :class:`AdaptiveFeedforward` (``feedforward_adaptive``): the control-aware FIR, updated on
+  the residual the offline filter would leave, ``e[j] = d[j] - sum_i h0[i] (G_model d)[j-L-i]``,
+  with regressors ``(G_model d)[j-L-i] - d[0]`` (and a constant): the command is
+  ``u[k] = u_static[k] + sum_i dh_k[i] (d[k-L-i] - d[0]) + b_k``. With updates disabled (or
+  ``N0 = inf``) ``dh = b = 0`` and ``u`` is the static command exactly.
+* :class:`AdaptiveLinearPID` (``linear_adaptive``): the linear predictor's leading
+  ``max_order`` lags (and its constant) adapted the same way on the static predictor's
+  error (the remaining lags stay at the offline fit: an order-256 RLS costs 64 times an
+  order-32 one), feeding the predictive PID exactly as the static ``linear`` forecast does.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..errors import ConfigError
+from .controllers import Controller, Loop, PredictivePID, Result
+
+MODES = ("block", "rls")
+
+
+# ---------------------------------------------------------------------------- settings
+
+
+@dataclass(frozen=True)
+class AdaptSettings:
+    """How one adaptive controller updates (config ``adaptive.feedforward`` / ``adaptive.linear``)."""
+
+    enabled: bool  # False: the offline solution, frozen
+    mode: str  # "block" | "rls"
+    memory_ms: float  # forgetting time constant: lam = exp(-ts / memory)
+    block: int  # targets per refit (block mode; rls: the batch start)
+    blend: float  # g in (0, 1]: theta <- (1 - g) theta + g theta_ls
+    prior_samples: float  # N0: theta0 as N0 samples of the first block's data (forgotten); inf: frozen
+    anchor: float  # mu: persistent pull to theta0, relative to tr(R)/p (block mode)
+
+    def __post_init__(self):
+        key = "adaptive"
+        if self.mode not in MODES:
+            raise ConfigError(f"{key}.mode: expected one of {MODES}, got {self.mode!r}")
+        if not (np.isfinite(self.memory_ms) and self.memory_ms > 0):
+            raise ConfigError(f"{key}.memory_ms: expected a positive number, got {self.memory_ms}")
+        if int(self.block) != self.block or self.block < 1:
+            raise ConfigError(f"{key}.block: expected an integer >= 1, got {self.block}")
+        if not 0 < self.blend <= 1:
+            raise ConfigError(f"{key}.blend: expected 0 < blend <= 1, got {self.blend}")
+        if not self.prior_samples >= 0:
+            raise ConfigError(f"{key}.prior_samples: expected >= 0 (or .inf), got {self.prior_samples}")
+        if not (np.isfinite(self.anchor) and self.anchor >= 0):
+            raise ConfigError(f"{key}.anchor: expected a number >= 0, got {self.anchor}")
+        if self.mode == "rls" and (self.blend != 1.0 or self.anchor != 0.0):
+            raise ConfigError(f"{key}: mode rls needs blend 1 and anchor 0 (both need a full solve per update)")
+
+    @classmethod
+    def from_config(cls, d: dict) -> "AdaptSettings":
+        """From a config section with every key (defaults come from the schema)."""
+        try:
+            return cls(enabled=bool(d["enabled"]), mode=str(d["mode"]), memory_ms=float(d["memory_ms"]),
+                       block=int(d["block"]), blend=float(d["blend"]), prior_samples=float(d["prior_samples"]),
+                       anchor=float(d["anchor"]))
+        except KeyError as exc:
+            raise ConfigError(f"adaptive: missing key {exc.args[0]!r} (load the config through config.load_config)") from None
+
+    def forgetting(self, ts: float) -> float:
+        """Per-sample forgetting factor ``lam = exp(-ts / memory)``."""
+        return math.exp(-float(ts) / (self.memory_ms * 1e-3))
+
+    @property
+    def frozen(self) -> bool:
+        return (not self.enabled) or math.isinf(self.prior_samples)
+
+
+# ---------------------------------------------------------------------------- engine
+
+
+@dataclass
+class Adaptation:
+    """What the engine returns: ``output[k] = psi[k] . theta`` with the solution in force at ``k``."""
+
+    output: np.ndarray  # (n, m)
+    starts: np.ndarray  # (nb,) first output sample of each solution (starts[0] = 0: theta0)
+    thetas: np.ndarray  # (nb, p, m); rls mode: only theta0 and the final solution
+
+
+def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``A^-1 b`` for symmetric positive definite ``A`` (upper triangle read): LAPACK Cholesky directly
+    (scipy's wrappers cost ~0.1 ms a call, the solve itself ~10 us); least squares if not definite."""
+    from scipy.linalg.lapack import dpotrf, dpotrs
+
+    c, info = dpotrf(A, lower=0, clean=0)
+    if info == 0:
+        x, info = dpotrs(c, b, lower=0)
+        if info == 0:
+            return x
+    full = np.triu(A) + np.triu(A, 1).T
+    return np.linalg.lstsq(full, b, rcond=None)[0]
+
+
+def _gram_update(R: np.ndarray, r: np.ndarray, Phi: np.ndarray, Y: np.ndarray, lam: float) -> None:
+    """In place: ``R <- lam^b R + Phi^T W Phi`` (upper triangle), ``r <- lam^b r + Phi^T W Y``,
+    ``W = diag(lam^(b-1-i))`` over the block's ``b`` rows (one BLAS ``syrk`` and one ``gemm``)."""
+    from scipy.linalg.blas import dsyrk
+
+    nb = Phi.shape[0]
+    decay = lam**nb
+    sw = np.sqrt(lam) ** np.arange(nb - 1, -1, -1, dtype=float)
+    Ps = Phi * sw[:, None]  # (nb, p), rows scaled by sqrt(w)
+    R[...] = dsyrk(1.0, Ps.T, beta=decay, c=R, trans=0, lower=0, overwrite_c=1)
+    r *= decay
+    r += Ps.T @ (Y * sw[:, None])
+
+
+def forgetting_ls(
+    rows: Callable[[int, int], tuple[np.ndarray, np.ndarray]],
+    out_rows: Callable[[int, int], np.ndarray],
+    n: int,
+    theta0: np.ndarray,
+    settings: AdaptSettings,
+    lam: float,
+    lag: int,
+    first: int = 0,
+) -> Adaptation:
+    """Adapt ``theta`` causally over targets ``first..n-1`` and apply it to the output rows.
+
+    ``rows(j0, j1)`` gives ``(Phi (j1-j0, p), Y (j1-j0, m))`` of targets ``j0..j1-1``;
+    ``out_rows(k0, k1)`` gives ``Psi (k1-k0, p)``. The solution after target ``J`` is used
+    from output sample ``J + lag`` on (``lag >= 1``). See the module docstring.
+    """
+    theta0 = np.asarray(theta0, dtype=float)
+    p, m = theta0.shape
+    lag, B, n = int(lag), int(settings.block), int(n)
+    if lag < 1:
+        raise ValueError(f"forgetting_ls: lag must be >= 1 (an update takes effect after its target), got {lag}")
+    starts, thetas = [0], [theta0]
+    j1_first = first + B
+    if not settings.frozen and j1_first - 1 + lag < n:
+        Phi, Y = rows(first, j1_first)
+        R = np.zeros((p, p), order="F")
+        r = np.zeros((p, m))
+        _gram_update(R, r, Phi, Y, 1.0)  # G1 = Phi^T Phi, unweighted: the prior's metric
+        R *= settings.prior_samples / B
+        r[...] = np.triu(R) @ theta0 + np.triu(R, 1).T @ theta0
+        _gram_update(R, r, Phi, Y, lam)  # prior (1 block old) + the first block's data
+        if settings.mode == "rls":
+            full = np.triu(R) + np.triu(R, 1).T
+            return _rls(rows, out_rows, n, theta0, lam, lag, j1_first, full, r)
+        theta = theta0
+        j0 = j1_first
+        while True:
+            mu = settings.anchor * float(np.trace(R)) / p
+            A = R.copy(order="F")
+            A[np.diag_indices(p)] += mu
+            theta_ls = _solve(A, r + mu * theta0)
+            theta = theta_ls if settings.blend == 1.0 else (1.0 - settings.blend) * theta + settings.blend * theta_ls
+            starts.append(j0 - 1 + lag)
+            thetas.append(theta)
+            j1 = min(j0 + B, n)
+            if j1 - 1 + lag >= n or j0 >= j1:
+                break
+            Phi, Y = rows(j0, j1)
+            _gram_update(R, r, Phi, Y, lam)
+            j0 = j1
+    starts_a = np.asarray(starts, dtype=np.int64)
+    ends = np.append(starts_a[1:], n)
+    out = np.empty((n, m))
+    for s, e, th in zip(starts_a, ends, thetas):
+        if e > s:
+            out[s:e] = out_rows(s, e) @ th
+    return Adaptation(output=out, starts=starts_a, thetas=np.stack(thetas))
+
+
+def _rls_kernel():
+    """The numba per-sample RLS kernel (compiled on first use, cached on disk)."""
+    import numba
+
+    @numba.njit(cache=True, fastmath=False)
+    def kernel(Phi, Y, Psi, lam, lag, j_start, P, theta, out):
+        n, p = Psi.shape
+        m = Y.shape[1]
+        Pphi = np.empty(p)
+        gain = np.empty(p)
+        for k in range(j_start + lag, n):
+            j = k - lag  # newest target this output may use
+            phi = Phi[j]
+            den = lam
+            for a in range(p):
+                s = 0.0
+                for b in range(p):
+                    s += P[a, b] * phi[b]
+                Pphi[a] = s
+                den += phi[a] * s
+            for a in range(p):
+                gain[a] = Pphi[a] / den
+            for c in range(m):
+                err = Y[j, c]
+                for a in range(p):
+                    err -= phi[a] * theta[a, c]
+                for a in range(p):
+                    theta[a, c] += gain[a] * err
+            inv = 1.0 / lam
+            for a in range(p):
+                ga = gain[a]
+                for b in range(a, p):
+                    v = (P[a, b] - ga * Pphi[b]) * inv
+                    P[a, b] = v
+                    P[b, a] = v
+            for c in range(m):
+                s = 0.0
+                for a in range(p):
+                    s += Psi[k, a] * theta[a, c]
+                out[k, c] = s
+        return theta
+
+    return kernel
+
+
+_KERNEL = None
+
+
+def _rls(rows, out_rows, n, theta0, lam, lag, j_start, R, r) -> Adaptation:
+    """Per-sample RLS from the batch start ``(R, r)`` after targets ``< j_start``."""
+    global _KERNEL
+    if _KERNEL is None:
+        _KERNEL = _rls_kernel()
+    P = np.linalg.inv(R)
+    P = 0.5 * (P + P.T)
+    theta = _solve(R, r)
+    s0 = j_start - 1 + lag
+    out = np.empty((n, theta0.shape[1]))
+    out[:s0] = out_rows(0, s0) @ theta0
+    out[s0] = out_rows(s0, s0 + 1) @ theta
+    Phi, Y = rows(0, n)
+    Psi = out_rows(0, n)
+    theta = _KERNEL(np.ascontiguousarray(Phi), np.ascontiguousarray(Y), np.ascontiguousarray(Psi), float(lam),
+                    int(lag), int(j_start), P, np.ascontiguousarray(theta), out)
+    return Adaptation(output=out, starts=np.array([0, s0], dtype=np.int64), thetas=np.stack([theta0, theta]))
+
+
+# ---------------------------------------------------------------------------- feedforward
+
+
+def target_lag(loop: Loop) -> int:
+    """``ceil(delay / Ts)``: ``d[j]`` is measured at ``k >= j + target_lag``."""
+    return int(math.ceil(loop.timing.delay_samples - 1e-9))
+
+
+def _lag_rows(x: np.ndarray, L: int, taps: int) -> np.ndarray:
+    from .feedforward import _regressors
+
+    return _regressors(x, L, taps)
+
+
+class AdaptiveFeedforward(Controller):
+    """The control-aware FIR feedforward, adapted online (see the module docstring)."""
+
+    lti = False
+
+    def __init__(self, fir, settings: AdaptSettings, intercept: bool, name: str = "feedforward_adaptive"):
+        self.fir = fir
+        self.settings = settings
+        self.intercept = bool(intercept)
+        self.name = name
+
+    def update_lag(self, loop: Loop) -> int:
+        """The solution used at ``k`` uses targets up to ``k - update_lag`` (effect one sample later)."""
+        return target_lag(loop) + 1
+
+    def lag(self, loop):
+        return min(int(self.fir.L), self.update_lag(loop))
+
+    def run(self, xy, loop, done=None) -> Result:
+        from .feedforward import mirror_filter
+
+        xy = np.asarray(xy, dtype=float)
+        u_static = self.fir.command(xy)
+        lam = self.settings.forgetting(loop.ts)
+        L, taps = int(self.fir.L), self.fir.taps
+        u = u_static.copy()
+        change = np.zeros_like(xy)
+        for i in range(xy.shape[0]):
+            d = xy[i]
+            n = d.shape[0]
+            c = float(d[0])
+            h0 = self.fir.h[i]
+            gd = mirror_filter(d[None, :], loop.mirror_model)[0]
+            phi_gd = _lag_rows(gd, L, taps)
+            psi_d = _lag_rows(d, L, taps)
+            err = d - phi_gd @ h0  # residual the offline filter leaves (model mirror)
+            one = 1 if self.intercept else 0
+
+            def rows(j0, j1, phi_gd=phi_gd, err=err, c=c, one=one):
+                Phi = np.empty((j1 - j0, taps + one))
+                if one:
+                    Phi[:, 0] = 1.0
+                np.subtract(phi_gd[j0:j1], c, out=Phi[:, one:])
+                return Phi, err[j0:j1, None]
+
+            def out_rows(k0, k1, psi_d=psi_d, c=c, one=one):
+                Psi = np.empty((k1 - k0, taps + one))
+                if one:
+                    Psi[:, 0] = 1.0
+                np.subtract(psi_d[k0:k1], c, out=Psi[:, one:])
+                return Psi
+
+            ad = forgetting_ls(rows, out_rows, n, np.zeros((taps + one, 1)), self.settings, lam,
+                               self.update_lag(loop), first=L + taps)
+            u[i] += ad.output[:, 0]
+            norms = np.linalg.norm(ad.thetas[:, one:, 0], axis=1) / max(float(np.linalg.norm(h0)), 1e-300)
+            ends = np.append(ad.starts[1:], n)
+            change[i] = np.repeat(norms, ends - ad.starts)
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror),
+                      extra={"filter_change": change})
+
+
+# ---------------------------------------------------------------------------- linear predictor
+
+
+OBJECTIVES = ("forecast", "residual")
+
+
+class AdaptiveLinearForecaster:
+    """The offline :class:`~predictive_pointing.forecast.linear.LinearForecaster`, its leading
+    ``max_order`` lags (and constant) adapted by :func:`forgetting_ls` on its own error.
+
+    Same contract as the forecaster (``predict(xy)[:, k]`` from ``xy[:, :k - horizon + 1]``),
+    with coefficients that use targets up to ``k - horizon`` only. Objective:
+
+    * ``forecast``: the forecast error ``d[j] - f[j]`` (what the offline fit minimised);
+    * ``residual``: the residual the PID loop it feeds would leave, ``d - T f`` with
+      ``T = C G / (1 + C G)`` (reference -> mirror): regressors are the ``T``-filtered window
+      (filtered-x, like the feedforward). A perfect forecast is not the best reference where
+      ``|1 - T|`` exceeds 1 (measured: a 400 Hz line, where even the oracle PID loses to
+      the traditional one); this objective optimises what is judged. Needs ``lead = 0``.
+    """
+
+    def __init__(self, base, settings: AdaptSettings, max_order: int, ts: float, objective: str):
+        if int(max_order) < 1:
+            raise ConfigError(f"adaptive.linear.max_order: expected >= 1, got {max_order}")
+        if objective not in OBJECTIVES:
+            raise ConfigError(f"adaptive.linear.objective: expected one of {OBJECTIVES}, got {objective!r}")
+        base._check_fitted()
+        self.base = base
+        self.settings = settings
+        self.max_order = int(max_order)
+        self.ts = float(ts)
+        self.objective = objective
+        self.horizon = int(base.horizon)
+
+    @property
+    def order(self) -> int:
+        return min(self.max_order, int(self.base.order))
+
+    @property
+    def warmup(self) -> int:
+        return int(self.base.warmup)
+
+    def predict(self, xy: np.ndarray, servo=None) -> np.ndarray:
+        """Forecasts ``(2, n)``; ``servo`` (the :class:`ServoLoop` fed) is needed for ``objective='residual'``."""
+        xy = np.asarray(xy, dtype=np.float64)
+        base = self.base
+        static = base.predict(xy)
+        n, h, p, pa = xy.shape[1], self.horizon, int(base.order), self.order
+        first = p - 1 + h
+        if n <= first + self.settings.block or self.settings.frozen:
+            return static
+        z = base.scaler.transform(xy)
+        zs = base.scaler.transform(np.where(np.isfinite(static), static, xy))
+        if self.objective == "residual":
+            if servo is None:
+                raise ConfigError("adaptive.linear.objective residual: the forecaster needs the PID loop it feeds")
+            err = (z - servo.simulate_mirror(zs)).T  # residual the static reference leaves (scaled)
+            zr = servo.simulate_mirror(z)  # T-filtered channels: regressors of the residual
+        else:
+            err = (z - zs).T  # static forecast error (scaled)
+            zr = z
+        dim = 1 + 2 * pa
+
+        def design(src, k0, k1):
+            ks = np.arange(max(k0, first), k1)
+            Phi = np.zeros((k1 - k0, dim))
+            if ks.size:
+                Phi[ks - k0] = base._design(src, ks, pa)
+            return Phi
+
+        def rows(j0, j1):
+            return design(zr, j0, j1), err[j0:j1]
+
+        ad = forgetting_ls(rows, lambda k0, k1: design(z, k0, k1), n, np.zeros((dim, 2)), self.settings,
+                           self.settings.forgetting(self.ts), h, first=first)
+        pred = base.scaler.inverse((zs.T + ad.output).T)
+        pred[:, :first] = np.nan
+        return pred
+
+
+class AdaptiveLinearPID(PredictivePID):
+    """The predictive PID on the adaptive linear predictor (``linear_adaptive``)."""
+
+    lti = False
+
+    def __init__(self, forecaster: AdaptiveLinearForecaster, warmup: int | None = None,
+                 name: str = "linear_adaptive"):
+        super().__init__(name, forecaster, warmup=warmup)
+        self._servo = None
+
+    def reference(self, xy, loop):
+        if self._forecast.objective == "residual" and loop.timing.lead != 0:
+            raise ConfigError("adaptive.linear.objective residual: needs control.lead 0")
+        self._servo = loop.servo
+        return super().reference(xy, loop)
+
+    def forecast(self, xy):
+        return self._forecast.predict(xy, servo=self._servo)
+
+
+# ---------------------------------------------------------------------------- measurement
+
+
+def sliding_rms(r: np.ndarray, window: int) -> np.ndarray:
+    """RMS about the window mean over the last ``window`` samples (``(..., n)``; shorter at the start)."""
+    r = np.asarray(r, dtype=float)
+    c1 = np.cumsum(r, axis=-1)
+    c2 = np.cumsum(r * r, axis=-1)
+    n = r.shape[-1]
+    lo = np.arange(n) - window
+    cnt = np.minimum(np.arange(1, n + 1), window).astype(float)
+
+    def win(c):
+        prev = np.where(lo >= 0, np.take(c, np.clip(lo, 0, None), axis=-1), 0.0)
+        return c - prev
+
+    mean = win(c1) / cnt
+    var = np.maximum(win(c2) / cnt - mean**2, 0.0)
+    return np.sqrt(var)
+
+
+def recovery_time_ms(residual: np.ndarray, reference: np.ndarray, onset: int, ts: float, window_ms: float,
+                     hold_ms: float) -> float:
+    """Milliseconds from ``onset`` until ``residual``'s sliding RMS is back at or below ``reference``'s.
+
+    Sliding RMS over ``window_ms`` (about the window mean), per axis; recovered at the first
+    sample after the first excess from which it stays at or below for ``hold_ms`` (or to the
+    end of the series). 0 if it never exceeds after ``onset``; ``inf`` if it never recovers.
+    The worse axis counts.
+    """
+    w = max(int(round(window_ms * 1e-3 / ts)), 2)
+    hold = max(int(round(hold_ms * 1e-3 / ts)), 1)
+    a = sliding_rms(np.atleast_2d(residual)[:, onset:], w)
+    b = sliding_rms(np.atleast_2d(reference)[:, onset:], w)
+    worst = 0.0
+    for ax in range(a.shape[0]):
+        above = a[ax] > b[ax]
+        if not above.any():
+            continue
+        k = int(np.argmax(above))
+        while True:
+            below = np.flatnonzero(~above[k:])
+            if below.size == 0:
+                return float("inf")
+            k += int(below[0])
+            nxt = np.flatnonzero(above[k : k + hold])
+            if nxt.size == 0:
+                break
+            k += int(nxt[0])
+        worst = max(worst, k * ts * 1e3)
+    return worst
+
+
+def cost_per_sample(xy: np.ndarray, loop: Loop, controllers, repeats: int = 1) -> dict:
+    """Seconds per sample (and per axis) of each controller's ``run`` on ``xy``, this process's threads.
+
+    ``controllers`` in run order (requirements first); each is timed on its own, with the
+    results of the earlier ones given to it (so a supervisor's time excludes its
+    candidates'). For one-thread numbers set ``OPENBLAS_NUM_THREADS=1`` before numpy loads.
+    """
+    xy = np.asarray(xy, dtype=float)
+    done, out = {}, {}
+    for c in controllers:
+        best = float("inf")
+        for _ in range(max(int(repeats), 1)):
+            t0 = time.perf_counter()
+            res = c.run(xy, loop, done)
+            best = min(best, time.perf_counter() - t0)
+        done[c.name] = res
+        out[c.name] = best / xy.shape[1]
+    return out
+
+
+# ---------------------------------------------------------------------------- factories
+
+
+def settings_from_config(cfg: dict, which: str) -> AdaptSettings:
+    try:
+        section = cfg["adaptive"][which]
+    except KeyError:
+        raise ConfigError(f"adaptive.{which}: section missing (load the config through config.load_config)") from None
+    return AdaptSettings.from_config(section)
+
+
+def _register():
+    from .registry import register
+
+    @register("feedforward_adaptive")
+    def _feedforward_adaptive(cfg, art, loop):
+        from .registry import FACTORIES
+
+        static = FACTORIES["feedforward"](cfg, art, loop)
+        section = cfg["adaptive"]["feedforward"]
+        return AdaptiveFeedforward(static.fir, settings_from_config(cfg, "feedforward"), bool(section["intercept"]))
+
+    @register("linear_adaptive")
+    def _linear_adaptive(cfg, art, loop):
+        from ..forecast.linear import LinearForecaster
+
+        if art.models_dir is None:
+            raise ConfigError("controllers: linear_adaptive needs the models folder (linear.npz from the train stage)")
+        base = LinearForecaster.load(art.models_dir / "linear.npz")
+        if base.horizon != loop.timing.horizon:
+            raise ConfigError(f"{art.models_dir / 'linear.npz'}: horizon {base.horizon}, the loop's is {loop.timing.horizon}")
+        section = cfg["adaptive"]["linear"]
+        f = AdaptiveLinearForecaster(base, settings_from_config(cfg, "linear"), section["max_order"], loop.ts,
+                                     section["objective"])
+        return AdaptiveLinearPID(f, warmup=max(int(art.warmup), f.warmup))
+
+
+_register()

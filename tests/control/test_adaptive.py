@@ -1,0 +1,230 @@
+"""Adaptive feedforward and linear predictor: the forgetting-LS engine against batch LS,
+the frozen case against the static controllers, causality, and a line that starts mid-minute."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from predictive_pointing.control import PIDGains, TimingModel, fit_feedforward, mirror_tf
+from predictive_pointing.control.adaptive import (
+    AdaptiveFeedforward,
+    AdaptiveLinearForecaster,
+    AdaptiveLinearPID,
+    AdaptSettings,
+    cost_per_sample,
+    forgetting_ls,
+    recovery_time_ms,
+    sliding_rms,
+)
+from predictive_pointing.control.controllers import Feedforward, Loop, PredictivePID, TraditionalPID, causality_violation
+from predictive_pointing.data import synthetic as syn
+from predictive_pointing.errors import ConfigError
+from predictive_pointing.forecast.linear import LinearForecaster
+
+TS = 0.244e-3
+
+
+def settings(**kw):
+    base = dict(enabled=True, mode="block", memory_ms=500.0, block=128, blend=1.0, prior_samples=512.0, anchor=0.0)
+    base.update(kw)
+    return AdaptSettings(**base)
+
+
+def modes(n, seed, freqs=(23.0, 41.0, 88.0), offset=(3.0, -1.0)):
+    """Sum of noise-driven damped modes per axis, plus sensor noise and an offset."""
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(seed)
+    out = np.zeros((2, n))
+    for f in freqs:
+        r, th = np.exp(-2 * np.pi * f * 0.02 * TS), 2 * np.pi * f * TS
+        a = [1.0, -2 * r * np.cos(th), r * r]
+        y = lfilter([1.0], a, rng.normal(size=(2, n)), axis=1)
+        out += y / y.std(axis=1, keepdims=True)
+    return out + 0.02 * rng.normal(size=(2, n)) + np.asarray(offset)[:, None]
+
+
+@pytest.fixture(scope="module")
+def loop():
+    return Loop(ts=TS, timing=TimingModel(TS), mirror=mirror_tf(200.0, 0.35, TS), gains=PIDGains(0.5, 0.23, 2.4e-4))
+
+
+@pytest.fixture(scope="module")
+def fir(loop):
+    return fit_feedforward(modes(8000, 1), loop.mirror_model, loop.timing.latency_samples, taps=16)
+
+
+# ---------------------------------------------------------------------------- engine
+
+
+def problem(n=900, p=4, m=2, seed=3):
+    rng = np.random.default_rng(seed)
+    Phi = rng.normal(size=(n, p))
+    theta_true = rng.normal(size=(p, m))
+    drift = np.linspace(0, 1, n)[:, None, None] * rng.normal(size=(1, p, m))  # slowly changing truth
+    Y = np.einsum("np,npm->nm", Phi, theta_true + drift) + 0.1 * rng.normal(size=(n, m))
+    Psi = rng.normal(size=(n, p))
+    return Phi, Y, Psi, rng.normal(size=(p, m))
+
+
+def run_engine(Phi, Y, Psi, theta0, s, lam, lag, first):
+    return forgetting_ls(lambda a, b: (Phi[a:b], Y[a:b]), lambda a, b: Psi[a:b], Phi.shape[0], theta0, s, lam, lag, first)
+
+
+def test_block_refit_equals_batch_weighted_least_squares():
+    Phi, Y, Psi, theta0 = problem()
+    s, lam, lag, first = settings(block=100, prior_samples=50.0), 0.995, 3, 20
+    ad = run_engine(Phi, Y, Psi, theta0, s, lam, lag, first)
+    G1 = Phi[first : first + 100].T @ Phi[first : first + 100]
+    for b in (1, 3, 8):
+        J = ad.starts[b] - lag  # last target of solution b
+        w = lam ** (J - np.arange(first, J + 1))
+        X, T = Phi[first : J + 1], Y[first : J + 1]
+        prior = lam ** (J - first + 1) * (50.0 / 100) * G1
+        A = X.T @ (w[:, None] * X) + prior
+        expected = np.linalg.solve(A, X.T @ (w[:, None] * T) + prior @ theta0)
+        np.testing.assert_allclose(ad.thetas[b], expected, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(ad.output[ad.starts[b]], Psi[ad.starts[b]] @ expected, rtol=1e-9)
+    np.testing.assert_allclose(ad.output[: ad.starts[1]], Psi[: ad.starts[1]] @ theta0)
+
+
+def test_per_sample_rls_equals_block_refit_at_block_boundaries():
+    Phi, Y, Psi, theta0 = problem(seed=4)
+    lam, lag, first = 0.99, 2, 10
+    block = run_engine(Phi, Y, Psi, theta0, settings(block=64, prior_samples=30.0), lam, lag, first)
+    rls = run_engine(Phi, Y, Psi, theta0, settings(block=64, prior_samples=30.0, mode="rls"), lam, lag, first)
+    at = block.starts[1:]
+    np.testing.assert_allclose(rls.output[at], block.output[at], rtol=1e-7, atol=1e-9)
+    # between boundaries RLS already uses newer targets: different, and the block refit catches up
+    assert not np.allclose(rls.output[at[0] + 1 : at[1]], block.output[at[0] + 1 : at[1]])
+
+
+@pytest.mark.parametrize("mode", ["block", "rls"])
+def test_engine_update_path_is_causal(mode):
+    """Targets and regressor rows after k - lag change nothing in the output up to k."""
+    Phi, Y, Psi, theta0 = problem(seed=5)
+    s, lam, lag = settings(block=50, prior_samples=10.0, mode=mode), 0.99, 4
+    base = run_engine(Phi, Y, Psi, theta0, s, lam, lag, 0)
+    st = base.starts  # block: the first sample of each refit (rls: of the per-sample updates)
+    for k in (st[1] - 1, st[1], st[-1] - 1, st[-1], 333, 600):
+        Y2, Phi2 = Y.copy(), Phi.copy()
+        Y2[k - lag + 1 :] += 100.0
+        Phi2[k - lag + 1 :] *= -3.0
+        out = run_engine(Phi2, Y2, Psi, theta0, s, lam, lag, 0).output
+        assert np.max(np.abs(out[: k + 1] - base.output[: k + 1])) == 0.0
+        if k < st[-2]:  # a later update uses the changed rows
+            assert np.max(np.abs(out[k + 1 :] - base.output[k + 1 :])) > 0.0
+
+
+def test_settings_refuse_impossible_values():
+    with pytest.raises(ConfigError, match="mode"):
+        settings(mode="kalman")
+    with pytest.raises(ConfigError, match="rls"):
+        settings(mode="rls", anchor=1e-3)
+    with pytest.raises(ConfigError, match="blend"):
+        settings(blend=0.0)
+    assert settings(prior_samples=float("inf")).frozen and settings(enabled=False).frozen
+
+
+# ---------------------------------------------------------------------------- feedforward
+
+
+@pytest.mark.parametrize("s", [settings(enabled=False), settings(prior_samples=float("inf"))])
+def test_frozen_adaptive_feedforward_is_the_static_one(loop, fir, s):
+    xy = modes(6000, 2, offset=(250.0, -40.0))
+    res = AdaptiveFeedforward(fir, s, intercept=True).run(xy, loop, {})
+    np.testing.assert_array_equal(res.command, fir.command(xy))
+    np.testing.assert_array_equal(res.mirror, Feedforward(fir).run(xy, loop, {}).mirror)
+
+
+@pytest.mark.parametrize("i", [0, 3, 11])
+def test_adaptive_controllers_are_causal(loop, fir, i):
+    """At the first sample of a refit (where an early update would show) and between refits."""
+    xy = modes(6000, 3)
+    ff = AdaptiveFeedforward(fir, settings(), intercept=True)
+    assert ff.lag(loop) == loop.timing.latency_samples == 4
+    first_ff = fir.L + fir.taps + 128 * (i + 1) - 1 + ff.update_lag(loop)  # refit i takes effect here
+    for k in (first_ff - 1, first_ff, first_ff + 50):
+        assert causality_violation(ff, xy, loop, k) == 0.0
+    lin = LinearForecaster(5, orders=(8, 16), window=64).fit(modes(8000, 4), TS)
+    pid = AdaptiveLinearPID(AdaptiveLinearForecaster(lin, settings(block=64), 8, TS, "residual"))
+    assert pid.lag(loop) == 5
+    first_lin = lin.warmup + 64 * (i + 1) - 1 + 5
+    for k in (first_lin - 1, first_lin, first_lin + 30):
+        assert causality_violation(pid, xy, loop, k) == 0.0
+
+
+def test_adaptive_linear_frozen_is_the_static_predictive_pid(loop):
+    xy = modes(5000, 5)
+    lin = LinearForecaster(5, orders=(8, 16), window=64).fit(modes(8000, 4), TS)
+    for objective in ("forecast", "residual"):
+        f = AdaptiveLinearForecaster(lin, settings(enabled=False), 8, TS, objective)
+        a = AdaptiveLinearPID(f, warmup=lin.warmup).run(xy, loop, {})
+        b = PredictivePID("linear", lin, warmup=lin.warmup).run(xy, loop, {})
+        np.testing.assert_array_equal(a.command, b.command)
+
+
+# ---------------------------------------------------------------------------- a line training lacked
+
+
+def twin_with_late_line(line_hz, onset_s, duration_s=12.0, seed=5, number=3):
+    """A twin variant (not the default seed) whose test minute gets a line at ``line_hz`` from ``onset_s``."""
+    p = syn.SyntheticParams(seed=seed, n_segments=5, duration_s=duration_s, novel_line_hz=line_hz, novel_line_segments=[number])
+    with_line = syn.generate_segment(p, number).xy
+    base = syn.generate_segment(dataclasses.replace(p, novel_line_segments=[]), number).xy
+    k0 = int(round(onset_s / p.ts_s))
+    line = with_line - base
+    line[:, :k0] = 0.0
+    return syn.generate_segment(p, 0).xy, base + line, k0
+
+
+def rms(r):
+    return np.sqrt(np.mean((r - r.mean(axis=1, keepdims=True)) ** 2, axis=1))
+
+
+@pytest.fixture(scope="module")
+def late_line(loop):
+    train, xy, k0 = twin_with_late_line(300.0, 4.0)
+    fir = fit_feedforward(train, loop.mirror_model, loop.timing.latency_samples, taps=64)
+    return fir, xy, k0
+
+
+def test_adaptive_feedforward_recovers_from_a_line_training_lacked(loop, late_line):
+    fir, xy, k0 = late_line
+    r_pid = TraditionalPID().run(xy, loop, {}).residual(xy)
+    r_static = Feedforward(fir).run(xy, loop, {}).residual(xy)
+    ad = AdaptiveFeedforward(fir, settings(memory_ms=1000.0, block=256, prior_samples=4096.0), intercept=True)
+    r_ad = ad.run(xy, loop, {}).residual(xy)
+    after = slice(k0 + int(1.0 / TS), None)  # one second after the onset
+    assert np.all(rms(r_static[:, after]) > rms(r_pid[:, after]))  # the static filter fails on this line
+    assert np.all(rms(r_ad[:, after]) <= rms(r_pid[:, after]))  # the adaptive one beats the PID again
+    rec = recovery_time_ms(r_ad, r_pid, k0, TS, window_ms=50.0, hold_ms=1000.0)
+    assert 0.0 < rec < 1000.0
+    # before the onset (an ordinary stretch) it keeps >= 90 % of the static filter's reduction vs the PID
+    before = slice(int(1.0 / TS), k0)
+    red_static = 1 - rms(r_static[:, before]) / rms(r_pid[:, before])
+    red_ad = 1 - rms(r_ad[:, before]) / rms(r_pid[:, before])
+    assert np.all(red_ad >= 0.9 * red_static)
+
+
+def test_recovery_time_known_answers():
+    n = 4000
+    ref = np.ones((1, n))
+    bad = np.ones((1, n))
+    bad[0, 1000:1500] = 3.0  # worse for 500 samples after the onset at 1000
+    rng = np.random.default_rng(0)
+    noise = rng.normal(size=(1, n))
+    # sliding RMS of (noise * level): window 10 samples
+    rec = recovery_time_ms(noise * bad, noise * ref * 1.5, 1000, 1e-3, window_ms=10.0, hold_ms=100.0)
+    assert 495 <= rec <= 520
+    assert recovery_time_ms(noise, noise * 2, 1000, 1e-3, 10.0, 100.0) == 0.0
+    assert recovery_time_ms(noise * 3, noise, 1000, 1e-3, 10.0, 100.0) == float("inf")
+    x = np.arange(10.0)[None, :]
+    np.testing.assert_allclose(sliding_rms(x, 3)[0, 2:], np.std([0.0, 1.0, 2.0]))
+
+
+def test_cost_per_sample_reports_each_controller(loop, fir):
+    xy = modes(3000, 6)
+    cost = cost_per_sample(xy, loop, [TraditionalPID(), AdaptiveFeedforward(fir, settings(), True)])
+    assert set(cost) == {"traditional", "feedforward_adaptive"} and all(v > 0 for v in cost.values())

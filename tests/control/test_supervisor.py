@@ -1,0 +1,173 @@
+"""Supervisor: bumpless switching, hysteresis with one candidate always better, causality,
+and falling back to the PID when the learned controller fails on a line training lacked."""
+
+import numpy as np
+import pytest
+
+from predictive_pointing.control import PIDGains, TimingModel, fit_feedforward, mirror_tf
+from predictive_pointing.control.controllers import (
+    Controller,
+    Feedforward,
+    Loop,
+    PredictivePID,
+    Result,
+    TraditionalPID,
+    causality_violation,
+    simulate_controllers,
+)
+from predictive_pointing.control.feedforward import mirror_filter
+from predictive_pointing.control.supervisor import Supervisor
+from predictive_pointing.errors import ConfigError
+
+TS = 0.244e-3
+
+
+def modes(n, seed, freqs=(23.0, 41.0, 88.0)):
+    """Sum of noise-driven damped modes per axis, plus sensor noise and an offset."""
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(seed)
+    out = np.zeros((2, n))
+    for f in freqs:
+        r, th = np.exp(-2 * np.pi * f * 0.02 * TS), 2 * np.pi * f * TS
+        y = lfilter([1.0], [1.0, -2 * r * np.cos(th), r * r], rng.normal(size=(2, n)), axis=1)
+        out += y / y.std(axis=1, keepdims=True)
+    return out + 0.02 * rng.normal(size=(2, n)) + np.array([[3.0], [-1.0]])
+
+
+def twin_with_late_line(line_hz, onset_s, duration_s, seed, number=3):
+    """A twin variant whose test minute gets a line training lacks at ``line_hz`` from ``onset_s``."""
+    import dataclasses
+
+    from predictive_pointing.data import synthetic as syn
+
+    p = syn.SyntheticParams(seed=seed, n_segments=5, duration_s=duration_s, novel_line_hz=line_hz, novel_line_segments=[number])
+    with_line = syn.generate_segment(p, number).xy
+    base = syn.generate_segment(dataclasses.replace(p, novel_line_segments=[]), number).xy
+    k0 = int(round(onset_s / p.ts_s))
+    line = with_line - base
+    line[:, :k0] = 0.0
+    return syn.generate_segment(p, 0).xy, base + line, k0
+
+
+def rms(r):
+    return np.sqrt(np.mean((r - r.mean(axis=1, keepdims=True)) ** 2, axis=1))
+
+
+@pytest.fixture(scope="module")
+def loop():
+    return Loop(ts=TS, timing=TimingModel(TS), mirror=mirror_tf(200.0, 0.35, TS), gains=PIDGains(0.5, 0.23, 2.4e-4))
+
+
+class Zero(Controller):
+    """Leaves the mirror alone: always worse than the PID."""
+
+    name = "zero"
+
+    def lag(self, loop):
+        return 10
+
+    def run(self, xy, loop, done):
+        u = np.zeros_like(xy)
+        return Result(command=u, mirror=u)
+
+
+def supervisor(learned, **kw):
+    args = dict(window_ms=50.0, ratio=1.2, dwell_ms=100.0, blend_ms=10.0)
+    args.update(kw)
+    return Supervisor(learned, **args)
+
+
+def run(loop, xy, learned_ctrl, sup):
+    return simulate_controllers(xy, loop, [TraditionalPID(), learned_ctrl, sup]).results
+
+
+def test_never_switches_to_a_worse_candidate(loop):
+    xy = modes(8000, 7)
+    res = run(loop, xy, Zero(), supervisor("zero"))
+    assert len(res["supervised"].events) == 0
+    np.testing.assert_array_equal(res["supervised"].command, res["traditional"].command)
+    assert np.all(res["supervised"].extra["active"] == 0.0)
+
+
+def test_with_the_better_candidate_it_switches_once_and_never_back(loop):
+    xy = modes(12000, 8)
+    oracle = PredictivePID("oracle", xy.copy(), warmup=0, horizon=5)  # the true future: always better
+    res = run(loop, xy, oracle, supervisor("oracle"))
+    ev = res["supervised"].events
+    assert sorted(ev["axis"]) == ["x", "y"] and set(ev["to"]) == {"oracle"}
+    window, _, blend = supervisor("oracle").samples(loop)
+    lag = supervisor("oracle").decision_lag(loop)
+    assert np.all(ev["sample"] == window - 1 + lag)  # the first share that can see a full, measured window
+    a = res["supervised"].extra["active"]
+    assert np.all(a[:, ev["sample"].max() + blend :] == 1.0)
+
+
+@pytest.mark.parametrize("blend_ms", [0.0, 2.0, 10.0])
+def test_transfer_is_bumpless(loop, blend_ms):
+    """No one-sample change of u larger than the candidates' own plus |u_l - u_p| / blend."""
+    train, xy, k0 = twin_with_late_line(300.0, 4.0, duration_s=8.0, seed=9)
+    fir = fit_feedforward(train, loop.mirror_model, loop.timing.latency_samples, taps=32)
+    sup = supervisor("feedforward", blend_ms=blend_ms, dwell_ms=20.0, window_ms=20.0)
+    res = run(loop, xy, Feedforward(fir), sup)
+    assert len(res["supervised"].events) >= 2  # it does switch here
+    u, up, ul = res["supervised"].command, res["traditional"].command, res["feedforward"].command
+    _, _, blend = sup.samples(loop)
+    step = 1.0 if blend == 0 else 1.0 / blend
+    du = np.abs(np.diff(u, axis=1))
+    bound = np.maximum(np.abs(np.diff(up, axis=1)), np.abs(np.diff(ul, axis=1))) + step * np.abs(ul - up)[:, :-1]
+    assert np.all(du <= bound + 1e-12)
+    a = res["supervised"].extra["active"]
+    assert np.all(np.abs(np.diff(a, axis=1)) <= step + 1e-15) and a.min() >= 0 and a.max() <= 1
+
+
+def test_falls_back_to_the_pid_when_the_static_filter_fails(loop):
+    train, xy, k0 = twin_with_late_line(300.0, 4.0, duration_s=12.0, seed=5)
+    fir = fit_feedforward(train, loop.mirror_model, loop.timing.latency_samples, taps=64)
+    res = run(loop, xy, Feedforward(fir), supervisor("feedforward"))
+    r = {c: res[c].residual(xy)[:, 2000:] for c in res}
+    assert np.all(rms(r["feedforward"]) > rms(r["traditional"]))  # the learned one fails on this minute
+    ev = res["supervised"].events
+    assert set(ev[ev["sample"] > k0]["to"]) >= {"traditional"}  # hands the mirror back after the onset
+    assert np.all(rms(r["supervised"]) <= rms(r["traditional"]) * 1.02)
+
+
+@pytest.mark.parametrize("k", [300, 1700, 3333])
+def test_supervisor_is_causal(loop, k):
+    xy = modes(4000, 10)
+    fir = fit_feedforward(modes(8000, 11), loop.mirror_model, loop.timing.latency_samples, taps=16)
+    sup = supervisor("feedforward", window_ms=10.0, dwell_ms=5.0, blend_ms=1.0)
+    assert sup.lag(loop) == TraditionalPID().lag(loop)
+    done = {"traditional": TraditionalPID(), "feedforward": Feedforward(fir)}
+    assert causality_violation(sup, xy, loop, k, done=done) == 0.0
+
+
+def test_decisions_use_only_measured_residuals(loop):
+    """Changing the signal after k - ceil(delay/Ts) leaves the learned share up to k unchanged."""
+    xy = modes(6000, 12)
+    fir = fit_feedforward(modes(8000, 11), loop.mirror_model, loop.timing.latency_samples, taps=16)
+    sup = supervisor("feedforward", window_ms=10.0, dwell_ms=5.0, blend_ms=1.0, ratio=1.0)
+    cands = [TraditionalPID(), Feedforward(fir)]
+    base = simulate_controllers(xy, loop, cands + [sup]).results["supervised"].extra["active"]
+    for k in (800, 2500, 5000):
+        changed = xy.copy()
+        changed[:, k - sup.decision_lag(loop) + 1 :] *= -5.0
+        a = simulate_controllers(changed, loop, cands + [sup]).results["supervised"].extra["active"]
+        np.testing.assert_array_equal(a[:, : k + 1], base[:, : k + 1])
+
+
+def test_config_errors(loop):
+    with pytest.raises(ConfigError, match="ratio"):
+        supervisor("feedforward", ratio=0.5)
+    with pytest.raises(ConfigError, match="learned"):
+        supervisor("traditional")
+    with pytest.raises(ConfigError, match="requires"):
+        supervisor("feedforward").run(modes(1000, 1), loop, {})
+
+
+def test_residual_estimate_uses_the_mirror_model(loop):
+    """With the true mirror as model, the supervisor's residual is the candidates' own."""
+    xy = modes(3000, 13)
+    u = TraditionalPID().run(xy, loop, {}).command
+    np.testing.assert_allclose(mirror_filter(u, loop.mirror_model), TraditionalPID().run(xy, loop, {}).mirror,
+                               atol=1e-9)
