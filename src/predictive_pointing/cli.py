@@ -16,6 +16,7 @@ from .errors import PointingError
 
 #: subcommand modules, in pipeline order
 STAGES = ["fetch", "prepare", "summary", "train", "forecast", "tune", "simulate", "evaluate", "figures", "record", "bench", "sweep"]
+STAGES.insert(STAGES.index("tune") + 1, "train_control")  # train-control: control-aware learning (after tune)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -287,3 +287,42 @@ properties:
       ratio: {type: number, minimum: 1, default: 1.2}
       dwell_ms: {type: number, minimum: 0, default: 100.0}
       blend_ms: {type: number, minimum: 0, default: 10.0}
+  control_learning:
+    type: object
+    additionalProperties: false
+    default: {}
+    $defs: &cl_train
+      epochs: {type: integer, minimum: 0}
+      lr: {type: number, exclusiveMinimum: 0}
+      lr_schedule: {type: string, enum: [constant, cosine]}
+      chunk: {type: integer, minimum: 1}
+      max_seconds: {type: number, minimum: 0}
+      seed: {type: integer, minimum: 0}
+    properties:
+      epochs: {type: integer, minimum: 0, default: 10}
+      lr: {type: number, exclusiveMinimum: 0, default: 1.0e-5}
+      lr_schedule: {type: string, enum: [constant, cosine], default: cosine}
+      chunk: {type: integer, minimum: 1, default: 1024}
+      max_seconds: {type: number, minimum: 0, default: 60}
+      seed: {type: integer, minimum: 0, default: 0}
+      response_tol: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 1.0e-6}
+      inference: {type: string, enum: [fast, plain], default: fast}
+      feedforward:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties: *cl_train
+      forecaster:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties: *cl_train
+      robust:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          spread_pct: {type: number, minimum: 0, exclusiveMaximum: 100, default: 10}
+          n_draws: {type: integer, minimum: 1, default: 8}
+          seed: {type: integer, minimum: 0, default: 0}
+          sensitivity_pct: {type: array, items: {type: number}, default: [-20, -10, -5, 5, 10, 20]}
