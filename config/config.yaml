@@ -173,20 +173,3 @@ supervisor:                # supervised (control/supervisor.py): traditional PID
   ratio: 1.2               # hysteresis: switch only when the other's power x ratio < the active one's
   dwell_ms: 100.0          # minimum time between two switches of one axis
   blend_ms: 10.0           # bumpless transfer: the command crossfades over this time
-
-control_learning:          # control-aware learning (stage train-control, model/control_train.py; DESIGN section 5)
-  epochs: 10               # passes over the training items (from a warm start few are enough)
-  lr: 1.0e-5               # Adam learning rate (warm start: small, or the first steps undo it)
-  lr_schedule: cosine      # constant | cosine (per step, to 0 over all epochs)
-  chunk: 1024              # contiguous residual samples per Adam step (FFT front end + mirror convolution)
-  max_seconds: 60          # per variant: stop after the epoch that passes this wall time (0: no limit)
-  seed: 0                  # torch and numpy seed
-  response_tol: 1.0e-6     # mirror / PID-loop impulse responses truncated below this fraction of their peak
-  inference: fast          # fast (FFT overlap-save) | plain (window by window, exactly causal) in simulate
-  feedforward: {}          # overrides of epochs / lr / lr_schedule / chunk / max_seconds / seed for the neural FFs
-  forecaster: {}           # the same overrides for patchmlp_control (forecaster fine-tuned on the PID residual)
-  robust:                  # feedforward_robust (linear) and feedforward_neural_robust
-    spread_pct: 10         # drawn mirrors: f and zeta each uniform in (1 +- spread/100) x the model's
-    n_draws: 8             # drawn mirrors (stacked LS regressors / mean residual power over them)
-    seed: 0                # seed of the draws
-    sensitivity_pct: [-20, -10, -5, 5, 10, 20]   # true-mirror errors of the sensitivity table (with control.feedforward.mismatch_pct)
