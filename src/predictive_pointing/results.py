@@ -16,7 +16,8 @@ from .errors import DataError
 
 def load_simulation(path: str | os.PathLike) -> dict:
     """One ``simulate/<id>.npz`` as a dict: raw, ts, valid_from, controllers and per
-    controller ``residual``/``mirror``/``ref`` dicts (float64)."""
+    controller ``residual``/``mirror``/``ref`` dicts (float64), and ``extra`` (``<controller>_<key>``
+    -> array: what time-varying controllers report per sample)."""
     path = Path(path)
     if not path.is_file():
         raise DataError(f"{path}: simulation result not found (run the simulate stage first)")
@@ -34,6 +35,7 @@ def load_simulation(path: str | os.PathLike) -> dict:
         }
         for part in ("residual", "mirror", "ref"):
             out[part] = {c: z[f"{part}_{c}"].astype(np.float64) for c in names if f"{part}_{c}" in keys}
+        out["extra"] = {k[len("extra_"):]: z[k].astype(np.float64) for k in keys if k.startswith("extra_")}
         # the simulate stage stores residuals only; the mirror position is raw - residual
         for c, r in out["residual"].items():
             out["mirror"].setdefault(c, out["raw"] - r)
@@ -80,3 +82,11 @@ def read_table(path: Path, what: str) -> pd.DataFrame:
     if not path.is_file():
         raise DataError(f"{path}: {what} not found (run the evaluate stage first)")
     return pd.read_csv(path, dtype={"segment_id": str})
+
+
+def read_events(results_dir: str | os.PathLike, segment_id: str) -> pd.DataFrame:
+    """The segment's events table (switches, updates; ``simulate/events/<id>.csv``), empty if none."""
+    path = Path(results_dir) / "simulate" / "events" / f"{segment_id}.csv"
+    if not path.is_file():
+        return pd.DataFrame(columns=["segment_id", "controller", "sample", "time_s", "event"])
+    return pd.read_csv(path, dtype={"segment_id": str, "controller": str})

@@ -2,6 +2,7 @@
 
 
 import numpy as np
+import pytest
 import pandas as pd
 
 import tiny_results as _tiny
@@ -77,3 +78,22 @@ def test_prediction_error_and_comparison(tmp_path):
     red = pd.DataFrame([dict(predictor=p, axis=a, metric=m, reduction_pct=5.0, sem_pct=1.0)
                         for p in ("persistence", "patchmlp", "oracle") for a in "xy" for m in ("rms", "p2v", "fwhm")])
     check_images(comparison.plot_predictor_comparison(red, tmp_path / "cmp"))
+
+
+def test_adaptation_sliding_rms_and_worst_minute(tmp_path):
+    import pandas as pd
+
+    from predictive_pointing.figures.adaptation import plot_adaptation, sliding_rms, worst_minute
+
+    r = np.vstack([np.r_[np.ones(50), -np.ones(50)], np.r_[np.zeros(90), 10 * np.ones(10)]])
+    s = sliding_rms(r, 10)
+    assert np.isnan(s[0, 8]) and s[0, 9] == pytest.approx(1.0) and s[1, 99] == pytest.approx(9.0)
+    seg = pd.DataFrame([dict(segment_id=sid, controller=c, axis=a, g_rms=g)
+                        for sid, gs in {"a": (0.5, 0.2), "b": (0.5, 0.9), "c": (0.5, 0.4)}.items()
+                        for c, g in zip(("traditional", "feedforward"), gs) for a in "xy"])
+    assert worst_minute(seg) == "b" and worst_minute(seg, "absent") is None
+    ts, n = 1e-3, 2000
+    raw = np.random.default_rng(0).normal(size=(2, n))
+    paths = plot_adaptation(ts, raw, {"traditional": 0.5 * raw, "supervised": 0.4 * raw}, tmp_path / "a",
+                            active=np.r_[np.zeros(n // 2), np.ones(n // 2)], switches=[n // 2])
+    assert {p.suffix for p in paths} == {".png", ".pdf"}

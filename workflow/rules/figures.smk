@@ -14,6 +14,7 @@ FIGURES = [
     "bode",
     "prediction_error",
     "predictor_comparison",
+    "adaptation",
 ]
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import DataError
-from ..results import degraded_ids, load_simulation, novel_peaks, read_table, showcase_id
+from ..results import degraded_ids, load_simulation, novel_peaks, read_events, read_table, showcase_id
 
 log = logging.getLogger(__name__)
 
@@ -18,7 +18,7 @@ log = logging.getLogger(__name__)
 FIGURES = (
     "mirror_step", "trajectories", "distribution", "psd_linear", "psd_log", "psd_raw",
     "gains_over_time", "failure_spectra", "allan", "cumulative_rms", "bode",
-    "prediction_error", "predictor_comparison",
+    "prediction_error", "predictor_comparison", "adaptation",
 )
 BASELINE = "traditional"
 
@@ -30,7 +30,7 @@ def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
     from ..control.pid import PIDGains, pid_tf
     from ..data.segments import read_index, read_segment
     from ..spectra import cumulative_rms, fft_amplitude
-    from . import comparison, control_figs, distribution, failures as ffig, gains, prediction_error
+    from . import adaptation, comparison, control_figs, distribution, failures as ffig, gains, prediction_error
     from . import spectra_figs, timeseries
 
     results = Path(results_dir)
@@ -137,6 +137,16 @@ def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
                                                     valid_from=v0, units=units,
                                                     delay_ms=float(ctl["delay_ms"]), name=forecaster,
                                                     synthetic=synthetic)
+
+    # the minute where the static feedforward (else the paper's controller) fares worst vs the PID
+    worst = adaptation.worst_minute(segments, "feedforward") or adaptation.worst_minute(segments, predictive) or sid
+    wsim = load_simulation(results / "simulate" / f"{worst}.npz")
+    events = read_events(results, worst)
+    switches = events.loc[events["controller"] == "supervised", "sample"].astype(int).tolist() if len(events) else []
+    paths += adaptation.plot_adaptation(ts, wsim["raw"], wsim["residual"], stem("adaptation"),
+                                        active=wsim["extra"].get("supervised_active"), switches=switches,
+                                        valid_from=wsim["valid_from"], units=units, synthetic=synthetic,
+                                        title=f"Segment {worst}: where the static filter fares worst vs the PID")
 
     red = read_table(results / "tables" / "reductions.csv", "tables/reductions.csv")
     paths += comparison.plot_predictor_comparison(red, stem("predictor_comparison"), synthetic=synthetic)

@@ -21,6 +21,14 @@ COLORS = {
     "persistence": "#8c564b",
     "oracle": "#7f7f7f",
     "feedforward": "#d62728",
+    "feedforward_adaptive": "#e377c2",
+    "linear_adaptive": "#17becf",
+    "supervised": "#000000",
+    "patchmlp_retrained": "#bcbd22",
+    "feedforward_neural": "#8b0000",
+    "feedforward_robust": "#ff9896",
+    "feedforward_neural_robust": "#c49c94",
+    "patchmlp_control": "#98df8a",
 }
 
 LABELS = {
@@ -31,6 +39,14 @@ LABELS = {
     "persistence": "persistence PID",
     "oracle": "oracle PID (true future)",
     "feedforward": "control-aware feedforward",
+    "feedforward_adaptive": "adaptive feedforward",
+    "linear_adaptive": "adaptive linear-predictor PID",
+    "supervised": "supervisor (PID / learned)",
+    "patchmlp_retrained": "Patch-MLP PID, retrained on new lines",
+    "feedforward_neural": "neural feedforward (Patch-MLP)",
+    "feedforward_robust": "robust linear feedforward",
+    "feedforward_neural_robust": "robust neural feedforward",
+    "patchmlp_control": "control-aware Patch-MLP PID",
 }
 
 #: width of one journal column and of a full page, inches
