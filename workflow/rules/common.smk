@@ -39,7 +39,7 @@ def all_outputs(wildcards):
         f"{RES}/recordings",
     ]
     out += model_files()
-    if "patchmlp" in config["predictors"]:
+    if {"patchmlp", "patchmlp_retrained"} & set(config["predictors"]):
         out.append(f"{RES}/models/loss_curve.png")
     out += [f"{RES}/figures/{name}.png" for name in FIGURES]
     return out
@@ -55,10 +55,23 @@ def prepare_raw(wildcards):
 
 def model_files(wildcards=None):
     files = []
-    if "patchmlp" in config["predictors"]:
+    if {"patchmlp", "patchmlp_retrained"} & set(config["predictors"]):
         files.append(f"{RES}/models/patchmlp.pt")
     if "linear" in config["predictors"]:
         files.append(f"{RES}/models/linear.npz")
+    return files
+
+
+def segment_models(wildcards):
+    """Models a segment's forecasts need: the trained ones, and the retrained one in force for it."""
+    files = model_files()
+    if "patchmlp_retrained" in config["predictors"]:
+        plan_path = checkpoints.retrain_plan.get().output.plan
+        plan = pd.read_csv(plan_path, dtype={"segment_id": str, "model_from": str}, keep_default_na=False)
+        row = plan[plan["segment_id"] == wildcards.seg]
+        files.append(plan_path)
+        if len(row) and row.iloc[0]["model_from"]:
+            files.append(f"{RES}/models/retrained/{row.iloc[0]['model_from']}.pt")
     return files
 
 

@@ -33,7 +33,7 @@ rule tune:
 rule simulate:
     input:
         index=f"{RES}/data/index.csv",
-        models=model_files,
+        models=segment_models,
         pid=f"{RES}/control/pid.json",
         feedforward=f"{RES}/control/feedforward.npz",
     output:
@@ -44,7 +44,7 @@ rule simulate:
     params:
         control=lambda wc, input: os.path.dirname(input.pid),
         models=lambda wc, output: sibling(output.forecasts, "models"),
-        cfg=cfg_json("model", "linear", "predictors", "controllers", "control", "metrics"),
+        cfg=cfg_json("model", "linear", "predictors", "controllers", "control", "metrics", "diagnostics", "retrain"),
     log:
         f"{LOGS}/simulate/{{seg}}.log",
     benchmark:

@@ -64,3 +64,44 @@ rule validation_table:
     shell:
         "predictive-pointing forecast --config {params.cfg} --index {input.index} --models-dir {params.models}"
         " --validation-table {output.table} --threads {threads} > {log} 2>&1"
+
+
+# The paper's retrain policy (predictor patchmlp_retrained): the plan says which minute
+# triggers a fine-tune (a line the model's training minute lacked); one job per fine-tune.
+checkpoint retrain_plan:
+    input:
+        index=f"{RES}/data/index.csv",
+    output:
+        plan=f"{RES}/models/retrained/plan.csv",
+    params:
+        cfg=cfg_json("diagnostics"),
+    log:
+        f"{LOGS}/retrain_plan.log",
+    benchmark:
+        f"{BENCH}/retrain_plan.tsv"
+    threads: 1
+    conda:
+        "../envs/pipeline.yaml"
+    shell:
+        "predictive-pointing retrain --config {params.cfg} --index {input.index} --plan {output.plan} > {log} 2>&1"
+
+
+rule retrain:
+    input:
+        index=f"{RES}/data/index.csv",
+        model=f"{RES}/models/patchmlp.pt",
+    output:
+        model=f"{RES}/models/retrained/{{trained_on}}.pt",
+    params:
+        models=lambda wc, input: os.path.dirname(input.model),
+        cfg=cfg_json("model", "retrain"),
+    log:
+        f"{LOGS}/retrain/{{trained_on}}.log",
+    benchmark:
+        f"{BENCH}/retrain/{{trained_on}}.tsv"
+    threads: config["model"]["threads"]
+    conda:
+        "../envs/pipeline.yaml"
+    shell:
+        "predictive-pointing retrain --config {params.cfg} --index {input.index} --models-dir {params.models}"
+        " --segment {wildcards.trained_on} --out {output.model} --threads {threads} > {log} 2>&1"

@@ -12,7 +12,7 @@ from ..errors import ConfigError
 from .base import Forecaster
 
 #: every predictor name a config may list (the oracle is always added by the stages)
-PREDICTORS = ("persistence", "linear", "patchmlp", "oracle")
+PREDICTORS = ("persistence", "linear", "patchmlp", "patchmlp_retrained", "oracle")
 
 MODEL_FILES = {"linear": "linear.npz", "patchmlp": "patchmlp.pt"}
 

@@ -69,7 +69,7 @@ def main(
     names = predictor_names(cfg)
     cfg = config_mod.load_config(cfg)
     section = cfg["model"]
-    if "patchmlp" in names:
+    if any(n.startswith("patchmlp") for n in names):
         import torch
 
         torch.set_num_threads(int(threads or section["threads"]))
