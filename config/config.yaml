@@ -56,6 +56,10 @@ model:                     # the paper's Patch-MLP (section "Patch MLP")
   threads: 2               # torch threads for training and inference
 
 predictors: [persistence, linear, patchmlp]   # forecasters feeding the predictive PID; the oracle is always added
+retrain:                   # predictor patchmlp_retrained: the paper's "retrain on the latest minute" remedy
+  epochs: 5                # fine-tuning epochs on the previous minute when it shows a line training lacked
+  lr: 2.0e-4               # fine-tuning learning rate (from the trained model's weights and scaler)
+
 controllers: [feedforward]  # further controllers (control/registry.py): feedforward (control-aware FIR), ...
 
 linear:                    # least-squares (Wiener) predictor on the same window

@@ -74,10 +74,18 @@ properties:
       threads: {type: integer, minimum: 1, default: 2}
   predictors:
     type: array
-    items: {type: string, enum: [persistence, linear, patchmlp]}
+    items: {type: string, enum: [persistence, linear, patchmlp, patchmlp_retrained]}
     uniqueItems: true
     minItems: 1
     default: [persistence, linear, patchmlp]
+  retrain:
+    description: the paper's retrain policy (predictor patchmlp_retrained)
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      epochs: {type: integer, minimum: 1, default: 5}
+      lr: {type: number, exclusiveMinimum: 0, default: 2.0e-4}
   controllers:
     description: controllers beyond the traditional PID and the predictive PIDs (names of control.registry.FACTORIES)
     type: array
