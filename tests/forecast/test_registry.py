@@ -25,7 +25,7 @@ def _xy(n=1500):
 
 
 def test_names_and_files(tmp_path):
-    assert PREDICTORS == ("persistence", "linear", "patchmlp", "oracle")
+    assert PREDICTORS == ("persistence", "linear", "patchmlp", "patchmlp_retrained", "oracle")
     assert load_forecaster("persistence", CFG, tmp_path).name == "persistence"
     assert load_forecaster("oracle", CFG, tmp_path).warmup == 0
     with pytest.raises(ConfigError, match="unknown predictor"):
@@ -55,3 +55,5 @@ def test_validation_table_matches_training_loss(tmp_path):
     # same samples and units as the trainer's validation loss
     assert row.loc["patchmlp", "mse_scaled"] == pytest.approx(res.history["best_val_loss"], rel=1e-4)
     assert row.loc["linear", "mse_scaled"] < row.loc["persistence", "mse_scaled"]
+    # outside the test segments (no plan entry) the retrained predictor is the original model
+    assert row.loc["patchmlp_retrained", "mse_scaled"] == row.loc["patchmlp", "mse_scaled"]

@@ -72,3 +72,17 @@ def test_fine_tune_learns_the_new_line_and_keeps_the_scaler(tmp_path):
     assert h["init"] == "given"
     assert min(h["val_loss"]) < h["init_val_loss"]  # the fine-tune improves on the old model for the new minute
     np.testing.assert_array_equal(res.scaler.lo, first.scaler.lo)  # scaler of the original training
+    # the registry puts the fine-tuned model in force where the plan says, the original elsewhere
+    from predictive_pointing.forecast.patchmlp import PatchMLPForecaster
+    from predictive_pointing.forecast.registry import load_forecaster
+
+    save_checkpoint(tmp_path / "retrained" / "s2.pt", res.model, res.scaler, ts=TS)
+    pd.DataFrame({"segment_id": ["s2", "s3"], "start_time": ["", ""], "model_from": ["", "s2"],
+                  "trigger": [False, True], "novel_peaks_hz": ["", "73.0"]}).to_csv(tmp_path / "retrained" / "plan.csv",
+                                                                                    index=False)
+    cfg_h = {"model": {"horizon": cfg.horizon}}
+    want = PatchMLPForecaster.from_checkpoint(tmp_path / "retrained" / "s2.pt", method="plain").predict(new)
+    got = load_forecaster("patchmlp_retrained", cfg_h, tmp_path, method="plain", device="cpu", segment_id="s3")
+    np.testing.assert_array_equal(got.predict(new), want)
+    orig = load_forecaster("patchmlp_retrained", cfg_h, tmp_path, method="plain", device="cpu", segment_id="s2")
+    assert not np.allclose(orig.predict(new)[:, 500:], want[:, 500:])

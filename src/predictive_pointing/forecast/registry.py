@@ -25,10 +25,12 @@ def _horizon(cfg: dict) -> int:
 
 
 def load_forecaster(name: str, cfg: dict, models_dir: str | os.PathLike, method: str = "fast",
-                    device: str = "auto") -> Forecaster:
+                    device: str = "auto", segment_id: str | None = None) -> Forecaster:
     """The forecaster ``name``: persistence/oracle from the config, linear/patchmlp from ``models_dir``.
 
     ``device`` (the config's ``model.device``) is where the Patch-MLP runs.
+    ``patchmlp_retrained`` is the Patch-MLP that the retrain plan (``models/retrained/plan.csv``)
+    puts in force for ``segment_id``; on the training segment (validation) the original one.
     """
     horizon = _horizon(cfg)
     models_dir = Path(models_dir)
@@ -52,6 +54,18 @@ def load_forecaster(name: str, cfg: dict, models_dir: str | os.PathLike, method:
 
         return PatchMLPForecaster.from_checkpoint(models_dir / MODEL_FILES["patchmlp"], method=method, horizon=horizon,
                                                   device=device)
+    if name == "patchmlp_retrained":
+        from .patchmlp import PatchMLPForecaster
+        from .retrain import PLAN_FILE, model_for, read_plan
+
+        path = models_dir / MODEL_FILES["patchmlp"]
+        if segment_id is not None:
+            plan = read_plan(models_dir / "retrained" / PLAN_FILE)
+            if str(segment_id) in set(plan["segment_id"]):
+                path = model_for(plan, segment_id, models_dir)
+        f = PatchMLPForecaster.from_checkpoint(path, method=method, horizon=horizon, device=device)
+        f.name = name
+        return f
     raise ConfigError(f"predictors: unknown predictor {name!r}, expected one of {', '.join(PREDICTORS)}")
 
 

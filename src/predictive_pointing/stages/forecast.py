@@ -74,7 +74,8 @@ def main(
 
         torch.set_num_threads(int(threads or section["threads"]))
     frame = read_index(index)
-    forecasters = {n: load_forecaster(n, cfg, models_dir, method=method, device=section["device"]) for n in names}
+    forecasters = {n: load_forecaster(n, cfg, models_dir, method=method, device=section["device"], segment_id=segment)
+                   for n in names}
     if validation_table is not None:
         seg = train_segment(frame)
         table = make_table(seg.xy, seg.ts, forecasters, float(section["val_fraction"]))
