@@ -45,14 +45,6 @@ def all_outputs(wildcards):
     return out
 
 
-def prepare_raw(wildcards):
-    if config["data"]["source"] == "rodare":
-        return config["data"]["path"] or f"{RES}/raw"
-    if config["data"]["source"] == "local":
-        return config["data"]["path"]
-    return []
-
-
 def model_files(wildcards=None):
     files = []
     if {"patchmlp", "patchmlp_retrained"} & set(config["predictors"]):
