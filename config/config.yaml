@@ -177,3 +177,4 @@ supervisor:                # supervised (control/supervisor.py): traditional PID
   ratio: 1.2               # hysteresis: switch only when the other's power x ratio < the active one's
   dwell_ms: 100.0          # minimum time between two switches of one axis
   blend_ms: 10.0           # bumpless transfer: the command crossfades over this time
+  fallback_hold_ms: 0.0    # after a fallback to the PID stay at least this long (1000: failing static FF loses 5 % not 10 % after a line's onset, but the adaptive FF loses 7-20 %)

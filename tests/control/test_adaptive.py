@@ -228,3 +228,25 @@ def test_cost_per_sample_reports_each_controller(loop, fir):
     xy = modes(3000, 6)
     cost = cost_per_sample(xy, loop, [TraditionalPID(), AdaptiveFeedforward(fir, settings(), True)])
     assert set(cost) == {"traditional", "feedforward_adaptive"} and all(v > 0 for v in cost.values())
+
+
+def test_registry_builds_the_adaptive_controllers_from_the_config(loop, fir, tmp_path):
+    from predictive_pointing.config import load_config
+    from predictive_pointing.control.registry import FACTORIES, Artefacts, _load_plugins
+
+    _load_plugins()
+    fir.save(tmp_path / "feedforward.npz")
+    lin = LinearForecaster(5, orders=(8, 16), window=64).fit(modes(8000, 4), TS)
+    lin.save(tmp_path / "linear.npz")
+    cfg = load_config({"controllers": ["feedforward", "feedforward_adaptive", "linear_adaptive", "supervised"],
+                       "adaptive": {"feedforward": {"block": 128}, "linear": {"max_order": 4}}})
+    art = Artefacts(control_dir=tmp_path, models_dir=tmp_path, warmup=100)
+    ff = FACTORIES["feedforward_adaptive"](cfg, art, loop)
+    assert isinstance(ff, AdaptiveFeedforward) and ff.settings.block == 128 and ff.settings.memory_ms == 1000.0
+    lp = FACTORIES["linear_adaptive"](cfg, art, loop)
+    assert isinstance(lp, AdaptiveLinearPID) and lp._forecast.order == 4 and lp.warmup == max(100, lin.warmup)
+    sup = FACTORIES["supervised"](cfg, art, loop)
+    assert sup.requires == ("traditional", "feedforward_adaptive")
+    xy = modes(3000, 9)
+    res = {c.name: c.run(xy, loop, {}) for c in (TraditionalPID(), ff)}
+    assert sup.run(xy, loop, res).command.shape == xy.shape

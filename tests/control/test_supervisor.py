@@ -73,7 +73,7 @@ class Zero(Controller):
 
 
 def supervisor(learned, **kw):
-    args = dict(window_ms=50.0, ratio=1.2, dwell_ms=100.0, blend_ms=10.0)
+    args = dict(window_ms=50.0, ratio=1.2, dwell_ms=100.0, blend_ms=10.0, fallback_hold_ms=0.0)
     args.update(kw)
     return Supervisor(learned, **args)
 
@@ -130,6 +130,20 @@ def test_falls_back_to_the_pid_when_the_static_filter_fails(loop):
     ev = res["supervised"].events
     assert set(ev[ev["sample"] > k0]["to"]) >= {"traditional"}  # hands the mirror back after the onset
     assert np.all(rms(r["supervised"]) <= rms(r["traditional"]) * 1.02)
+
+
+def test_fallback_hold_keeps_the_pid_after_a_fallback(loop):
+    train, xy, k0 = twin_with_late_line(300.0, 4.0, duration_s=12.0, seed=5)
+    fir = fit_feedforward(train, loop.mirror_model, loop.timing.latency_samples, taps=64)
+    sup = supervisor("feedforward", fallback_hold_ms=500.0, dwell_ms=20.0)
+    ev = run(loop, xy, Feedforward(fir), sup)["supervised"].events
+    hold, dwell = sup.hold_samples(loop), sup.samples(loop)[1]
+    assert hold == round(500.0 / (TS * 1e3)) and len(ev) >= 3
+    for _, axis in ev.groupby("axis"):
+        s, to = axis["sample"].to_numpy(), axis["to"].to_numpy()
+        gaps = np.diff(s)
+        assert np.all(gaps[to[:-1] == "traditional"] >= hold)  # back to the learned one only after the hold
+        assert np.all(gaps >= dwell)
 
 
 @pytest.mark.parametrize("k", [300, 1700, 3333])

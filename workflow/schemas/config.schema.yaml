@@ -295,3 +295,4 @@ properties:
       ratio: {type: number, minimum: 1, default: 1.2}
       dwell_ms: {type: number, minimum: 0, default: 100.0}
       blend_ms: {type: number, minimum: 0, default: 10.0}
+      fallback_hold_ms: {type: number, minimum: 0, default: 0.0}

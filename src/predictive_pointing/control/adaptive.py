@@ -2,27 +2,34 @@
 
 One engine (:func:`forgetting_ls`) serves both adaptive controllers. The model is
 ``y[j] ~ phi[j] . theta`` (``theta (p, m)``: ``m`` targets sharing one regressor row); the
-solution at target ``J`` minimises
+solution after target ``J`` minimises
 
-    sum_{j <= J} lam^(J - j) |y[j] - phi[j] theta|^2                    (data, forgotten)
-  + lam^(J - j0 + 1) (N0 / B) (theta - theta0)^T G1 (theta - theta0)     (prior, forgotten)
-  + mu tr(R_J) / p |theta - theta0|^2                                   (anchor, persistent)
+    sum_{first <= j <= J} lam^(J - j) |y[j] - phi[j] theta|^2              (data, forgotten)
+  + lam^(J - first + 1) (N0 / B) (theta - theta0)^T G1 (theta - theta0)   (prior, forgotten)
+  + mu tr(R_J) / p |theta - theta0|^2                                     (anchor, persistent)
 
-``lam = exp(-Ts / memory)``; ``G1`` is the first block's Gram matrix (``B`` rows ending at
-``J1``), so the offline solution ``theta0`` counts as ``N0`` samples with the statistics
-of the data (scale free, no training data needed); ``mu`` (relative, like the offline
-ridge) keeps directions the recent data do not excite at ``theta0``.
+``lam = exp(-Ts / memory)``; ``G1`` is the Gram matrix of the first ``B`` rows, so the
+offline solution ``theta0`` counts as ``N0`` samples with the statistics of the data (scale
+free, no training data needed); ``mu`` (relative, like the offline ridge) would keep
+directions the recent data do not excite at ``theta0`` (measured: any ``mu >= 1e-6`` only
+cost RMS, so the default is 0).
 
 Two update schedules, the same solution at block boundaries (tested):
 
-* ``block`` (default): every ``B`` targets ``R <- lam^B R + Phi_b^T W Phi_b``, ``r`` likewise
-  (``W = diag(lam^(J - j))``), one Cholesky solve, optionally blended with the previous
-  solution ``theta <- (1 - g) theta + g theta_ls`` (the CACAO practice). Whole blocks are
-  BLAS calls: ~0.1 s per 60 s segment and axis for 64 taps.
+* ``block`` (default): after every ``B`` targets ``R <- lam^B R + Phi_b^T W Phi_b``, ``r``
+  likewise (``W = diag(lam^(J - j))``), one solve, optionally blended with the previous
+  solution ``theta <- (1 - g) theta + g theta_ls`` (the CACAO practice). All blocks' Gram
+  matrices are batched BLAS calls and all solves one batched LAPACK call.
 * ``rls``: recursive least squares, one rank-one update per sample (numba kernel; needs
-  ``mu = 0`` and ``g = 1``). It tracks at most ``B`` samples sooner, but costs ~30 times the
-  block schedule in simulation and gains nothing measurable in tracking (README of issue
-  9 / the report): the default is ``block``.
+  ``mu = 0`` and ``g = 1``).
+
+Chosen by measurement (60 s twin minutes with a 175 Hz line from t = 20 s, 64 taps, one
+thread, process CPU time): ``block`` with ``B = 256`` costs 0.39-0.48 s per segment (both
+axes) and recovers within ~100 ms of the onset; ``rls`` recovers within 3-10 ms but costs
+3.1-4.1 s per segment (8-10x) and leaves the same or a slightly larger segment RMS
+(its covariance update loses accuracy on these strongly coloured regressors; the block
+schedule solves afresh). ``blend < 1`` and ``B = 1024`` only slowed recovery (160-490 ms).
+In a real loop both fit Ts = 0.244 ms easily (see :func:`cost_per_sample`).
 
 Causality: the solution used at output sample ``k`` depends only on targets
 ``j <= k - lag`` (``lag >= 1``: it takes effect at least one sample after its last target).
@@ -38,9 +45,11 @@ Controllers:
   ``u[k] = u_static[k] + sum_i dh_k[i] (d[k-L-i] - d[0]) + b_k``. With updates disabled (or
   ``N0 = inf``) ``dh = b = 0`` and ``u`` is the static command exactly.
 * :class:`AdaptiveLinearPID` (``linear_adaptive``): the linear predictor's leading
-  ``max_order`` lags (and its constant) adapted the same way on the static predictor's
-  error (the remaining lags stay at the offline fit: an order-256 RLS costs 64 times an
-  order-32 one), feeding the predictive PID exactly as the static ``linear`` forecast does.
+  ``max_order`` lags (and its constant) adapted the same way (the remaining lags stay at
+  the offline fit: the cost grows as ``(1 + 2 max_order)^2``, so order 256 would cost ~60
+  times order 32), on the static predictor's error or, by default, on the residual of the
+  PID loop it feeds (see :class:`AdaptiveLinearForecaster`); it feeds the predictive PID
+  exactly as the static ``linear`` forecast does.
 """
 
 from __future__ import annotations
@@ -135,20 +144,6 @@ def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.lstsq(full, b, rcond=None)[0]
 
 
-def _gram_update(R: np.ndarray, r: np.ndarray, Phi: np.ndarray, Y: np.ndarray, lam: float) -> None:
-    """In place: ``R <- lam^b R + Phi^T W Phi`` (upper triangle), ``r <- lam^b r + Phi^T W Y``,
-    ``W = diag(lam^(b-1-i))`` over the block's ``b`` rows (one BLAS ``syrk`` and one ``gemm``)."""
-    from scipy.linalg.blas import dsyrk
-
-    nb = Phi.shape[0]
-    decay = lam**nb
-    sw = np.sqrt(lam) ** np.arange(nb - 1, -1, -1, dtype=float)
-    Ps = Phi * sw[:, None]  # (nb, p), rows scaled by sqrt(w)
-    R[...] = dsyrk(1.0, Ps.T, beta=decay, c=R, trans=0, lower=0, overwrite_c=1)
-    r *= decay
-    r += Ps.T @ (Y * sw[:, None])
-
-
 def forgetting_ls(
     rows: Callable[[int, int], tuple[np.ndarray, np.ndarray]],
     out_rows: Callable[[int, int], np.ndarray],
@@ -170,42 +165,78 @@ def forgetting_ls(
     lag, B, n = int(lag), int(settings.block), int(n)
     if lag < 1:
         raise ValueError(f"forgetting_ls: lag must be >= 1 (an update takes effect after its target), got {lag}")
-    starts, thetas = [0], [theta0]
-    j1_first = first + B
-    if not settings.frozen and j1_first - 1 + lag < n:
-        Phi, Y = rows(first, j1_first)
-        R = np.zeros((p, p), order="F")
-        r = np.zeros((p, m))
-        _gram_update(R, r, Phi, Y, 1.0)  # G1 = Phi^T Phi, unweighted: the prior's metric
-        R *= settings.prior_samples / B
-        r[...] = np.triu(R) @ theta0 + np.triu(R, 1).T @ theta0
-        _gram_update(R, r, Phi, Y, lam)  # prior (1 block old) + the first block's data
-        if settings.mode == "rls":
-            full = np.triu(R) + np.triu(R, 1).T
-            return _rls(rows, out_rows, n, theta0, lam, lag, j1_first, full, r)
-        theta = theta0
-        j0 = j1_first
-        while True:
-            mu = settings.anchor * float(np.trace(R)) / p
-            A = R.copy(order="F")
-            A[np.diag_indices(p)] += mu
-            theta_ls = _solve(A, r + mu * theta0)
-            theta = theta_ls if settings.blend == 1.0 else (1.0 - settings.blend) * theta + settings.blend * theta_ls
-            starts.append(j0 - 1 + lag)
-            thetas.append(theta)
-            j1 = min(j0 + B, n)
-            if j1 - 1 + lag >= n or j0 >= j1:
-                break
-            Phi, Y = rows(j0, j1)
-            _gram_update(R, r, Phi, Y, lam)
-            j0 = j1
-    starts_a = np.asarray(starts, dtype=np.int64)
-    ends = np.append(starts_a[1:], n)
+    # full blocks whose solution takes effect inside the series
+    nb = max(0, (n - first - lag) // B)
+    if settings.frozen or nb < 1:
+        return Adaptation(output=out_rows(0, n) @ theta0, starts=np.zeros(1, dtype=np.int64), thetas=theta0[None])
+    Phi1, _ = rows(first, first + B)
+    R0 = (settings.prior_samples / B) * (Phi1.T @ Phi1)  # the prior: theta0 as N0 samples of the first block
+    D, d = _block_grams(rows, first, nb, B, lam, p, m)
+    if settings.mode == "rls":
+        decay = lam**B
+        return _rls(rows, out_rows, n, theta0, lam, lag, first + B, decay * R0 + D[0], decay * (R0 @ theta0) + d[0])
+    R, r = _forget_blocks(D, d, R0, R0 @ theta0, lam**B)
+    mu = settings.anchor * np.trace(R, axis1=1, axis2=2) / p  # (nb,)
+    R[:, np.arange(p), np.arange(p)] += mu[:, None]  # R is not needed after the solve
+    theta_ls = _solve_stack(R, r + mu[:, None, None] * theta0[None])
+    g = settings.blend
+    if g == 1.0:
+        thetas = theta_ls
+    else:  # theta_b = (1 - g) theta_{b-1} + g theta_ls_b, from theta0
+        thetas = _forget_blocks(g * theta_ls, None, theta0, None, 1.0 - g)[0]  # in place
+    starts = np.concatenate([[0], first + B * np.arange(1, nb + 1) - 1 + lag]).astype(np.int64)
+    thetas = np.concatenate([theta0[None], thetas])
     out = np.empty((n, m))
-    for s, e, th in zip(starts_a, ends, thetas):
-        if e > s:
-            out[s:e] = out_rows(s, e) @ th
-    return Adaptation(output=out, starts=starts_a, thetas=np.stack(thetas))
+    out[: starts[1]] = out_rows(0, starts[1]) @ theta0
+    per = max(1, _CHUNK_ROWS // B)
+    for b0 in range(1, nb, per):  # solutions 1..nb-1: B samples each
+        b1 = min(nb, b0 + per)
+        Psi = out_rows(starts[b0], starts[b1]).reshape(b1 - b0, B, p)
+        out[starts[b0] : starts[b1]] = (Psi @ thetas[b0:b1]).reshape(-1, m)
+    out[starts[nb] :] = out_rows(starts[nb], n) @ thetas[nb]
+    return Adaptation(output=out, starts=starts, thetas=thetas)
+
+
+#: rows per chunk of the block computations (bounded memory: ~8 MB for 64 parameters)
+_CHUNK_ROWS = 16384
+
+
+def _block_grams(rows, first: int, nb: int, B: int, lam: float, p: int, m: int):
+    """Per block ``b``: ``D_b = Phi_b^T W Phi_b`` ``(nb, p, p)`` and ``d_b = Phi_b^T W Y_b`` ``(nb, p, m)``,
+    ``W = diag(lam^(B-1-i))`` (newest row weight 1); batched BLAS over chunks of blocks."""
+    sw = np.sqrt(lam) ** np.arange(B - 1, -1, -1, dtype=float)
+    D = np.empty((nb, p, p))
+    d = np.empty((nb, p, m))
+    per = max(1, _CHUNK_ROWS // B)
+    for b0 in range(0, nb, per):
+        b1 = min(nb, b0 + per)
+        Phi, Y = rows(first + b0 * B, first + b1 * B)
+        Ps = Phi.reshape(b1 - b0, B, p) * sw[None, :, None]
+        PsT = Ps.transpose(0, 2, 1)
+        D[b0:b1] = PsT @ Ps
+        d[b0:b1] = PsT @ (Y.reshape(b1 - b0, B, m) * sw[None, :, None])
+    return D, d
+
+
+def _forget_blocks(D, d, R0, r0, decay: float):
+    """``R_b = decay R_{b-1} + D_b`` from ``R_0`` (and ``r`` likewise), in place over the blocks."""
+
+    def run(X, X0):
+        prev = X0
+        for b in range(X.shape[0]):
+            X[b] += decay * prev
+            prev = X[b]
+        return X
+
+    return run(D, R0), (None if d is None else run(d, r0))
+
+
+def _solve_stack(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``A_i^-1 b_i`` for a stack of symmetric positive definite ``A``; least squares where singular."""
+    try:
+        return np.linalg.solve(A, b)
+    except np.linalg.LinAlgError:
+        return np.stack([np.linalg.lstsq(Ai, bi, rcond=None)[0] for Ai, bi in zip(A, b)])
 
 
 def _rls_kernel():
@@ -505,20 +536,22 @@ def recovery_time_ms(residual: np.ndarray, reference: np.ndarray, onset: int, ts
 
 
 def cost_per_sample(xy: np.ndarray, loop: Loop, controllers, repeats: int = 1) -> dict:
-    """Seconds per sample (and per axis) of each controller's ``run`` on ``xy``, this process's threads.
+    """CPU seconds per sample (both axes) of each controller's ``run`` on ``xy`` (best of ``repeats``).
 
     ``controllers`` in run order (requirements first); each is timed on its own, with the
     results of the earlier ones given to it (so a supervisor's time excludes its
-    candidates'). For one-thread numbers set ``OPENBLAS_NUM_THREADS=1`` before numpy loads.
+    candidates'). Process CPU time, not wall time: on a shared machine it does not count
+    other processes' load. For one-thread numbers set ``OPENBLAS_NUM_THREADS=1`` before
+    numpy loads (the block BLAS calls are small; they rarely thread anyway).
     """
     xy = np.asarray(xy, dtype=float)
     done, out = {}, {}
     for c in controllers:
         best = float("inf")
         for _ in range(max(int(repeats), 1)):
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             res = c.run(xy, loop, done)
-            best = min(best, time.perf_counter() - t0)
+            best = min(best, time.process_time() - t0)
         done[c.name] = res
         out[c.name] = best / xy.shape[1]
     return out

@@ -10,7 +10,11 @@ to whichever would have left the smaller residual recently:
 * power = variance about the window mean over the last ``window_ms`` of those samples
   (the metrics' RMS is about the mean, so a constant offset never decides);
 * hysteresis: switch to the other candidate only when its power times ``ratio`` is below the
-  active one's, and not within ``dwell_ms`` of the previous switch;
+  active one's, and not within ``dwell_ms`` of the previous switch; after a fallback to the
+  PID, not within ``fallback_hold_ms`` (a line whose amplitude wanders makes a failing
+  learned controller look better for a moment, and each return costs a detection window:
+  measured with a static feedforward on a 400 Hz line, a 1 s hold halves the loss after
+  the onset);
 * bumpless transfer: the command is ``u = (1 - a) u_pid + a u_learned``, with the learned
   share ``a`` moving at most ``Ts / blend_ms`` per sample, so a switch adds at most
   ``|u_learned - u_pid| Ts / blend_ms`` to any one-sample change of ``u``.
@@ -37,16 +41,18 @@ class Supervisor(Controller):
     lti = False
 
     def __init__(self, learned: str, window_ms: float, ratio: float, dwell_ms: float, blend_ms: float,
-                 name: str = "supervised"):
+                 fallback_hold_ms: float, name: str = "supervised"):
         if learned == SHADOW:
             raise ConfigError(f"supervisor.learned: expected a learned controller, not {SHADOW!r}")
         for key, value, ok in (("window_ms", window_ms, window_ms > 0), ("ratio", ratio, ratio >= 1),
-                               ("dwell_ms", dwell_ms, dwell_ms >= 0), ("blend_ms", blend_ms, blend_ms >= 0)):
+                               ("dwell_ms", dwell_ms, dwell_ms >= 0), ("blend_ms", blend_ms, blend_ms >= 0),
+                               ("fallback_hold_ms", fallback_hold_ms, fallback_hold_ms >= 0)):
             if not (np.isfinite(value) and ok):
                 raise ConfigError(f"supervisor.{key}: invalid value {value!r}")
         self.learned = str(learned)
         self.window_ms, self.ratio = float(window_ms), float(ratio)
         self.dwell_ms, self.blend_ms = float(dwell_ms), float(blend_ms)
+        self.fallback_hold_ms = float(fallback_hold_ms)
         self.name = name
         self.requires = (SHADOW, self.learned)
 
@@ -68,6 +74,10 @@ class Supervisor(Controller):
         ts_ms = loop.ts * 1e3
         return (max(int(round(self.window_ms / ts_ms)), 2), int(round(self.dwell_ms / ts_ms)),
                 int(round(self.blend_ms / ts_ms)))
+
+    def hold_samples(self, loop: Loop) -> int:
+        """Minimum stay on the PID after a fallback from the learned controller, in samples."""
+        return int(round(self.fallback_hold_ms / (loop.ts * 1e3)))
 
     def run(self, xy, loop, done) -> Result:
         import pandas as pd
@@ -91,7 +101,7 @@ class Supervisor(Controller):
         share = np.zeros((xy.shape[0], n))
         rows = []
         for ax in range(xy.shape[0]):
-            a, events = self._share(pw_p[ax], pw_l[ax], n, lag, window, dwell, blend)
+            a, events = self._share(pw_p[ax], pw_l[ax], n, lag, window, dwell, blend, self.hold_samples(loop))
             share[ax] = a
             for k, to, pp, pl in events:
                 rows.append({"sample": k, "time_s": k * loop.ts, "event": "switch", "axis": "xy"[ax] if ax < 2 else ax,
@@ -102,7 +112,7 @@ class Supervisor(Controller):
                                              "power_traditional", "power_learned"])
         return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events, extra={"active": share})
 
-    def _share(self, pw_p, pw_l, n, lag, window, dwell, blend):
+    def _share(self, pw_p, pw_l, n, lag, window, dwell, blend, hold):
         """Learned share ``a (n,)`` and the switches ``(sample, to, power_pid, power_learned)`` of one axis."""
         # the decision at k takes effect at k + 1, so it may see residuals up to j = k + 1 - lag
         ks = np.arange(n)
@@ -116,7 +126,8 @@ class Supervisor(Controller):
         switches = []
         while k < n - 1:
             cand = want_l if state == 0 else want_p
-            start = max(k, last + dwell)
+            wait = max(dwell, hold) if (state == 0 and switches) else dwell  # after a fallback: hold
+            start = max(k, last + wait)
             if start >= n - 1:
                 break
             hits = np.flatnonzero(cand[start : n - 1])
@@ -155,7 +166,7 @@ def _register():
     def _supervised(cfg, art, loop):
         s = cfg["supervisor"]
         return Supervisor(s["learned"], float(s["window_ms"]), float(s["ratio"]), float(s["dwell_ms"]),
-                          float(s["blend_ms"]))
+                          float(s["blend_ms"]), float(s["fallback_hold_ms"]))
 
 
 _register()
