@@ -1,8 +1,7 @@
 #!/usr/bin/env bash
 # Start a single-node SLURM cluster on this machine: munged, slurmctld and one slurmd.
 #
-#   sudo scripts/slurm/start_local_cluster.sh          # prints: export SLURM_CONF=...
-#   export SLURM_CONF=/tmp/pp-slurm/slurm.conf
+#   sudo scripts/slurm/start_local_cluster.sh
 #   snakemake --profile workflow/profiles/slurm sweep --configfile config/quick.yaml \
 #       --slurm-status-command squeue --slurm-no-account
 #   sudo scripts/slurm/stop_local_cluster.sh
@@ -13,8 +12,10 @@
 # accounting database (accounting_storage/none): `sacct` has nothing to ask, so the
 # Snakemake SLURM executor must query job states with `squeue` (--slurm-status-command
 # squeue); MinJobAge=600 keeps finished jobs visible to squeue for 10 minutes.
-# Everything lives in $PP_SLURM_DIR (default /tmp/pp-slurm); nothing under /etc is changed
-# except that a missing /etc/munge/munge.key is created.
+# State, logs and pid files live in $PP_SLURM_DIR (default /tmp/pp-slurm). The config is
+# also installed as /etc/slurm/slurm.conf, where every SLURM command looks (the jobs' own
+# srun does not see the submitter's SLURM_CONF); an /etc/slurm/slurm.conf that this script
+# did not write is never replaced. A missing /etc/munge/munge.key is created.
 set -euo pipefail
 
 DIR=${PP_SLURM_DIR:-/tmp/pp-slurm}
@@ -39,18 +40,25 @@ if [ ! -s /etc/munge/munge.key ]; then
 fi
 mkdir -p /run/munge /var/log/munge /var/lib/munge
 chown munge:munge /run/munge /var/log/munge /var/lib/munge 2>/dev/null || true
-if ! pgrep -x munged >/dev/null; then
+if ! munge -n >/dev/null 2>&1; then   # no munged answering (a defunct one does not count)
     if id munge >/dev/null 2>&1; then
         su -s /bin/sh munge -c "munged" || munged --force
     else
         munged --force
     fi
+    touch "$DIR/munged.ours"
 fi
 for _ in $(seq 50); do munge -n >/dev/null 2>&1 && break; sleep 0.1; done
 munge -n | unmunge >/dev/null || { echo "start_local_cluster: munge does not answer" >&2; exit 4; }
 
+MARK="# single-node cluster of scripts/slurm/start_local_cluster.sh"
+ETC=/etc/slurm/slurm.conf
+if [ -e "$ETC" ] && ! head -1 "$ETC" | grep -qF "$MARK"; then
+    echo "start_local_cluster: $ETC exists and was not written by this script; not replacing it" >&2
+    exit 3
+fi
 cat > "$DIR/slurm.conf" <<CONF
-# single-node cluster of scripts/slurm/start_local_cluster.sh ($(date -u +%FT%TZ))
+$MARK ($DIR, $(date -u +%FT%TZ))
 ClusterName=pplocal
 SlurmctldHost=$HOST(127.0.0.1)
 SlurmUser=root
@@ -83,7 +91,9 @@ SlurmdTimeout=30
 NodeName=$HOST NodeAddr=127.0.0.1 CPUs=$CPUS RealMemory=$MEM State=UNKNOWN
 PartitionName=local Nodes=$HOST Default=YES MaxTime=INFINITE State=UP
 CONF
-export SLURM_CONF=$DIR/slurm.conf
+mkdir -p /etc/slurm
+cp "$DIR/slurm.conf" "$ETC"
+export SLURM_CONF=$ETC
 
 if [ -f "$DIR/slurmctld.pid" ] && kill -0 "$(cat "$DIR/slurmctld.pid")" 2>/dev/null; then
     echo "start_local_cluster: slurmctld already running (pid $(cat "$DIR/slurmctld.pid"))"
@@ -111,4 +121,3 @@ case "$state" in
     *) echo "start_local_cluster: node $HOST is '${state:-unknown}' (see $DIR/slurmctld.log, $DIR/slurmd.log)" >&2; exit 5 ;;
 esac
 sinfo
-echo "export SLURM_CONF=$SLURM_CONF"

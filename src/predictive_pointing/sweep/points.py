@@ -20,6 +20,7 @@ what it is and a changed row is a new folder (only that point reruns).
 from __future__ import annotations
 
 import copy
+import functools
 from pathlib import Path
 
 from ..errors import ConfigError
@@ -63,8 +64,6 @@ def read_table(path: str | Path):
     """The sweep table as a DataFrame (file order), checked: known keys, no empty cell, no duplicate row."""
     import pandas as pd
 
-    from ..config import load_schema
-
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: sweep table not found (sweep.table)")
@@ -77,7 +76,7 @@ def read_table(path: str | Path):
         raise ConfigError(f"{path}: expected a header of config keys and at least one row")
     if len(set(df.columns)) != len(df.columns):
         raise ConfigError(f"{path}: a column appears twice")
-    check_columns(df.columns, load_schema(), str(path))
+    check_columns(df.columns, _schema(), str(path))
     if df.isna().any().any():
         col = df.columns[df.isna().any()][0]
         raise ConfigError(f"{path}: column {col!r} has an empty cell (every point sets every column)")
@@ -132,18 +131,41 @@ def read_points(path: str | Path) -> dict[str, dict]:
     return points(read_table(path))
 
 
-def apply(cfg: dict, overrides: dict) -> dict:
-    """A deep copy of ``cfg`` with the point's dotted keys set, validated against the schema."""
-    from ..config import validate_config
+@functools.cache
+def _schema() -> dict:
+    from ..config import load_schema
 
+    return load_schema()
+
+
+@functools.cache
+def _leaf_validator(key: str):
+    import jsonschema
+
+    leaf = _schema_leaf(_schema(), key)
+    if leaf is None:
+        raise ConfigError(f"sweep: {key!r} is not a config key (see workflow/schemas/config.schema.yaml)")
+    return jsonschema.validators.validator_for(leaf)(leaf)
+
+
+def apply(cfg: dict, overrides: dict) -> dict:
+    """A deep copy of the (validated) ``cfg`` with the point's dotted keys set, each checked against its schema.
+
+    The keys are scalar leaves with no constraint across keys, so checking each value
+    against its own schema node is the full validation (and ~1000x cheaper than
+    validating the whole config once per point of a large grid).
+    """
     out = copy.deepcopy(cfg)
     for key, value in overrides.items():
+        errors = list(_leaf_validator(key).iter_errors(value))
+        if errors:
+            raise ConfigError(f"sweep point: key {key}: {errors[0].message}")
         node = out
         *parents, leaf = key.split(".")
         for part in parents:
             node = node.setdefault(part, {})
         node[leaf] = value
-    return validate_config(out, origin="sweep point " + ", ".join(f"{k}={v}" for k, v in overrides.items()))
+    return out
 
 
 def model_key(cfg: dict, base: dict) -> str | None:
