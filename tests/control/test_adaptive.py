@@ -90,6 +90,7 @@ def test_block_refit_equals_batch_weighted_least_squares():
 
 
 def test_per_sample_rls_equals_block_refit_at_block_boundaries():
+    pytest.importorskip("numba")
     Phi, Y, Psi, theta0 = problem(seed=4)
     lam, lag, first = 0.99, 2, 10
     block = run_engine(Phi, Y, Psi, theta0, settings(block=64, prior_samples=30.0), lam, lag, first)
@@ -103,6 +104,8 @@ def test_per_sample_rls_equals_block_refit_at_block_boundaries():
 @pytest.mark.parametrize("mode", ["block", "rls"])
 def test_engine_update_path_is_causal(mode):
     """Targets and regressor rows after k - lag change nothing in the output up to k."""
+    if mode == "rls":
+        pytest.importorskip("numba")
     Phi, Y, Psi, theta0 = problem(seed=5)
     s, lam, lag = settings(block=50, prior_samples=10.0, mode=mode), 0.99, 4
     base = run_engine(Phi, Y, Psi, theta0, s, lam, lag, 0)

@@ -241,7 +241,10 @@ def _solve_stack(A: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _rls_kernel():
     """The numba per-sample RLS kernel (compiled on first use, cached on disk)."""
-    import numba
+    try:
+        import numba
+    except ImportError:
+        raise ConfigError("adaptive: mode rls needs numba (pip install numba); mode block does not") from None
 
     @numba.njit(cache=True, fastmath=False)
     def kernel(Phi, Y, Psi, lam, lag, j_start, P, theta, out):
