@@ -26,9 +26,12 @@ Two update schedules, the same solution at block boundaries (tested):
 Chosen by measurement (60 s twin minutes with a 175 Hz line from t = 20 s, 64 taps, one
 thread, process CPU time): ``block`` with ``B = 256`` costs 0.39-0.48 s per segment (both
 axes) and recovers within ~100 ms of the onset; ``rls`` recovers within 3-10 ms but costs
-3.1-4.1 s per segment (8-10x) and leaves the same or a slightly larger segment RMS
-(its covariance update loses accuracy on these strongly coloured regressors; the block
-schedule solves afresh). ``blend < 1`` and ``B = 1024`` only slowed recovery (160-490 ms).
+3.0-4.1 s per segment (8-10x) and leaves the same or a slightly larger segment RMS (x/y
+gain 0.128/0.128 vs 0.126/0.119 at 175 Hz, 0.187/0.151 vs 0.178/0.141 at 400 Hz). Both agree
+at block boundaries to 1e-7 of the command's RMS over the whole minute (no numerical drift),
+so the difference is the per-sample filter change itself: the filtered-x model
+``G (h_k d) ~ h_k (G d)`` holds less well for a filter that moves every sample.
+``blend < 1`` and ``B = 1024`` only slowed recovery (160-490 ms).
 In a real loop both fit Ts = 0.244 ms easily (see :func:`cost_per_sample`).
 
 Causality: the solution used at output sample ``k`` depends only on targets
