@@ -14,6 +14,7 @@ from predictive_pointing.control.adaptive import (
     AdaptSettings,
     cost_per_sample,
     forgetting_ls,
+    lag_windows,
     recovery_time_ms,
     sliding_rms,
 )
@@ -156,6 +157,16 @@ def test_adaptive_controllers_are_causal(loop, fir, i):
     first_lin = lin.warmup + 64 * (i + 1) - 1 + 5
     for k in (first_lin - 1, first_lin, first_lin + 30):
         assert causality_violation(pid, xy, loop, k) == 0.0
+
+
+def test_lag_windows_are_the_linear_predictors_design():
+    lin = LinearForecaster(5, orders=(8, 16), window=64)
+    z = np.random.default_rng(0).normal(size=(2, 300))
+    ks = np.arange(8 - 1 + 5, 300)
+    w = lag_windows(z, 8, 5)
+    design = lin._design(z, ks, 8)  # [1, z[0, k-h], z[1, k-h], z[0, k-h-1], ...]
+    np.testing.assert_array_equal(design[:, 1::2], w[0][ks])
+    np.testing.assert_array_equal(design[:, 2::2], w[1][ks])
 
 
 def test_adaptive_linear_frozen_is_the_static_predictive_pid(loop):

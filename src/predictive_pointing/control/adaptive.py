@@ -450,12 +450,16 @@ class AdaptiveLinearForecaster:
             err = (z - zs).T  # static forecast error (scaled)
             zr = z
         dim = 1 + 2 * pa
+        views = {id(a): lag_windows(a, pa, h) for a in (z, zr)}
 
         def design(src, k0, k1):
-            ks = np.arange(max(k0, first), k1)
             Phi = np.zeros((k1 - k0, dim))
-            if ks.size:
-                Phi[ks - k0] = base._design(src, ks, pa)
+            j0 = max(k0, first)
+            if k1 > j0:
+                w = views[id(src)]
+                Phi[j0 - k0 :, 0] = 1.0
+                Phi[j0 - k0 :, 1::2] = w[0][j0:k1]
+                Phi[j0 - k0 :, 2::2] = w[1][j0:k1]
             return Phi
 
         def rows(j0, j1):
@@ -466,6 +470,19 @@ class AdaptiveLinearForecaster:
         pred = base.scaler.inverse((zs.T + ad.output).T)
         pred[:, :first] = np.nan
         return pred
+
+
+def lag_windows(z: np.ndarray, p: int, h: int) -> list[np.ndarray]:
+    """Per channel of ``z (2, n)`` a view ``W (n, p)`` with ``W[j, l] = z[c, j - h - l]``
+    (rows ``j >= p - 1 + h`` valid): the linear predictor's design columns without a gather."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    n = z.shape[1]
+    out = []
+    for c in range(z.shape[0]):
+        pad = np.concatenate([np.zeros(p - 1 + h), z[c]])  # pad: row j starts at pad index j
+        out.append(sliding_window_view(pad, p)[:n, ::-1])
+    return out
 
 
 class AdaptiveLinearPID(PredictivePID):
