@@ -34,8 +34,8 @@ def dataset(tmp_path_factory):
                       role="train" if i == 0 else "test", source="synthetic", units="px")
         rows.append(seg.index_row(write_segment(root / "data", seg)))
     index = write_index(root / "data", rows)
-    cfg = {"model": {"horizon": H}, "control": {"pid": {"tune": False, "kp": 0.3, "ki": 0.5, "kd": 5e-4},
-                                               "feedforward": {"taps": 16}}}
+    cfg = {"model": {"horizon": H}, "controllers": ["feedforward"],
+           "control": {"pid": {"tune": False, "kp": 0.3, "ki": 0.5, "kd": 5e-4}, "feedforward": {"taps": 16}}}
     tune.main(cfg, index, root / "control")
     xy = series(1)
     oracle = xy.astype(np.float32)
@@ -129,3 +129,22 @@ def test_help_and_metadata_entries_skipped(dataset, tmp_path):
     out = simulate.main(cfg, index, extra, root / "control", "s001", tmp_path / "s.npz")
     with np.load(out["npz"]) as z:
         assert list(z["controllers"]) == ["traditional", "persistence", "oracle", "feedforward"]
+
+
+def test_adaptive_and_supervised_controllers_through_the_stage(dataset, tmp_path):
+    root, index, cfg, fc = dataset
+    cfg2 = {**cfg, "controllers": ["feedforward", "feedforward_adaptive", "supervised"]}
+    out = simulate.main(cfg2, index, fc, root / "control", "s001", tmp_path / "s001.npz")
+    with np.load(out["npz"]) as z:
+        names = list(z["controllers"])
+        assert names == ["traditional", "persistence", "oracle", "feedforward", "feedforward_adaptive", "supervised"]
+        active = z["extra_supervised_active"]
+        assert active.shape == (2, N) and 0.0 <= active.min() and active.max() <= 1.0
+        valid = int(z["valid_from"])
+        rms = {c: np.std(z[f"residual_{c}"][:, valid:].astype(float), axis=1) for c in names}
+    # on this stationary signal the adaptive filter does at least as well as the static one (5 % slack)
+    assert np.all(rms["feedforward_adaptive"] <= 1.05 * rms["feedforward"])
+    assert np.all(rms["supervised"] <= 1.05 * np.minimum(rms["traditional"], rms["feedforward_adaptive"]))
+    events = pd.read_csv(out["events"])
+    assert list(events.columns[:2]) == ["segment_id", "controller"]
+    assert set(events["controller"]) <= {"supervised", "feedforward_adaptive"}
