@@ -91,3 +91,18 @@ def test_recording_ids_differ_between_datasets_and_runs(tmp_path):
     recording.record_overview(tmp_path / "b.rrd", seg, dataset="quick")
     assert _recording_ids(tmp_path / "a.rrd") != _recording_ids(tmp_path / "b.rrd")
     assert recording.recording_id("my data", "r 1", "segment-x") == "my_data/r_1/segment-x"
+
+
+def test_record_segment_logs_controller_state_and_switches(tmp_path):
+    n, ts = 800, 0.000244
+    raw = np.vstack([np.sin(np.arange(n) / 10), np.cos(np.arange(n) / 10)])
+    res = {"traditional": raw * 0.5, "supervised": raw * 0.3}
+    active = np.vstack([np.r_[np.zeros(400), np.ones(400)], np.ones(n)])
+    events = pd.DataFrame({"segment_id": ["s1", "s1"], "controller": ["supervised"] * 2, "sample": [400, 600],
+                           "time_s": [400 * ts, 600 * ts], "event": ["switch", "switch"], "axis": ["x", "x"]})
+    path = tmp_path / "seg.rrd"
+    rows = recording.record_segment(path, "s1", ts, raw, res, {c: raw - r for c, r in res.items()}, {},
+                                    decimate=4, extras={"supervised_active": active}, events=events)
+    got = _rows(path)
+    assert got["/x/extra/supervised_active"] == 200 and got["/events"] == 2 == rows["/events"]
+    _verify(path)

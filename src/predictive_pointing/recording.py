@@ -70,6 +70,19 @@ def _send(rec, entity: str, t: np.ndarray, values: np.ndarray) -> int:
     return int(ok.sum())
 
 
+def _send_events(rec, events) -> int:
+    """Each row of ``events`` (``time_s``, ``event``, other columns) as a text log at its time."""
+    import rerun as rr
+
+    t = np.asarray(events["time_s"], dtype=float)
+    skip = {"segment_id", "time_s"}
+    text = [", ".join(f"{k}={v}" for k, v in row.items() if k not in skip and str(v) != "nan")
+            for row in events.to_dict("records")]
+    rec.send_columns("/events", indexes=[rr.TimeColumn(TIMELINE, duration=t)],
+                     columns=rr.TextLog.columns(text=text, level=["INFO"] * len(text)))
+    return len(text)
+
+
 def _new_stream(recording_id: str):
     """A private stream for one file (the global recording is never touched)."""
     import rerun as rr
@@ -100,7 +113,7 @@ def effective_decimation(n: int, n_series: int, decimate: int, max_bytes: float 
 def record_segment(path: str | os.PathLike, segment_id: str, ts: float, raw, residuals: dict,
                    mirrors: dict, forecasts: dict, decimate: int = 4, synthetic: bool = True,
                    truth=None, role: str = "", title: str = "", dataset: str = "",
-                   run_id: str | None = None) -> dict:
+                   run_id: str | None = None, extras: dict | None = None, events=None) -> dict:
     """Write one segment's recording to ``path``; return ``{entity: rows}`` logged.
 
     Its recording id is :func:`recording_id` ``(dataset, run_id, "segment-<id>")``; a
@@ -110,7 +123,11 @@ def record_segment(path: str | os.PathLike, segment_id: str, ts: float, raw, res
     and mirror position of controller ``c``, ``forecasts[p]`` (2, n) predictor ``p``'s
     estimate of ``truth[:, k]`` (default: ``raw``). Entities: ``/<axis>/raw``,
     ``/<axis>/residual/<c>``, ``/<axis>/mirror/<c>``, ``/<axis>/forecast/<p>``,
-    ``/<axis>/truth`` and ``/info``.
+    ``/<axis>/truth`` and ``/info``. ``extras[name]`` (2, n): what a time-varying controller
+    reports per sample (e.g. ``supervised_active``, the supervisor's share of the learned
+    controller) under ``/<axis>/extra/<name>``; ``events``: a table with ``time_s`` and
+    ``event`` (and ``controller``, ``axis``, ...; the simulate stage's events) as text logs
+    under ``/events``, one per switch or update.
     """
     import rerun.blueprint as rrb
 
@@ -119,7 +136,8 @@ def record_segment(path: str | os.PathLike, segment_id: str, ts: float, raw, res
         raise ValueError(f"raw: expected shape (2, n), got {raw.shape}")
     n = raw.shape[1]
     truth = raw if truth is None else np.asarray(truth, dtype=np.float64)
-    n_series = 2 * (2 + len(residuals) + len(mirrors) + len(forecasts))
+    extras = dict(extras or {})
+    n_series = 2 * (2 + len(residuals) + len(mirrors) + len(forecasts) + len(extras))
     step = effective_decimation(n, n_series, decimate)
     k = np.arange(0, n, step)
     t = k * float(ts)
@@ -132,7 +150,7 @@ def record_segment(path: str | os.PathLike, segment_id: str, ts: float, raw, res
         rows[f"{base}/raw"] = _send(rec, f"{base}/raw", t, raw[i, k])
         _series_line(rec, f"{base}/truth", "raw", "truth (recorded)")
         rows[f"{base}/truth"] = _send(rec, f"{base}/truth", t, truth[i, k])
-        for group, data in (("residual", residuals), ("mirror", mirrors), ("forecast", forecasts)):
+        for group, data in (("residual", residuals), ("mirror", mirrors), ("forecast", forecasts), ("extra", extras)):
             for name, arr in data.items():
                 ent = f"{base}/{group}/{name}"
                 _series_line(rec, ent, name, f"{group}: {LABELS.get(name, name)}")
@@ -144,10 +162,16 @@ def record_segment(path: str | os.PathLike, segment_id: str, ts: float, raw, res
                                name=f"{axis}: forecast vs truth"),
         ))
     mirror_views = [rrb.TimeSeriesView(origin=f"/{a}/mirror", name=f"{a}: mirror commands") for a in AXES]
+    tabs = [rrb.Vertical(*views, name="signals"), rrb.Horizontal(*mirror_views, name="mirror commands")]
+    if extras:
+        tabs.append(rrb.Horizontal(*[rrb.TimeSeriesView(origin=f"/{a}/extra", name=f"{a}: controller state")
+                                     for a in AXES], name="controller state"))
+    if events is not None and len(events):
+        rows["/events"] = _send_events(rec, events)
+        tabs.append(rrb.TextLogView(origin="/events", name="switches and updates"))
     blueprint = rrb.Blueprint(
         rrb.Tabs(
-            rrb.Vertical(*views, name="signals"),
-            rrb.Horizontal(*mirror_views, name="mirror commands"),
+            *tabs,
             rrb.TextDocumentView(origin="/info", name="about"),
         ),
         collapse_panels=False,

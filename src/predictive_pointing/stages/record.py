@@ -64,7 +64,7 @@ def main(cfg: dict, results_dir: str | Path, index: str | Path, out_dir: str | P
     from .. import recording
     from ..data.segments import read_index
     from ..errors import DataError
-    from ..results import load_simulation
+    from ..results import load_simulation, read_events
     from ..io import write_json
 
     results, out = Path(results_dir), Path(out_dir)
@@ -93,7 +93,7 @@ def main(cfg: dict, results_dir: str | Path, index: str | Path, out_dir: str | P
         path = out / f"{sid}.rrd"
         recording.record_segment(path, sid, ts, sim["raw"], sim["residual"], sim["mirror"], forecasts,
                                  decimate=decimate, synthetic=synthetic, role=reason, dataset=dataset,
-                                 run_id=run_id)
+                                 run_id=run_id, extras=sim["extra"], events=read_events(results, sid))
         paths.append(path)
         manifest["segments"].append({"segment_id": sid, "reason": reason, "file": path.name,
                                      "recording_id": recording.recording_id(dataset, run_id, f"segment-{sid}")})
