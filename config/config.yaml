@@ -78,10 +78,12 @@ control:
     floor_band: 0.8        # the floor is the median PSD above this fraction of Nyquist (training segment)
     seed: 0                # segment <id>'s noise is drawn from (seed, crc32(id)): the same for every controller
   mirror_error:            # the true mirror vs control.mirror (the model every controller is designed with)
+  servo_gains: sensing     # gains of the predictive PIDs' servo: sensing (tuned for this sensing, as the traditional
+                           # PID's) | upstream (downstream too: faster, but a mirror error can destabilise the d_hat loop)
     f_pct: 0.0             # natural frequency off by this many per cent
     zeta_pct: 0.0          # damping ratio off by this many per cent
   relaxation:              # downstream loop through d_hat, closed by waveform relaxation (control/downstream.py)
-    tol: 1.0e-6            # stop when max |u_i - u_(i-1)| <= tol x std(d + noise)
+    tol: 1.0e-5            # stop when max |F(d_hat) - d_hat| <= tol x std(d + noise) (fixed-point residual)
     max_iter: 30           # controller runs before the loop is reported as diverging
   delay_ms: 0.6            # system latency seen by the traditional PID
   model_latency_ms: 0.3    # inference latency of the forecaster
@@ -105,10 +107,10 @@ control:
 
 realism:                   # robustness table tables/realism.csv (snakemake realism; reductions vs the PID in the same loop)
   sensing: [downstream]    # sensings of the grid (upstream | downstream)
-  noise_levels: [0.0, floor, 0.05]   # sensor noise: fractions of the training raw RMS, or floor (the recording's own)
+  noise_levels: [0.0, floor]   # sensor noise: fractions of the training raw RMS (e.g. 0.05), or floor (the recording's own)
   mirror_error_pct: [0, -10, 10]     # true mirror f and zeta off from the model by these per cent (both at once)
   segments: 3              # test segments, evenly spaced in time
-  duration_s: 10.0         # first seconds of each (null: the whole segment)
+  duration_s: 5.0          # first seconds of each (null: the whole segment); keeps the job near a minute
 
 metrics:
   fwhm_bins: 200           # histogram bins over [min, max] for FWHM (half-max crossings interpolated)

@@ -69,3 +69,46 @@ def test_json_round_trip(tuned):
     back = PIDResult.from_dict(json.loads(text))
     assert back.gains == tuned.gains and back.tuned and back.train_rms == tuned.train_rms
     assert {"kp", "ki", "kd", "margins", "train_rms", "tuned"} <= set(d)
+
+
+# ---- downstream: the delay inside the loop ---------------------------------------------------
+def test_downstream_tuning_keeps_the_delay_inside_the_loop(signal, tuned):
+    from predictive_pointing.control.downstream import ResidualLoop, delay_fir
+    from predictive_pointing.control.tuning import _stability_margin_grid, tune_pid
+
+    down = tune_pid(signal, TS, G, TM, x0=NAIVE, valid_from=200, starts=2, maxiter=150, sensing="downstream")
+    assert down.sensing == "downstream" and down.stable
+    loop = ResidualLoop(G, down.gains, TS, TM.delay_samples)
+    assert loop.is_stable()
+    bg, ag = _coeffs(G)
+    assert _stability_margin_grid(down.gains, TS, bg, ag, delay_fir(TM.delay_samples)) >= 0.5 - 5e-3
+    assert down.margins["loop"].startswith("C D G")
+    assert down.margins["gain_margin"] >= 2.0 - 1e-2 and down.margins["phase_margin_deg"] >= 29.0
+    assert 0 < down.margins["delay_margin_s"] < np.inf
+    # the train RMS it reports is the residual of the loop with the delay inside
+    m, _ = loop.simulate(signal)
+    rms = np.std((signal - m)[:, 200:], axis=1)
+    np.testing.assert_allclose(down.train_rms, rms, rtol=1e-9)
+    # the upstream optimum has a delay margin below the delay: unstable once the delay is inside its loop
+    up = tuned.margins
+    if up["delay_margin_samples"] < TM.delay_samples:
+        assert not ResidualLoop(G, tuned.gains, TS, TM.delay_samples).is_stable()
+
+
+def _coeffs(sys):
+    from predictive_pointing.control.closed_loop import tf_coefficients
+
+    return tf_coefficients(sys)
+
+
+def test_fixed_gains_unstable_downstream_are_reported_or_refused(signal):
+    from predictive_pointing.control.tuning import pid_by_sensing
+
+    hot = PIDGains(0.5, 0.2, 0.0)  # stable upstream, too fast for 2.46 samples inside the loop
+    both = pid_by_sensing(signal, TS, G, TM, hot, 200, tune=False, sensing="upstream")
+    assert both["upstream"].stable and not both["downstream"].stable
+    d = both["downstream"].to_dict()
+    assert d["stable"] is False and d["train_rms"] == [None, None]
+    json.dumps(d, allow_nan=False)
+    with pytest.raises(ConfigError, match="unstable closed loop with the 2.459-sample delay inside the loop"):
+        pid_by_sensing(signal, TS, G, TM, hot, 200, tune=False, sensing="downstream")

@@ -78,3 +78,27 @@ def test_help():
     with pytest.raises(SystemExit) as exc:
         cli.main(["tune", "--help"])
     assert exc.value.code == 0
+
+
+def test_both_sensings_and_noise_floor_in_pid_json(tmp_path):
+    index = make_dataset(tmp_path / "data", n=6000)
+    out = tune.main(cfg(tune_pid=True, sensing="downstream", pid={"tune": True, "kp": 0.3, "ki": 0.5, "kd": 5e-4,
+                                                                 "starts": 2, "maxiter": 80}),
+                    index, tmp_path / "control")
+    info = json.loads(out["pid"].read_text())
+    assert info["sensing"] == "downstream" and set(info["by_sensing"]) == {"upstream", "downstream"}
+    down = info["by_sensing"]["downstream"]
+    assert (info["kp"], info["ki"], info["kd"]) == (down["kp"], down["ki"], down["kd"])
+    assert down["margins"]["loop"].startswith("C D G") and down["margins"]["delay_margin_s"] > 0
+    assert info["by_sensing"]["upstream"]["margins"]["loop"] == "C G"
+    assert len(info["noise_floor"]) == 2 and 0.02 < info["noise_floor"][0] < 0.1  # the data's 0.05 white noise
+
+
+def test_fixed_gains_unstable_downstream_are_refused(tmp_path):
+    index = make_dataset(tmp_path / "data", n=3000)
+    hot = {"tune": False, "kp": 0.5, "ki": 0.2, "kd": 0.0}
+    info = json.loads(tune.main(cfg(pid=hot), index, tmp_path / "c1")["pid"].read_text())
+    assert info["stable"] and info["by_sensing"]["downstream"]["stable"] is False
+    with pytest.raises(ConfigError, match="delay inside the loop"):
+        tune.main(cfg(pid=hot, sensing="downstream"), index, tmp_path / "c2")
+    assert not (tmp_path / "c2" / "pid.json").exists()

@@ -112,6 +112,7 @@ properties:
           f_hz: {type: number, exclusiveMinimum: 0, default: 200.0}
           zeta: {type: number, exclusiveMinimum: 0, default: 0.35}
       sensing: {type: string, enum: [upstream, downstream], default: upstream}
+      servo_gains: {type: string, enum: [sensing, upstream], default: sensing}
       noise:
         type: object
         additionalProperties: false
@@ -133,7 +134,7 @@ properties:
         additionalProperties: false
         default: {}
         properties:
-          tol: {type: number, exclusiveMinimum: 0, default: 1.0e-6}
+          tol: {type: number, exclusiveMinimum: 0, default: 1.0e-5}
           max_iter: {type: integer, minimum: 1, default: 30}
       delay_ms: {type: number, minimum: 0, default: 0.6}
       model_latency_ms: {type: number, minimum: 0, default: 0.3}
@@ -172,10 +173,10 @@ properties:
         type: array
         minItems: 1
         items: {anyOf: [{type: number, minimum: 0}, {type: string, enum: [floor]}]}
-        default: [0.0, floor, 0.05]
+        default: [0.0, floor]
       mirror_error_pct: {type: array, items: {type: number, exclusiveMinimum: -100}, minItems: 1, default: [0, -10, 10]}
       segments: {type: integer, minimum: 1, default: 3}
-      duration_s: {type: ["number", "null"], exclusiveMinimum: 0, default: 10.0}
+      duration_s: {type: ["number", "null"], exclusiveMinimum: 0, default: 5.0}
   metrics:
     type: object
     additionalProperties: false

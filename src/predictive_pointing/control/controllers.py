@@ -44,10 +44,17 @@ class Loop:
     mirror: object  # python-control TransferFunction, discrete at ts: the true mirror
     gains: PIDGains
     mirror_model: object | None = None  # what the controllers assume; None -> the true mirror
+    sensing: str = "upstream"  # "upstream" (paper: controllers see d) | "downstream" (sensor after the mirror)
+    noise: np.ndarray | None = None  # (2, n) sensor noise of this segment, or None (see control.downstream)
+    relax_tol: float = 1e-5  # downstream relaxation: stop at max |F(d_hat) - d_hat| <= tol x std(d + n)
+    relax_max_iter: int = 30  # downstream relaxation: controller runs before LoopDivergence
+    residual_gains: PIDGains | None = None  # downstream traditional PID (delay inside its loop); None -> gains
 
     def __post_init__(self):
         if self.mirror_model is None:
             self.mirror_model = self.mirror
+        if self.sensing not in ("upstream", "downstream"):
+            raise ConfigError(f"control.sensing: expected upstream or downstream, got {self.sensing!r}")
         for name, sys in (("mirror", self.mirror), ("mirror_model", self.mirror_model)):
             if not np.isclose(float(sys.dt), self.ts, rtol=1e-9):
                 raise ConfigError(f"Loop: {name} is discrete at dt={sys.dt}, the data at ts={self.ts}")
@@ -243,18 +250,29 @@ def simulate_controllers(xy: np.ndarray, loop: Loop, controllers: Sequence[Contr
 
     ``valid_from = max warm-up + max(0, -lead) + settle``, where ``settle`` is the number of
     samples for the slowest closed-loop mode to decay to :data:`SETTLE_TOL` after a
-    controller's warm-up switch.
+    controller's warm-up switch. With ``loop.sensing == "downstream"`` or sensor noise the
+    loop is closed as :mod:`~predictive_pointing.control.downstream` describes.
     """
     xy = np.asarray(xy, dtype=float)
     n = xy.shape[1]
     settle = loop.servo.settling_samples(SETTLE_TOL, cap=max(n // 10, 1))
+    sensed = loop.sensing != "upstream" or loop.noise is not None
+    if loop.sensing == "downstream":  # the traditional PID's loop has the delay inside (may be unstable)
+        from .downstream import settle_samples
+
+        settle = max(settle, settle_samples(loop, SETTLE_TOL, cap=max(n // 10, 1)))
     warmup = max([c.warmup for c in controllers] + [0])
     valid_from = int(warmup) + max(0, -loop.timing.lead) + settle
     if valid_from >= n - 1:
         raise DataError(f"segment of {n} samples: valid_from={valid_from} (warmup {warmup} + settle {settle}) leaves none")
     results: dict = {}
-    for c in run_order(controllers):
-        results[c.name] = c.run(xy, loop, results)
+    if sensed:  # downstream sensor and / or sensor noise: control.downstream
+        from .downstream import run_sensed
+
+        results = run_sensed(xy, loop, controllers)
+    else:
+        for c in run_order(controllers):
+            results[c.name] = c.run(xy, loop, results)
     return SegmentSimulation(results=results, valid_from=valid_from, settle=settle)
 
 

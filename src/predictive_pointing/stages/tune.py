@@ -2,10 +2,14 @@
 
 Writes into ``--out-dir`` (``results/<name>/control``):
 
-* ``pid.json``: ``kp, ki, kd`` (eq. 1), ``tuned``, ``margins`` (gain / phase margins of
-  ``C G``), ``train_rms`` / ``raw_rms`` per axis, ``timing`` (ts, delay_ms,
-  model_latency_ms, horizon, lead and derived sample counts), ``mirror`` (f_hz, zeta),
-  ``initial`` (loop start), optimiser info. The simulate stage reads its timing from here.
+* ``pid.json``: ``kp, ki, kd`` (eq. 1) for ``control.sensing`` (``sensing``), ``tuned``,
+  ``margins`` (gain / phase / delay margins of ``C G`` upstream, ``C D G`` downstream: the
+  delay inside the loop), ``train_rms`` / ``raw_rms`` per axis, ``by_sensing`` (the same
+  for both sensings: gains, margins, ``stable``), ``noise_floor`` (white-noise std per axis
+  measured from the training spectrum, ``control.noise``), ``timing`` (ts, delay_ms,
+  model_latency_ms, horizon, lead and derived sample counts), ``mirror`` (f_hz, zeta: the
+  model every controller is designed with), ``initial`` (loop start), optimiser info. The
+  simulate stage reads its timing from here.
 * ``feedforward.npz``: the FIR per axis (``h (2, taps)``, ``L``) fitted on the whole
   training segment.
 * ``feedforward_sensitivity.csv``: fitted on the first 80 % of the training segment with
@@ -13,7 +17,7 @@ Writes into ``--out-dir`` (``results/<name>/control``):
   on the last 20 % (unseen samples) with the true mirror.
 
 With ``control.pid.tune: false`` the config's gains are used as they are (checked for a
-stable loop). ``control.use_measured_latency: true`` needs ``--model-latency-ms`` (the
+stable loop in ``control.sensing``; the other sensing's loop is reported, stable or not). ``control.use_measured_latency: true`` needs ``--model-latency-ms`` (the
 bench stage's measured streaming latency).
 """
 
@@ -25,11 +29,6 @@ from pathlib import Path
 from ..config import add_config_argument, load_config
 
 log = logging.getLogger(__name__)
-
-#: samples ignored at the start of the training segment by the tuner (seconds)
-TUNE_SKIP_S = 0.05
-#: fraction of the training segment that fits the sensitivity study's feedforward
-SENSITIVITY_FIT_FRACTION = 0.8
 
 
 def add_parser(sub) -> None:
@@ -58,24 +57,24 @@ def run(args) -> int:
 
 
 def timing_from_config(cfg: dict, ts: float, model_latency_ms: float | None = None):
-    """The checked :class:`TimingModel` of a config (``control`` and ``model.horizon``) at ``ts``."""
+    """The checked :class:`TimingModel` of a validated config (``control`` and ``model.horizon``) at ``ts``."""
     from ..control.timing import TimingModel
     from ..errors import ConfigError
 
-    ctl = cfg.get("control", {})
-    latency = ctl.get("model_latency_ms", 0.3)
+    ctl = cfg["control"]
+    latency = ctl["model_latency_ms"]
     if model_latency_ms is not None:
         latency = float(model_latency_ms)
-    elif ctl.get("use_measured_latency", False):
+    elif ctl["use_measured_latency"]:
         raise ConfigError(
             "control.use_measured_latency is true: pass --model-latency-ms (the bench stage's streaming p99)"
         )
     return TimingModel(
         ts=ts,
-        delay_ms=ctl.get("delay_ms", 0.6),
+        delay_ms=ctl["delay_ms"],
         model_latency_ms=latency,
-        horizon=cfg.get("model", {}).get("horizon", 5),
-        lead=ctl.get("lead", 0),
+        horizon=cfg["model"]["horizon"],
+        lead=ctl["lead"],
     ).check()
 
 
@@ -85,43 +84,46 @@ def main(cfg: dict | str, index: str | Path, out_dir: str | Path, model_latency_
 
     import numpy as np
 
+    from ..control.downstream import noise_floor_std
     from ..control.feedforward import feedforward_sensitivity, fit_feedforward
     from ..control.mirror import mirror_tf
     from ..control.pid import PIDGains
-    from ..control.tuning import evaluate_pid, tune_pid
+    from ..control.tuning import pid_by_sensing
     from ..data.segments import read_index, train_segment
     from ..io import write_csv, write_json
 
     cfg = load_config(cfg)
-    ctl = cfg.get("control", {})
+    ctl = cfg["control"]
+    pid_cfg, ff_cfg = ctl["pid"], ctl["feedforward"]
+    sensing = ctl["sensing"]
     out_dir = Path(out_dir)
     seg = train_segment(read_index(index))
     ts, xy = seg.ts, seg.xy
     timing = timing_from_config(cfg, ts, model_latency_ms)
-    f_hz = float(ctl.get("mirror", {}).get("f_hz", 200.0))
-    zeta = float(ctl.get("mirror", {}).get("zeta", 0.35))
+    f_hz, zeta = float(ctl["mirror"]["f_hz"]), float(ctl["mirror"]["zeta"])
     G = mirror_tf(f_hz, zeta, ts)
-    pid_cfg = ctl.get("pid", {})
-    x0 = PIDGains(pid_cfg.get("kp", 0.5), pid_cfg.get("ki", 0.05), pid_cfg.get("kd", 0.0))
-    skip = min(int(round(TUNE_SKIP_S / ts)), xy.shape[1] // 10)
+    x0 = PIDGains(pid_cfg["kp"], pid_cfg["ki"], pid_cfg["kd"])
+    skip = min(int(round(pid_cfg["tune_skip_s"] / ts)), xy.shape[1] // 10)
 
     t0 = time.perf_counter()
-    if pid_cfg.get("tune", True):
-        result = tune_pid(
-            xy, ts, G, timing, x0=x0, valid_from=skip,
-            min_stability_margin=float(pid_cfg.get("min_stability_margin", 0.5)),
-        )
-    else:
-        result = evaluate_pid(xy, ts, G, timing, x0, valid_from=skip, tuned=False)
-    t_pid = time.perf_counter() - t0
-    log.info(
-        "PID %s: kp=%.4g ki=%.4g kd=%.4g s, GM=%.2f dB, PM=%.1f deg, train RMS x/y %.4g/%.4g (raw %.4g/%.4g), %.1f s",
-        "tuned" if result.tuned else "fixed", result.gains.kp, result.gains.ki, result.gains.kd,
-        result.margins["gain_margin_db"], result.margins["phase_margin_deg"], *result.train_rms, *result.raw_rms, t_pid,
+    by_sensing = pid_by_sensing(
+        xy, ts, G, timing, x0, skip, tune=pid_cfg["tune"], sensing=sensing,
+        starts=pid_cfg["starts"], maxiter=pid_cfg["maxiter"], max_pole_radius=pid_cfg["max_pole_radius"],
+        min_stability_margin=float(pid_cfg["min_stability_margin"]),
     )
+    result = by_sensing[sensing]
+    t_pid = time.perf_counter() - t0
+    for s, r in by_sensing.items():
+        m = r.margins
+        log.info(
+            "PID %s %s: kp=%.4g ki=%.4g kd=%.4g s, %s, GM=%.2f dB, PM=%.1f deg, delay margin %.3g ms, "
+            "train RMS x/y %s (raw %.4g/%.4g)", s, "tuned" if r.tuned else "fixed", r.gains.kp, r.gains.ki,
+            r.gains.kd, "stable" if r.stable else "UNSTABLE", m["gain_margin_db"], m["phase_margin_deg"],
+            m["delay_margin_s"] * 1e3, "/".join(f"{v:.4g}" for v in r.train_rms), *r.raw_rms,
+        )
+    log.info("PID tuning for %s in %.1f s", ", ".join(by_sensing), t_pid)
 
-    taps = int(ctl.get("feedforward", {}).get("taps", 64))
-    ridge = float(ctl.get("feedforward", {}).get("ridge", 1e-6))
+    taps, ridge = int(ff_cfg["taps"]), float(ff_cfg["ridge"])
     L = timing.latency_samples
     ff = fit_feedforward(xy, G, L, taps, ridge)
     ff.f_hz, ff.zeta = f_hz, zeta
@@ -129,14 +131,17 @@ def main(cfg: dict | str, index: str | Path, out_dir: str | Path, model_latency_
     ff_rms = np.sqrt(np.mean((ff_res - ff_res.mean(axis=1, keepdims=True)) ** 2, axis=1))
     log.info("feedforward: L=%d taps=%d, train RMS x/y %.4g/%.4g", L, taps, *ff_rms)
 
-    n_fit = int(round(SENSITIVITY_FIT_FRACTION * xy.shape[1]))
+    n_fit = int(round(ff_cfg["sensitivity_fit_fraction"] * xy.shape[1]))
     sens = feedforward_sensitivity(
-        xy[:, :n_fit], xy[:, n_fit:], f_hz, zeta, ts, L, taps, ridge,
-        ctl.get("feedforward", {}).get("mismatch_pct", [-10, -5, 5, 10]),
+        xy[:, :n_fit], xy[:, n_fit:], f_hz, zeta, ts, L, taps, ridge, ff_cfg["mismatch_pct"],
     )
+    floor = noise_floor_std(xy[:, skip:], ts, ctl["noise"]["floor_band"])
+    log.info("noise floor (median PSD above %.2f x Nyquist): std x/y %.4g/%.4g", ctl["noise"]["floor_band"], *floor)
 
     info = result.to_dict()
     info.update(
+        by_sensing={s: r.to_dict() for s, r in by_sensing.items()},
+        noise_floor=[float(v) for v in floor],
         timing=timing.to_dict(),
         mirror={"f_hz": f_hz, "zeta": zeta},
         initial="steady",

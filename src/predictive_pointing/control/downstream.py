@@ -1,0 +1,676 @@
+"""Downstream sensing: a beam sensor after the mirror, pseudo-open-loop reconstruction, sensor noise.
+
+The paper's simulation is *upstream*: every controller is handed the disturbance ``d``
+itself (seen ``delay`` late). A facility's sensor sits after the mirror and measures the
+residual, so ``control.sensing: downstream`` simulates
+
+    y[j] = r[j] + n[j] = d[j] - (G u)[j] + n[j]      (sensor reading of sample j)
+
+where ``G`` is the *true* mirror, ``n`` white sensor noise (:func:`sensor_noise`), and
+reading ``j`` reaches the controller ``delay`` later, exactly as ``d[j]`` does upstream.
+
+* **Traditional PID** (:class:`ResidualPID`, :class:`ResidualLoop`): acts on the measured
+  residual, ``e[k] = y(k Ts - delay) - setpoint``, ``u = PID(e)``, so the (fractional,
+  linearly interpolated) delay ``D(z) = (1 - f) z^-n0 + f z^-(n0+1)`` is inside its loop:
+  ``u = C D / (1 + C D G) (d + n)``, one ``lfilter``, tested against an explicit per-sample
+  loop. Setpoint 0: in steady state the integrator drives the residual's mean to 0, as
+  the upstream loop does (``T(1) = 1``); the segment's mean would need the future. The
+  sign makes the loop negative feedback: a beam above the setpoint moves the mirror up.
+* **Every other controller** needs ``d`` and gets the pseudo-open-loop estimate
+  ``d_hat = y + G_model u = d + n - (G - G_model) u`` (the commands are known). It runs,
+  unchanged, on ``d_hat`` with the *controllers' view* of the loop (:func:`view_loop`: the
+  mirror it knows is the model; a predictive PID's inner loop tracks ``G_model u``, the only
+  mirror position a loop without a position sensor has). ``d_hat[j]`` is indexed in signal
+  time and becomes available with reading ``j``; the sensor delay is therefore the input lag
+  every controller already applies (its causal contract), not an extra shift.
+* **The loop through ``d_hat``** is closed by waveform relaxation (:func:`relax`), which
+  works for ANY causal controller of the interface (LTI, time-varying, nonlinear):
+  ``d_hat^(0) = d + n``, ``u^(i) = controller.run(d_hat^(i)).command``,
+  ``d_hat^(i+1) = d + n - (G - G_model) u^(i)``. ``G - G_model`` is strictly proper, so
+  iteration ``i`` is exact on the first ``i`` samples at least; it converges geometrically
+  when the loop gain ``|(G - G_model) K| < 1``. Anderson acceleration (mixing the last
+  :data:`ANDERSON_DEPTH` runs) reaches the same fixed point in fewer controller runs. With a perfect model ``d_hat = d + n``
+  after one run, and with no noise the downstream result *is* the upstream one
+  (the known-answer test). Non-convergence raises :class:`LoopDivergence` (never NaNs).
+  :func:`simulate_per_sample` is the slow explicit loop the relaxation is tested against;
+  :func:`lti_closed_loop` the transfer-function form for LTI controllers.
+
+Upstream with noise: the controllers see ``d + n`` (a noisy sensor before the mirror); the
+residual is still ``d - G u``.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from dataclasses import dataclass, replace
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError, DataError
+from .closed_loop import _filter, tf_coefficients
+from .controllers import Controller, Feedforward, PredictivePID, Result, TraditionalPID, run_order
+from .pid import PIDGains, pid_coefficients
+
+#: the sensing modes of ``control.sensing``
+SENSING = ("upstream", "downstream")
+#: which gains the reference-following PID servos get downstream (``control.servo_gains``)
+SERVO_GAINS = ("sensing", "upstream")
+#: a residual larger than this multiple of the signal's peak fluctuation counts as a diverging loop
+MAX_GROWTH = 1e3
+#: runs mixed by the Anderson-accelerated relaxation (0: plain waveform relaxation)
+ANDERSON_DEPTH = 3
+#: tolerance when splitting a delay in samples into integer and fractional parts
+_EPS = 1e-9
+
+
+class LoopDivergence(ConfigError):
+    """A closed loop that is unstable, or a downstream relaxation that does not converge."""
+
+
+# ---- polynomials in z^-1 ------------------------------------------------------------
+def _pad(*polys):
+    n = max(p.size for p in polys)
+    return [np.concatenate([p, np.zeros(n - p.size)]) for p in polys]
+
+
+def _add(a, b):
+    a, b = _pad(np.asarray(a, float), np.asarray(b, float))
+    return a + b
+
+
+def delay_fir(delay_samples: float) -> np.ndarray:
+    """``D(z)`` in powers of ``z^-1``: ``y(k - D) = (1 - f) y[k - n0] + f y[k - n0 - 1]``, ``D = n0 + f``.
+
+    The same linear interpolation as :meth:`TimingModel.delayed`; an integer delay is one tap.
+    """
+    D = float(delay_samples)
+    if not (np.isfinite(D) and D >= 0):
+        raise ConfigError(f"control.delay_ms: expected a non-negative delay, got {D} samples")
+    n0 = int(math.floor(D + _EPS))
+    f = D - n0
+    if abs(f) < _EPS:
+        b = np.zeros(n0 + 1)
+        b[n0] = 1.0
+        return b
+    b = np.zeros(n0 + 2)
+    b[n0], b[n0 + 1] = 1.0 - f, f
+    return b
+
+
+def _max_radius(a) -> float:
+    a = np.trim_zeros(np.asarray(a, float), "b")
+    return float(np.max(np.abs(np.roots(a)))) if a.size > 1 else 0.0
+
+
+#: frequency grid of the margins (rad / sample), log-spaced up to Nyquist; crossings interpolated linearly
+_MARGIN_GRID = np.pi * np.logspace(-6, 0, 40001)
+
+
+def _crossings(y: np.ndarray) -> np.ndarray:
+    """Fractional grid positions where ``y`` changes sign (linear interpolation)."""
+    i = np.nonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0)[0]
+    return i + y[i] / (y[i] - y[i + 1])
+
+
+def _at(x: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    return np.interp(pos, np.arange(x.size), x)
+
+
+def loop_margins(b_open, a_open, a_closed, ts: float) -> dict:
+    """Gain, phase and delay margins of an open loop ``L = b_open / a_open`` (powers of ``z^-1``).
+
+    Evaluated on a dense grid up to Nyquist (:data:`_MARGIN_GRID`, crossings interpolated):
+    ``gain_margin`` = ``1 / |L|`` at the phase crossover nearest -1 (inf if none),
+    ``phase_margin_deg`` = the smallest ``180 + arg L`` at a gain crossover ``|L| = 1``,
+    ``delay_margin_s`` = ``min_i PM_i / w_i`` over the gain crossovers (the extra pure delay
+    that destabilises the loop; 0 where it is already unstable), also in samples,
+    ``stability_margin`` = ``min |1 + L|``. Stability is decided by the closed-loop poles
+    (roots of ``a_closed``).
+    """
+    w = _MARGIN_GRID
+    zinv = np.exp(-1j * w)
+    L = np.polyval(np.asarray(b_open, float)[::-1], zinv) / np.polyval(np.asarray(a_open, float)[::-1], zinv)
+    radius = _max_radius(a_closed)
+    mag = np.abs(L)
+    # phase crossovers: Im L = 0 with Re L < 0
+    pc = _crossings(L.imag)
+    pc = pc[_at(L.real, pc) < 0]
+    gains_at = np.abs(_at(L.real, pc))
+    upper = gains_at < 1.0
+    if upper.any():
+        j = int(np.argmax(np.where(upper, gains_at, -np.inf)))
+        gm, wpc = 1.0 / gains_at[j], float(_at(w, pc[j : j + 1])[0])
+    else:
+        gm, wpc = float("inf"), float("nan")
+    # gain crossovers: |L| = 1
+    gc = _crossings(mag - 1.0)
+    if gc.size:
+        wg = _at(w, gc)
+        ph = np.angle(_at(L.real, gc) + 1j * _at(L.imag, gc))  # (-pi, pi]
+        pms = np.mod(ph + np.pi, 2 * np.pi)  # 180 deg + arg L, in [0, 2 pi)
+        pms = np.where(pms > np.pi, pms - 2 * np.pi, pms)
+        k = int(np.argmin(pms))
+        pm, wgc = float(np.degrees(pms[k])), float(wg[k])
+        dm = 0.0 if radius >= 1.0 else float(np.min(np.maximum(pms, 0.0) / wg)) * ts
+    else:
+        pm, wgc = float("inf"), float("nan")
+        dm = 0.0 if radius >= 1.0 else float("inf")  # |L| never crosses 1: no delay destabilises it
+    return {
+        "gain_margin": float(gm),
+        "gain_margin_db": float(20 * np.log10(gm)) if np.isfinite(gm) and gm > 0 else float("inf"),
+        "phase_margin_deg": pm,
+        "delay_margin_s": dm,
+        "delay_margin_samples": dm / ts if np.isfinite(dm) else float("inf"),
+        "stability_margin": float(np.min(np.abs(1.0 + L))),
+        "crossover_hz": wgc / (2 * np.pi * ts),
+        "phase_crossover_hz": wpc / (2 * np.pi * ts),
+        "max_pole_radius": radius,
+        "stable": bool(radius < 1.0),
+    }
+
+
+# ---- the traditional PID on the measured residual ---------------------------------------
+class ResidualLoop:
+    """The downstream traditional PID: ``e = D y``, ``u = C e``, ``y = d - G u + n`` (true ``G``).
+
+    ``s = d + n -> u``: ``C D / (1 + C D G)``; the residual is ``d - G u``.
+    """
+
+    def __init__(self, mirror, gains: PIDGains, ts: float, delay_samples: float):
+        if not np.isclose(float(mirror.dt), ts, rtol=1e-9):
+            raise ConfigError(f"ResidualLoop: mirror is discrete at dt={mirror.dt}, the data at ts={ts}")
+        self.mirror, self.gains, self.ts = mirror, gains, float(ts)
+        self.delay_samples = float(delay_samples)
+        self.bg, self.ag = tf_coefficients(mirror)
+        self.bc, self.ac = pid_coefficients(gains, ts)
+        self.bd = delay_fir(delay_samples)
+        self.b_open = np.convolve(np.convolve(self.bc, self.bd), self.bg)  # C D G
+        self.a_open = np.convolve(self.ac, self.ag)
+        self.a_cl = _add(self.a_open, self.b_open)  # 1 + C D G
+        self.b_u = np.convolve(np.convolve(self.bc, self.bd), self.ag)  # s -> u
+
+    def max_pole_radius(self) -> float:
+        return _max_radius(self.a_cl)
+
+    def is_stable(self) -> bool:
+        return self.max_pole_radius() < 1.0
+
+    def check_stable(self, what: str = "the traditional PID") -> None:
+        r = self.max_pole_radius()
+        if not r < 1.0:
+            g = self.gains
+            raise LoopDivergence(
+                f"control.sensing=downstream: {what} (kp={g.kp:g}, ki={g.ki:g}, kd={g.kd:g}) is unstable with the "
+                f"{self.delay_samples:.3f}-sample delay inside its loop (largest pole radius {r:.4f}); "
+                f"tune with control.sensing: downstream or lower the gains"
+            )
+
+    def settling_samples(self, tol: float = 1e-3, cap: int | None = None) -> int:
+        """Samples for the slowest closed-loop mode to decay to ``tol``."""
+        self.check_stable()
+        r = self.max_pole_radius()
+        k = 1 if r <= 0.0 else max(int(np.ceil(np.log(tol) / np.log(r))), 1)
+        return min(k, int(cap)) if cap is not None else k
+
+    def margins(self) -> dict:
+        """Margins of ``C D G`` (the delay inside the loop), see :func:`loop_margins`."""
+        return loop_margins(self.b_open, self.a_open, self.a_cl, self.ts)
+
+    def command(self, s: np.ndarray) -> np.ndarray:
+        """``u`` for ``s = d + n (rows, n)``, started in the steady state of ``s[:, 0]`` held forever."""
+        self.check_stable()
+        s2 = np.atleast_2d(np.asarray(s, dtype=float))
+        return _filter(self.b_u, self.a_cl, s2, "steady")
+
+    def simulate(self, d: np.ndarray, noise: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(m, u)`` of the loop for ``d (rows, n)`` and sensor noise (``None``: none)."""
+        from .feedforward import mirror_filter
+
+        d = np.atleast_2d(np.asarray(d, dtype=float))
+        s = d if noise is None else d + noise
+        u = self.command(s)
+        return mirror_filter(u, self.mirror), u
+
+    def simulate_loop(self, d: np.ndarray, noise: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Reference implementation: the explicit per-sample loop (sensor, delay, PID, mirror).
+
+        Slow (pure Python), for tests on short series. Starts in the steady state of
+        ``s[:, 0] = d[:, 0] + n[:, 0]`` held forever, like :meth:`simulate`.
+        """
+        d = np.atleast_2d(np.asarray(d, dtype=float))
+        s = d if noise is None else d + np.atleast_2d(noise)
+        n0 = int(math.floor(self.delay_samples + _EPS))
+        f = self.delay_samples - n0
+        bg, ag, bc, ac = self.bg, self.ag, self.bc, self.ac
+        if bg[0] != 0.0:
+            raise ValueError("simulate_loop: mirror has direct feed-through (algebraic loop)")
+        h_u = float(np.sum(self.b_u) / np.sum(self.a_cl))  # DC gain s -> u
+        m_out, u_out = np.empty_like(d), np.empty_like(d)
+        for row in range(d.shape[0]):
+            s0 = s[row, 0]
+            u0 = h_u * s0
+            m0 = float(np.sum(bg) / np.sum(ag)) * u0
+            y0 = s0 - m0  # reading: d + n - m
+            e0 = y0  # delay of a constant
+            hist = {"m": [m0] * ag.size, "ug": [u0] * bg.size, "e": [e0] * bc.size, "uc": [u0] * ac.size}
+            y = np.full(d.shape[1] + n0 + 2, y0)  # readings, offset by n0 + 2 (history before 0)
+            for k in range(d.shape[1]):
+                mk = sum(bg[i] * hist["ug"][i - 1] for i in range(1, bg.size)) - sum(
+                    ag[i] * hist["m"][i - 1] for i in range(1, ag.size))
+                y[k + n0 + 2] = s[row, k] - mk
+                ek = (1.0 - f) * y[k + 2] + f * y[k + 1]  # y(k - n0 - f)
+                uk = bc[0] * ek + sum(bc[i] * hist["e"][i - 1] for i in range(1, bc.size)) - sum(
+                    ac[i] * hist["uc"][i - 1] for i in range(1, ac.size))
+                m_out[row, k], u_out[row, k] = mk, uk
+                hist = {"m": [mk] + hist["m"][:-1], "ug": [uk] + hist["ug"][:-1],
+                        "e": [ek] + hist["e"][:-1], "uc": [uk] + hist["uc"][:-1]}
+        return m_out, u_out
+
+
+def _delay(loop) -> float:
+    return loop.timing.delay_samples
+
+
+def _residual_gains(loop) -> PIDGains:
+    """Gains of the PID on the measured residual: tuned for ``C D G`` (``Loop.residual_gains``), else ``Loop.gains``."""
+    return loop.gains if loop.residual_gains is None else loop.residual_gains
+
+
+class ResidualPID(Controller):
+    """The traditional PID downstream: acts on the measured residual, the delay inside its loop.
+
+    As a controller of ``d_hat`` (what :func:`relax` and a supervisor's shadow give it):
+    the reading is ``y = d_hat - G_model u``, so ``u = C D / (1 + C D G_model) d_hat`` with
+    ``G_model = loop.mirror`` of the view; with the true mirror in the loop this is exactly
+    ``C D / (1 + C D G) (d + n)`` (:meth:`direct`, one ``lfilter``).
+    """
+
+    lti = True
+
+    def __init__(self, name: str = "traditional"):
+        self.name = name
+
+    def lag(self, loop):
+        return int(np.floor(_delay(loop) + _EPS))
+
+    def loop_of(self, loop) -> ResidualLoop:
+        return ResidualLoop(loop.mirror, _residual_gains(loop), loop.ts, _delay(loop))
+
+    def run(self, xy, loop, done=None) -> Result:
+        from .feedforward import mirror_filter
+
+        u = self.loop_of(loop).command(xy)
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror))
+
+    def direct(self, xy, noise, loop) -> Result:
+        """Transfer-function simulation with the true mirror ``loop.mirror`` and sensor ``noise``."""
+        m, u = self.loop_of(loop).simulate(xy, noise)
+        return Result(command=u, mirror=m)
+
+
+@dataclass
+class SensedResult(Result):
+    """A :class:`Result` of the downstream loop, with how the relaxation went."""
+
+    iterations: int = 1  # controller runs
+    converged: bool = True
+    change: float = 0.0  # last max |u_i - u_{i-1}| / std(d + n)
+
+
+# ---- sensor noise ---------------------------------------------------------------------
+def noise_floor_std(xy: np.ndarray, ts: float, band: float = 0.8) -> np.ndarray:
+    """White-noise std per axis from the flat top of the spectrum: median Welch PSD above ``band`` x Nyquist.
+
+    One-sided density ``P = 2 sigma^2 / fs`` for white noise, so ``sigma = sqrt(P fs / 2)``.
+    An upper bound where the signal itself still has power there.
+    """
+    from scipy.signal import welch
+
+    xy = np.atleast_2d(np.asarray(xy, dtype=float))
+    if not 0.0 < band < 1.0:
+        raise ConfigError(f"control.noise.floor_band: expected a fraction of Nyquist in (0, 1), got {band}")
+    fs = 1.0 / ts
+    f, p = welch(xy, fs=fs, nperseg=min(4096, xy.shape[1]), detrend="constant", axis=-1)
+    sel = f >= band * fs / 2
+    if sel.sum() < 3:
+        raise DataError(f"noise floor: only {int(sel.sum())} frequency bins above {band} x Nyquist")
+    return np.sqrt(np.median(p[:, sel], axis=1) * fs / 2.0)
+
+
+def noise_std(level: float, raw_rms, floor=None) -> np.ndarray:
+    """Per-axis noise std: ``level`` x the training raw RMS, with an optional floor std added in quadrature."""
+    raw = np.asarray(raw_rms, dtype=float)
+    if not (np.isfinite(level) and level >= 0):
+        raise ConfigError(f"control.noise.level: expected a non-negative fraction, got {level}")
+    std = (float(level) * raw) ** 2
+    if floor is not None:
+        std = std + np.asarray(floor, dtype=float) ** 2
+    return np.sqrt(std)
+
+
+def sensor_noise(shape, std, seed: int, segment_id: str) -> np.ndarray:
+    """White Gaussian noise ``(rows, n)`` with per-row ``std``, a pure function of ``(seed, segment_id)``.
+
+    The same realisation (scaled) for every controller and noise level of a segment.
+    """
+    ss = np.random.SeedSequence([int(seed), zlib.crc32(str(segment_id).encode())])
+    z = np.random.default_rng(ss).standard_normal(tuple(shape))
+    return z * np.asarray(std, dtype=float).reshape(-1, 1)
+
+
+# ---- the loop through d_hat ---------------------------------------------------------------
+def mirrors_equal(a, b) -> bool:
+    """True when two discrete mirrors have the same ``(b, a)`` coefficients."""
+    if a is b:
+        return True
+    ba, aa = tf_coefficients(a)
+    bb, ab = tf_coefficients(b)
+    return ba.shape == bb.shape and aa.shape == ab.shape and np.array_equal(ba, bb) and np.array_equal(aa, ab)
+
+
+def view_loop(loop):
+    """The controllers' view of a downstream loop: the mirror they know is the model, no noise."""
+    return replace(loop, mirror=loop.mirror_model, mirror_model=loop.mirror_model, noise=None)
+
+
+def _model_error(u: np.ndarray, loop) -> np.ndarray:
+    """``(G - G_model) u``, both filters started in the steady state of ``u[:, 0]``."""
+    from .feedforward import mirror_filter
+
+    return mirror_filter(u, loop.mirror) - mirror_filter(u, loop.mirror_model)
+
+
+def _scale(s: np.ndarray) -> float:
+    sd = float(np.max(np.std(s, axis=-1)))
+    return sd if sd > 0 else 1.0
+
+
+def _run_with(controller, requirements, signal, view):
+    done: dict = {}
+    for req in requirements:
+        done[req.name] = req.run(signal, view, done)
+    return controller.run(signal, view, done)
+
+
+def _check_growth(name: str, d: np.ndarray, m: np.ndarray) -> None:
+    r = d - m
+    peak = float(np.max(np.abs(d - d.mean(axis=-1, keepdims=True)))) or 1.0
+    if not np.all(np.isfinite(r)) or float(np.max(np.abs(r - r.mean(axis=-1, keepdims=True)))) > MAX_GROWTH * peak:
+        raise LoopDivergence(f"controller {name!r}: the downstream loop diverges (residual grows beyond "
+                             f"{MAX_GROWTH:g} x the signal's peak fluctuation)")
+
+
+def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requirements: Sequence = (),
+          tol: float | None = None, max_iter: int | None = None, depth: int = ANDERSON_DEPTH):
+    """The downstream loop of ANY causal controller by waveform relaxation on the whole series.
+
+    ``xy`` is ``d (2, n)``, ``noise`` the sensor noise (or ``None``), ``loop`` the true loop
+    (``mirror`` true, ``mirror_model`` what the controller knows); ``requirements`` are run
+    on the same ``d_hat`` first (a supervisor's shadow candidates). The fixed point is
+    ``d_hat = F(d_hat) = d + n - (G - G_model) K(d_hat)``; each run evaluates ``F`` once.
+    ``depth = 0`` is the plain iteration ``d_hat <- F(d_hat)`` (exact on the first ``i`` samples
+    after ``i`` runs); ``depth > 0`` mixes the last ``depth`` runs (Anderson acceleration, the
+    nonlinear GMRES-like variant: fewer runs of expensive controllers, the same fixed point).
+    Stops when ``max |F(d_hat) - d_hat| <= tol x std(d + n)`` (then ``u = K(d_hat)`` is the
+    loop's command to that accuracy); raises :class:`LoopDivergence` if that does not happen in
+    ``max_iter`` runs, if the residual keeps growing, if a command is not finite, or if the
+    loop's residual on the beam grows.
+    """
+    from .feedforward import mirror_filter
+
+    tol = loop.relax_tol if tol is None else float(tol)
+    max_iter = loop.relax_max_iter if max_iter is None else int(max_iter)
+    d = np.atleast_2d(np.asarray(xy, dtype=float))
+    s = d if noise is None else d + noise
+    view = view_loop(loop)
+    exact = mirrors_equal(loop.mirror, loop.mirror_model)
+    scale = _scale(s)
+    x = s
+    change, res, converged, it, history = float("inf"), None, False, 0, []
+    fs, gs = [], []  # Anderson histories of F(x) - x and F(x)
+    for it in range(1, max(int(max_iter), 1) + 1):
+        res = _run_with(controller, requirements, x, view)
+        u = np.asarray(res.command, dtype=float)
+        if not np.all(np.isfinite(u)):
+            raise LoopDivergence(f"controller {controller.name!r}: non-finite command in downstream iteration {it}")
+        if exact:  # d_hat = d + n exactly, whatever u is
+            converged, change = True, 0.0
+            break
+        g = s - _model_error(u, loop)
+        f = g - x
+        change = float(np.max(np.abs(f))) / scale
+        if change <= tol:
+            converged = True
+            break
+        history.append(change)
+        if len(history) > 4 and change > 1.0 and history[-1] > history[-2] > history[-3] > history[-4]:
+            raise LoopDivergence(
+                f"controller {controller.name!r}: the downstream loop through d_hat diverges (fixed-point residual "
+                f"grows to {change:.2e} x std(signal) by run {it}: |(G - G_model) K| > 1 at some frequency)"
+            )
+        x = g
+        if depth > 0:
+            fs.append(f.ravel())
+            gs.append(g.ravel())
+            if len(fs) > depth + 1:
+                fs.pop(0)
+                gs.pop(0)
+            if len(fs) > 1:
+                dF = np.diff(np.array(fs), axis=0).T  # (2n, m)
+                dG = np.diff(np.array(gs), axis=0).T
+                gamma = np.linalg.lstsq(dF, fs[-1], rcond=None)[0]
+                x = (gs[-1] - dG @ gamma).reshape(s.shape)
+    if not converged:
+        raise LoopDivergence(
+            f"controller {controller.name!r}: the downstream loop did not converge in control.relaxation.max_iter="
+            f"{max_iter} runs (last residual {change:.2e} > tol {tol:g}): the loop gain |(G - G_model) K| is not "
+            f"below 1 or the loop is unstable"
+        )
+    m = mirror_filter(u, loop.mirror)
+    _check_growth(controller.name, d, m)
+    return SensedResult(command=u, mirror=m, reference=res.reference, events=res.events, extra=res.extra,
+                        iterations=it, converged=True, change=change)
+
+
+def simulate_per_sample(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requirements: Sequence = ()):
+    """Reference implementation of the downstream loop: one controller run per sample (O(n^2); tests only).
+
+    At each ``k``: ``d_hat[k] = d[k] + n[k] - ((G - G_model) u)[k]`` from ``u[:k]`` (strictly
+    proper), then ``u[k]`` = the controller's command at ``k`` on ``d_hat[:k+1]``.
+    Returns ``(m, u)``.
+    """
+    from .feedforward import mirror_filter
+
+    d = np.atleast_2d(np.asarray(xy, dtype=float))
+    s = d if noise is None else d + noise
+    view = view_loop(loop)
+    n = d.shape[1]
+    u = np.zeros_like(d)
+    d_hat = np.zeros_like(d)
+    for k in range(n):
+        trial = u.copy()
+        trial[:, k:] = u[:, [k - 1]] if k else 0.0
+        if k == 0:
+            d_hat[:, 0] = s[:, 0]  # steady start: (G - G_model) u0 = 0 (both DC gain 1)
+        else:
+            d_hat[:, k] = s[:, k] - _model_error(trial[:, : k + 1], loop)[:, k]
+        u[:, k] = np.asarray(_run_with(controller, requirements, d_hat[:, : k + 1], view).command)[:, k]
+    return mirror_filter(u, loop.mirror), u
+
+
+def lti_closed_loop(b_k, a_k, loop) -> tuple[np.ndarray, np.ndarray]:
+    """``s = d + n -> u`` of an LTI controller ``K = b_k / a_k`` (on ``d_hat``, powers of ``z^-1``).
+
+    ``u = K (s - (G - G_model) u)`` gives ``u = K / (1 + K (G - G_model)) s``.
+    """
+    bg, ag = tf_coefficients(loop.mirror)
+    bm, am = tf_coefficients(loop.mirror_model)
+    b_k, a_k = np.asarray(b_k, float), np.asarray(a_k, float)
+    b_dg = _add(np.convolve(bg, am), -np.convolve(bm, ag))  # (G - Gm) numerator over ag am
+    a_dg = np.convolve(ag, am)
+    b = np.convolve(b_k, a_dg)
+    a = _add(np.convolve(a_k, a_dg), np.convolve(b_k, b_dg))
+    return b, a
+
+
+def simulate_lti(b_k, a_k, xy: np.ndarray, noise: np.ndarray | None, loop) -> tuple[np.ndarray, np.ndarray]:
+    """``(m, u)`` of :func:`lti_closed_loop` by one ``lfilter`` (steady start); raises if unstable."""
+    from .feedforward import mirror_filter
+
+    d = np.atleast_2d(np.asarray(xy, dtype=float))
+    s = d if noise is None else d + noise
+    b, a = lti_closed_loop(b_k, a_k, loop)
+    r = _max_radius(a)
+    if not r < 1.0:
+        raise LoopDivergence(f"downstream LTI loop is unstable (largest pole radius {r:.4f})")
+    u = _filter(b / a[0], a / a[0], s, "steady")
+    return mirror_filter(u, loop.mirror), u
+
+
+def lti_rows(controller) -> list | None:
+    """Per-row ``(b, a)`` (powers of ``z^-1``) of an LTI controller on ``d_hat`` where known, else ``None``.
+
+    The control-aware feedforward: ``u_i = z^-L h_i(z) d_hat_i``. (Predictive PIDs switch
+    reference at their warm-up, so they are not LTI over a segment.)
+    """
+    if type(controller) is Feedforward:
+        fir = controller.fir
+        return [(np.concatenate([np.zeros(int(fir.L)), np.asarray(h, float)]), np.ones(1)) for h in fir.h]
+    return None
+
+
+def simulate_lti_rows(controller, rows, xy, noise, loop) -> SensedResult:
+    """The downstream loop of an LTI controller by one ``lfilter`` per row (unstable: :class:`LoopDivergence`)."""
+    from .feedforward import mirror_filter
+
+    d = np.atleast_2d(np.asarray(xy, dtype=float))
+    s = d if noise is None else d + noise
+    u = np.empty_like(d)
+    for i, (b_k, a_k) in enumerate(rows):
+        b, a = lti_closed_loop(b_k, a_k, loop)
+        r = _max_radius(a)
+        if not r < 1.0:
+            raise LoopDivergence(
+                f"controller {controller.name!r}: the downstream loop through d_hat is unstable (axis {i}: largest "
+                f"closed-loop pole radius {r:.4f}; the mirror model is too far off for this controller)"
+            )
+        u[i] = _filter(b / a[0], a / a[0], s[i : i + 1], "steady")[0]
+    m = mirror_filter(u, loop.mirror)
+    _check_growth(controller.name, d, m)
+    return SensedResult(command=u, mirror=m, iterations=0)
+
+
+# ---- the simulation branch -------------------------------------------------------------
+def as_sensed(controller, loop):
+    """The controller that runs in ``loop.sensing``: downstream, the traditional PID acts on the residual."""
+    if loop.sensing == "downstream" and type(controller) is TraditionalPID:
+        return ResidualPID(controller.name)
+    return controller
+
+
+def _transitive(c, by_name) -> list:
+    order, seen = [], set()
+
+    def visit(x):
+        for req in x.requires:
+            if req not in seen:
+                seen.add(req)
+                visit(by_name[req])
+                order.append(by_name[req])
+
+    visit(c)
+    return order
+
+
+def settle_samples(loop, tol: float, cap: int) -> int:
+    """Settling of the downstream traditional PID loop (raises :class:`LoopDivergence` if unstable)."""
+    return ResidualLoop(loop.mirror, _residual_gains(loop), loop.ts, _delay(loop)).settling_samples(tol, cap)
+
+
+def run_sensed(xy: np.ndarray, loop, controllers: Sequence) -> dict:
+    """Every controller's result with the loop's sensing and noise (name -> Result, in run order)."""
+    if loop.sensing not in SENSING:
+        raise ConfigError(f"control.sensing: expected one of {', '.join(SENSING)}, got {loop.sensing!r}")
+    d = np.atleast_2d(np.asarray(xy, dtype=float))
+    noise = loop.noise
+    if noise is not None and np.shape(noise) != d.shape:
+        raise DataError(f"sensor noise has shape {np.shape(noise)}, the signal {d.shape}")
+    order = run_order([as_sensed(c, loop) for c in controllers])
+    results: dict = {}
+    if loop.sensing == "upstream":
+        s = d if noise is None else d + noise
+        for c in order:
+            results[c.name] = c.run(s, loop, results)
+        return results
+    exact = mirrors_equal(loop.mirror, loop.mirror_model)
+    by_name = {c.name: c for c in order}
+    for c in order:
+        if isinstance(c, PredictivePID) and isinstance(getattr(c, "_forecast", None), np.ndarray) and (
+                noise is not None or not exact):
+            raise ConfigError(f"controller {c.name!r}: a precomputed forecast cannot follow the sensor's d_hat "
+                              f"(noise or a mirror error); build it from its Forecaster")
+        rows = lti_rows(c)
+        if isinstance(c, ResidualPID):
+            results[c.name] = c.direct(d, noise, loop)
+        elif rows is not None and not exact:  # exact model: relax() needs one run, same numbers
+            results[c.name] = simulate_lti_rows(c, rows, d, noise, loop)
+        else:
+            results[c.name] = relax(c, d, noise, loop, _transitive(c, by_name))
+    return results
+
+
+def configure_loop(loop, cfg: dict, info: Mapping, segment_id: str, n: int):
+    """``loop`` (as :func:`registry.load_loop` builds it) with the config's sensing, noise and mirror error.
+
+    ``cfg['control']`` keys ``sensing``, ``noise`` (``level``, ``floor``, ``seed``),
+    ``mirror_error`` (``f_pct``, ``zeta_pct``: the true mirror vs ``control.mirror``, the
+    model every controller was designed with) and ``relaxation``. ``info`` is ``pid.json``
+    (training raw RMS and measured noise floor). Gains (``pid.json`` ``by_sensing``): the
+    traditional PID gets the gains tuned for its loop (``C G`` upstream, ``C D G``
+    downstream); the PID servos of the controllers that follow a reference (predictive PIDs)
+    get, with ``control.servo_gains: sensing``, the same gains (one set per sensing, the
+    DESIGN rule), or with ``upstream`` the upstream ones (their loop ``C G_model`` has no
+    delay inside; faster, but ``|(G - G_model) K|`` is larger: with a 10 % mirror error the
+    loop through ``d_hat`` can become unstable, or too close for the relaxation).
+    """
+    ctl = cfg["control"]
+    return sensed_loop(loop, info, segment_id, n, sensing=ctl["sensing"], level=ctl["noise"]["level"],
+                       floor=ctl["noise"]["floor"], seed=ctl["noise"]["seed"],
+                       f_pct=ctl["mirror_error"]["f_pct"], zeta_pct=ctl["mirror_error"]["zeta_pct"],
+                       tol=ctl["relaxation"]["tol"], max_iter=ctl["relaxation"]["max_iter"],
+                       servo_gains=ctl["servo_gains"])
+
+
+def sensed_loop(loop, info: Mapping, segment_id: str, n: int, sensing: str, level: float = 0.0,
+                floor: bool = False, seed: int = 0, f_pct: float = 0.0, zeta_pct: float = 0.0,
+                tol: float = 1e-5, max_iter: int = 30, servo_gains: str = "sensing"):
+    """A copy of ``loop`` for one realism condition (see :func:`configure_loop`)."""
+    from .mirror import mirror_tf
+    from .pid import PIDGains
+
+    if sensing not in SENSING:
+        raise ConfigError(f"control.sensing: expected one of {', '.join(SENSING)}, got {sensing!r}")
+    mirror = info["mirror"]
+    model = mirror_tf(mirror["f_hz"], mirror["zeta"], loop.ts)
+    if f_pct or zeta_pct:
+        true = mirror_tf(mirror["f_hz"] * (1 + f_pct / 100.0), mirror["zeta"] * (1 + zeta_pct / 100.0), loop.ts)
+    else:
+        true = model
+    if servo_gains not in SERVO_GAINS:
+        raise ConfigError(f"control.servo_gains: expected one of {', '.join(SERVO_GAINS)}, got {servo_gains!r}")
+    gains, residual = loop.gains, loop.residual_gains
+    by = info.get("by_sensing", {})
+    servo = sensing if servo_gains == "sensing" else "upstream"
+    if servo in by:  # the PID servos of the controllers that follow a reference
+        gains = PIDGains.from_dict(by[servo])
+    if sensing == "downstream" and "downstream" in by:  # the PID on the measured residual: C D G
+        residual = PIDGains.from_dict(by["downstream"])
+    noise = None
+    if level > 0 or floor:
+        fl = info["noise_floor"] if floor else None
+        std = noise_std(level, info["raw_rms"], fl)
+        noise = sensor_noise((len(info["raw_rms"]), n), std, seed, segment_id)
+    return replace(loop, mirror=true, mirror_model=model, gains=gains, residual_gains=residual, sensing=sensing,
+                   noise=noise, relax_tol=float(tol), relax_max_iter=int(max_iter))

@@ -1,0 +1,265 @@
+"""Downstream sensing: known answers (upstream equality, integrator margins), per-sample loops, divergence."""
+
+import numpy as np
+import pytest
+
+from predictive_pointing.control import downstream as ds
+from predictive_pointing.control.controllers import (
+    Controller,
+    Feedforward,
+    Loop,
+    PredictivePID,
+    Result,
+    TraditionalPID,
+    simulate_controllers,
+)
+from predictive_pointing.control.feedforward import FeedforwardFIR, fit_feedforward, mirror_filter
+from predictive_pointing.control.mirror import mirror_tf
+from predictive_pointing.control.pid import PIDGains
+from predictive_pointing.control.timing import TimingModel
+from predictive_pointing.errors import ConfigError
+from predictive_pointing.forecast.oracle import OracleForecaster
+from predictive_pointing.forecast.persistence import PersistenceForecaster
+
+TS = 0.25e-3  # not the PHELIX Ts: a variant
+MODEL = mirror_tf(230.0, 0.3, TS)  # not the paper's mirror either
+OFF = mirror_tf(230.0 * 0.93, 0.3 * 1.08, TS)  # true mirror 7 % slower, 8 % more damped
+TIMING = TimingModel(TS, delay_ms=0.55, model_latency_ms=0.3, horizon=5)  # delay 2.2 samples
+GAINS = PIDGains(0.15, 0.08, 1e-4)
+
+
+def signal(n, seed=0, offset=(40.0, -3.0)):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * TS
+    xy = np.vstack([np.sin(2 * np.pi * 23 * t + 0.3) + 0.4 * np.sin(2 * np.pi * 71 * t),
+                    np.cos(2 * np.pi * 41 * t)]) + 0.05 * rng.standard_normal((2, n))
+    xy[:, n // 2:] += 0.3 * np.sin(2 * np.pi * 57 * t[n // 2:])  # a line that starts mid-series
+    return xy + np.asarray(offset)[:, None]
+
+
+class Saturating(Controller):
+    """Nonlinear: PID on a tanh-compressed, delayed signal."""
+
+    name = "saturating"
+    lti = False
+
+    def lag(self, loop):
+        return 3
+
+    def run(self, xy, loop, done=None):
+        base = np.asarray(xy, float)[:, :1]
+        ref = np.tanh(loop.timing.delayed(xy) - base) + base
+        ref = np.concatenate([ref[:, :1], ref[:, :-1]], axis=1)  # one more sample late
+        m, u = loop.servo.simulate(ref)
+        return Result(command=u, mirror=m, reference=ref)
+
+
+class Switching(Controller):
+    """Time-varying: the feedforward's command, changed from a fixed sample on (causal, unlike n // 2)."""
+
+    name = "switching"
+    lti = False
+
+    def __init__(self, fir, switch=70):
+        self.fir, self.switch = fir, switch
+
+    def lag(self, loop):
+        return int(self.fir.L)
+
+    def run(self, xy, loop, done=None):
+        u = self.fir.command(xy)
+        k = self.switch
+        if xy.shape[1] > k:
+            u[:, k:] = 0.5 * u[:, k:] + 0.5 * u[:, k - 1 : k]
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror))
+
+
+class Shadowing(Controller):
+    """Requires the traditional PID and averages its command with its own (a supervisor-like shape)."""
+
+    name = "shadowing"
+    lti = False
+    requires = ("traditional",)
+
+    def lag(self, loop):
+        return 2
+
+    def run(self, xy, loop, done=None):
+        own = PredictivePID("p", PersistenceForecaster(5)).run(xy, loop).command
+        u = 0.5 * (own + done["traditional"].command)
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror))
+
+
+@pytest.fixture(scope="module")
+def fir():
+    return fit_feedforward(signal(4000, seed=3), MODEL, TIMING.latency_samples, taps=8, ridge=1e-4)
+
+
+def candidates(fir):
+    return [TraditionalPID(), PredictivePID("persistence", PersistenceForecaster(5)),
+            PredictivePID("oracle", OracleForecaster(5)), Feedforward(fir), Saturating(), Switching(fir), Shadowing()]
+
+
+def loop(true=MODEL, sensing="downstream", noise=None, gains=GAINS, timing=TIMING):
+    return Loop(TS, timing, true, gains, mirror_model=MODEL, sensing=sensing, noise=noise)
+
+
+# ---- delay and the PID on the measured residual -------------------------------------------
+@pytest.mark.parametrize("delay", [0.0, 1.0, 2.2, 3.75])
+def test_delay_fir_is_the_interpolated_delay(delay):
+    from scipy.signal import lfilter
+
+    x = signal(300)[0]
+    tm = TimingModel(TS, delay_ms=delay * TS * 1e3)
+    y = lfilter(ds.delay_fir(delay), [1.0], x)
+    k0 = int(np.ceil(delay)) + 1
+    np.testing.assert_allclose(y[k0:], tm.delayed(x)[k0:], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("gains", [GAINS, PIDGains(0.05, 0.12, 0.0)])
+def test_residual_loop_transfer_function_equals_per_sample_loop(gains):
+    d = signal(600)
+    noise = 0.1 * np.random.default_rng(5).standard_normal(d.shape)
+    rl = ds.ResidualLoop(OFF, gains, TS, TIMING.delay_samples)
+    m, u = rl.simulate(d, noise)
+    m2, u2 = rl.simulate_loop(d, noise)
+    assert np.max(np.abs(u - u2)) < 1e-9 * np.max(np.abs(u)) and np.max(np.abs(m - m2)) < 1e-9 * np.max(np.abs(m))
+    # steady start: constant beam, no noise -> the mirror holds it, residual 0
+    m3, _ = rl.simulate(np.full((2, 50), 7.0))
+    np.testing.assert_allclose(m3, 7.0, atol=1e-9)
+
+
+def test_integrator_margins_known_answer():
+    # L = k / (z - 1): crossover 2 sin(w/2) = k, PM = pi/2 - w/2, delay margin PM / w samples
+    k = 0.5
+    w = 2 * np.arcsin(k / 2)
+    m = ds.loop_margins(np.array([0.0, k]), np.array([1.0, -1.0]), np.array([1.0, k - 1.0]), 1e-3)
+    assert m["phase_margin_deg"] == pytest.approx(np.degrees(np.pi / 2 - w / 2), abs=1e-3)
+    assert m["delay_margin_samples"] == pytest.approx((np.pi / 2 - w / 2) / w, rel=1e-4)
+    assert m["stable"]
+    # the delay margin predicts where an integer delay inside the loop destabilises it
+    for n in (1, 2, 3, 4):
+        a_cl = np.concatenate([[1.0, -1.0], np.zeros(n)]) + np.concatenate([np.zeros(n + 1), [k]])
+        assert (ds._max_radius(a_cl) < 1) == (n < m["delay_margin_samples"])
+
+
+def test_downstream_pid_margins_include_the_delay():
+    up = ds.ResidualLoop(MODEL, GAINS, TS, 0.0).margins()
+    dn = ds.ResidualLoop(MODEL, GAINS, TS, TIMING.delay_samples).margins()
+    assert dn["phase_margin_deg"] < up["phase_margin_deg"]
+    assert dn["delay_margin_samples"] == pytest.approx(up["delay_margin_samples"] - TIMING.delay_samples, abs=0.25)
+    # a delay longer than the upstream loop's delay margin: unstable, reported, not simulated
+    long = TimingModel(TS, delay_ms=(up["delay_margin_samples"] + 1.0) * TS * 1e3, model_latency_ms=0.3, horizon=12)
+    with pytest.raises(ConfigError, match="unstable"):
+        simulate_controllers(signal(800), loop(timing=long), [TraditionalPID()])
+
+
+# ---- the known answer: perfect model, no noise -> upstream ---------------------------------
+def test_downstream_with_perfect_model_and_no_noise_is_upstream(fir):
+    d = signal(1500)
+    up = simulate_controllers(d, loop(sensing="upstream"), candidates(fir))
+    dn = simulate_controllers(d, loop(sensing="downstream"), candidates(fir))
+    for name, res in up.results.items():
+        if name in ("traditional", "shadowing"):
+            continue  # the PID acts on the residual downstream (its own loop, below)
+        scale = np.max(np.abs(res.mirror))
+        assert np.max(np.abs(dn.results[name].mirror - res.mirror)) <= 1e-9 * scale, name
+        assert np.max(np.abs(dn.results[name].command - res.command)) <= 1e-9 * scale, name
+    # the traditional PID downstream is the per-sample loop with the delay inside it
+    m, _ = ds.ResidualLoop(MODEL, GAINS, TS, TIMING.delay_samples).simulate_loop(d)
+    assert np.max(np.abs(dn.results["traditional"].mirror - m)) <= 1e-9 * np.max(np.abs(m))
+    assert np.max(np.abs(dn.results["traditional"].mirror - up.results["traditional"].mirror)) > 1e-3
+
+
+# ---- the relaxation against explicit per-sample loops ---------------------------------------
+@pytest.mark.parametrize("which", ["traditional_up", "persistence", "oracle", "feedforward", "saturating", "switching",
+                                   "shadowing"])
+def test_relaxation_equals_per_sample_loop(fir, which):
+    d = signal(140, seed=1)
+    noise = 0.08 * np.random.default_rng(9).standard_normal(d.shape)
+    lp = loop(true=OFF, noise=noise)
+    by = {c.name: c for c in candidates(fir)}
+    c = by["traditional"] if which == "traditional_up" else by[which]
+    reqs = [ds.as_sensed(by["traditional"], lp)] if which == "shadowing" else []
+    res = ds.relax(c, d, noise, lp, requirements=reqs, tol=1e-13, max_iter=200)
+    m, u = ds.simulate_per_sample(c, d, noise, lp, requirements=reqs)
+    assert res.iterations > 2
+    assert np.max(np.abs(res.command - u)) <= 1e-9 * np.max(np.abs(u))
+    assert np.max(np.abs(res.mirror - m)) <= 1e-9 * np.max(np.abs(m))
+
+
+def test_lti_paths_agree_with_the_relaxation(fir):
+    d = signal(3000, seed=2)
+    noise = 0.05 * np.random.default_rng(1).standard_normal(d.shape)
+    lp = loop(true=OFF, noise=noise)
+    # the PID on the residual: closed-loop lfilter (true mirror) vs relaxation through d_hat (model)
+    pid = ds.ResidualPID()
+    a = pid.direct(d, noise, lp)
+    b = ds.relax(pid, d, noise, lp, tol=1e-11, max_iter=200)
+    assert np.max(np.abs(a.command - b.command)) <= 1e-9 * np.max(np.abs(a.command))
+    # the feedforward FIR (it inverts the mirror: large gain near Nyquist, so a smaller model error
+    # keeps |(G - G_model) K| < 1, which the relaxation needs): closed-loop lfilter vs relaxation
+    lp = loop(true=mirror_tf(230.0 * 0.98, 0.3 * 1.02, TS), noise=noise)
+    ff = Feedforward(fir)
+    c = ds.simulate_lti_rows(ff, ds.lti_rows(ff), d, noise, lp)
+    e = ds.relax(ff, d, noise, lp, tol=1e-11, max_iter=300)
+    assert np.max(np.abs(c.command - e.command)) <= 1e-8 * np.max(np.abs(c.command))
+    # simulate_controllers takes the LTI path for the feedforward
+    sim = simulate_controllers(d, lp, [ff])
+    assert np.max(np.abs(sim.results["feedforward"].command - c.command)) == 0.0
+
+
+def test_noise_enters_every_controller_and_is_deterministic(fir):
+    d = signal(1200)
+    noise = ds.sensor_noise(d.shape, [0.1, 0.2], seed=3, segment_id="seg007")
+    again = ds.sensor_noise(d.shape, [0.1, 0.2], seed=3, segment_id="seg007")
+    other = ds.sensor_noise(d.shape, [0.1, 0.2], seed=3, segment_id="seg008")
+    assert np.array_equal(noise, again) and not np.allclose(noise, other)
+    np.testing.assert_allclose(np.std(noise, axis=1), [0.1, 0.2], rtol=0.1)
+    # upstream with noise: the traditional PID follows the delayed noisy signal, residual is d - m
+    up = simulate_controllers(d, loop(sensing="upstream", noise=noise), [TraditionalPID()])
+    m, _ = loop().servo.simulate(TIMING.delayed(d + noise))
+    np.testing.assert_allclose(up.results["traditional"].mirror, m, rtol=0, atol=1e-12)
+    # downstream with a perfect model: d_hat = d + n, so every d_hat controller equals its upstream noisy run
+    dn = simulate_controllers(d, loop(noise=noise), [Feedforward(fir)])
+    np.testing.assert_allclose(dn.results["feedforward"].command, fir.command(d + noise), rtol=0, atol=1e-12)
+
+
+def test_noise_floor_estimate_recovers_white_noise():
+    rng = np.random.default_rng(0)
+    n = 60000
+    t = np.arange(n) * TS
+    xy = np.vstack([3 * np.sin(2 * np.pi * 12 * t), 2 * np.sin(2 * np.pi * 31 * t)])
+    xy += np.array([[0.02], [0.05]]) * rng.standard_normal((2, n))
+    np.testing.assert_allclose(ds.noise_floor_std(xy, TS, 0.8), [0.02, 0.05], rtol=0.05)
+    np.testing.assert_allclose(ds.noise_std(0.1, [2.0, 1.0], [0.0, 0.3]), [0.2, np.hypot(0.1, 0.3)])
+
+
+def test_unstable_and_diverging_loops_are_reported_not_nan(fir):
+    d = signal(2000)
+    lp = loop(true=OFF)
+    big = FeedforwardFIR(h=fir.h * 3.0, L=fir.L, ts=TS)  # closed-loop pole radius ~1.05 with this mirror error
+    with pytest.raises(ds.LoopDivergence, match="'feedforward'.*unstable"):
+        simulate_controllers(d, lp, [Feedforward(big)])
+    with pytest.raises(ds.LoopDivergence, match="feedforward"):
+        ds.relax(Feedforward(big), d, None, lp, max_iter=60)
+    with pytest.raises(ds.LoopDivergence, match="did not converge"):
+        ds.relax(Feedforward(fir), d, None, loop(true=OFF), tol=1e-15, max_iter=3)
+
+
+def test_sensed_loop_builds_the_condition():
+    info = {"mirror": {"f_hz": 230.0, "zeta": 0.3}, "raw_rms": [2.0, 1.0], "noise_floor": [0.01, 0.02],
+            "by_sensing": {"upstream": {"kp": 0.3, "ki": 0.1, "kd": 0.0}, "downstream": {"kp": 0.1, "ki": 0.02, "kd": 0.0}}}
+    lp = ds.sensed_loop(loop(sensing="upstream"), info, "s1", 500, "downstream", level=0.05, floor=True,
+                        f_pct=-10, zeta_pct=20)
+    down, up = PIDGains(0.1, 0.02, 0.0), PIDGains(0.3, 0.1, 0.0)
+    assert lp.gains == down and lp.residual_gains == down and lp.sensing == "downstream"
+    assert ds.mirrors_equal(lp.mirror, mirror_tf(207.0, 0.36, TS)) and ds.mirrors_equal(lp.mirror_model, MODEL)
+    np.testing.assert_allclose(np.std(lp.noise, axis=1), [np.hypot(0.1, 0.01), np.hypot(0.05, 0.02)], rtol=0.15)
+    fast = ds.sensed_loop(loop(sensing="upstream"), info, "s1", 500, "downstream", servo_gains="upstream")
+    assert fast.gains == up and fast.residual_gains == down and fast.noise is None
+    assert ds.sensed_loop(loop(), info, "s1", 500, "upstream").gains == up
+    with pytest.raises(ConfigError, match="sensing"):
+        ds.sensed_loop(loop(), info, "s1", 500, "sideways")
+    with pytest.raises(ConfigError, match="servo_gains"):
+        ds.sensed_loop(loop(), info, "s1", 500, "downstream", servo_gains="fast")
