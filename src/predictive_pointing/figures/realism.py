@@ -1,0 +1,60 @@
+"""The robustness figure: each controller's RMS reduction vs the traditional PID in a real loop."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from . import style
+from ._common import color, label
+
+
+def plot_realism(table, stem: str | os.PathLike, synthetic: bool = False) -> list[Path]:
+    """One panel per sensing x mirror error: reduction (mean of x and y) over the noise levels.
+
+    ``table`` is ``tables/realism.csv`` (a DataFrame). Dashed lines: the reference condition
+    (upstream, no noise, exact mirror). Crosses at 0: unstable or diverging loops.
+    """
+    style.apply_style()
+    import matplotlib.pyplot as plt
+
+    t = table.copy()
+    t["noise"] = t["noise"].astype(str)
+    ref = t[t["reference"].astype(bool)]
+    grid = t[~t["reference"].astype(bool)]
+    panels = list(dict.fromkeys(zip(grid["sensing"], grid["mirror_error_pct"])))
+    noises = list(dict.fromkeys(grid["noise"]))
+    ctrls = [c for c in dict.fromkeys(grid["controller"]) if c != "traditional"]
+    ncol = max(len(panels), 1)
+    fig, axes = plt.subplots(1, ncol, sharey=True, figsize=(min(style.PAGE_W, 2.4 * ncol + 0.6), 2.6), squeeze=False)
+    x = np.arange(len(noises))
+    for ax, (sensing, pct) in zip(axes[0], panels):
+        sub = grid[(grid["sensing"] == sensing) & (grid["mirror_error_pct"] == pct)]
+        for c in ctrls:
+            cs = sub[sub["controller"] == c]
+            y, bad = [], []
+            for i, nz in enumerate(noises):
+                r = cs[cs["noise"] == nz]
+                ok = r[r["status"] == "ok"]["reduction_pct"]
+                y.append(float(ok.mean()) if len(ok) == len(r) and len(r) else np.nan)
+                if len(r) and len(ok) < len(r):
+                    bad.append(i)
+            ax.plot(x, y, marker="o", ms=3, color=color(c), label=label(c))
+            if bad:
+                ax.plot(x[bad], np.zeros(len(bad)), ls="none", marker="x", ms=6, color=color(c))
+            rr = ref[ref["controller"] == c]["reduction_pct"]
+            if len(rr):
+                ax.axhline(float(rr.mean()), color=color(c), lw=0.7, ls="--")
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_xticks(x, noises)
+        ax.set_xlabel("sensor noise (fraction of raw RMS)")
+        ax.set_title(f"{sensing}, mirror {pct:+g} %")
+    axes[0][0].set_ylabel("RMS reduction vs PID (%)")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=min(len(labels), 3),
+               frameon=False)
+    fig.suptitle("How much survives a real loop (dashed: upstream, no noise, exact mirror)", y=1.02)
+    style.mark_synthetic(fig, synthetic)
+    return style.save(fig, stem)
