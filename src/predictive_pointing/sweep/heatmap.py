@@ -85,7 +85,7 @@ def plot_controller(summary, controller: str, metric: str, base: dict, out_stem:
 
     fig, axs = plt.subplots(len(combos), len(axes_names), figsize=(style.PAGE_W, 2.6 * len(combos) + 0.6),
                             squeeze=False, constrained_layout=True)
-    mesh = None
+    mesh, contour = None, False
     for i, combo in enumerate(combos):
         panel = sub
         for key, value in zip(others, combo):
@@ -101,6 +101,7 @@ def plot_controller(summary, controller: str, metric: str, base: dict, out_stem:
                         ax.text(xv, yv, f"{z[yi, xi]:.0f}", ha="center", va="center", fontsize=6)
             if has_break_even(z) and len(xs) > 1 and len(ys) > 1:
                 ax.contour(xs, ys, np.ma.masked_invalid(z), levels=[0.0], colors="k", linewidths=1.5)
+                contour = True
             ax.set_xticks(xs)
             ax.set_yticks(ys)
             ax.grid(False)
@@ -110,6 +111,13 @@ def plot_controller(summary, controller: str, metric: str, base: dict, out_stem:
             ax.set_title(f"{axis} axis" + (f", {extra}" if extra else ""))
     cbar = fig.colorbar(mesh, ax=axs, shrink=0.9)
     cbar.set_label(f"{metric.upper()} reduction vs traditional PID (%)")
-    fig.suptitle(f"{label(controller)}: where prediction pays off (black line: break-even, reduction = 0)")
+    red = sub["reduction_pct"].to_numpy(dtype=float)
+    if contour:
+        note = "black line: break-even, reduction = 0"
+    elif np.nanmin(red) > 0:
+        note = "better than the traditional PID at every point"
+    else:
+        note = "no break-even inside the grid" if np.nanmax(red) > 0 else "worse than the traditional PID at every point"
+    fig.suptitle(f"{label(controller)} vs traditional PID ({note})")
     style.mark_synthetic(fig, synthetic)
     return style.save(fig, out_stem)

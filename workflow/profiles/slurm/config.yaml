@@ -17,20 +17,29 @@ default-resources:
   # slurm_partition: "<your partition>"
   # slurm_account: "<your account>"
 
-# Per-rule resources (the rules carry the same in their resources: block; these win).
+# Per-rule resources (the rules carry the same in their resources: block; these win, key by key).
 # GPU: the training rules ask for gpu=1 themselves when model.device is cuda.
 set-resources:
-  prepare:          {mem_mb: 4000, runtime: 30, cpus_per_task: 2}
-  fetch:            {mem_mb: 1000, runtime: 60, cpus_per_task: 1}
-  train_patchmlp:   {mem_mb: 8000, runtime: 240, cpus_per_task: 2}
-  sweep_train_patchmlp: {mem_mb: 8000, runtime: 240, cpus_per_task: 2}
-  train_linear:     {mem_mb: 4000, runtime: 30, cpus_per_task: 1}
-  sweep_train_linear: {mem_mb: 4000, runtime: 30, cpus_per_task: 1}
-  simulate:         {mem_mb: 3000, runtime: 10, cpus_per_task: 1}
-  sweep_forecast:   {mem_mb: 3000, runtime: 10, cpus_per_task: 1}
-  sweep_point:      {mem_mb: 4000, runtime: 60, cpus_per_task: 1}
-  figures:          {mem_mb: 8000, runtime: 60, cpus_per_task: 1}
-  record:           {mem_mb: 8000, runtime: 60, cpus_per_task: 1}
+  fetch:                {mem_mb: 1000, runtime: 60, cpus_per_task: 1}
+  prepare:              {mem_mb: 4000, runtime: 30, cpus_per_task: 2}
+  data_summary:         {mem_mb: 2000, runtime: 15, cpus_per_task: 1}
+  train_patchmlp:       {mem_mb: 8000, runtime: 240}   # cpus_per_task: model.threads (the rule)
+  train_linear:         {mem_mb: 4000, runtime: 30, cpus_per_task: 1}
+  validation_table:     {mem_mb: 4000, runtime: 30, cpus_per_task: 1}
+  retrain_plan:         {mem_mb: 2000, runtime: 15, cpus_per_task: 1}
+  retrain:              {mem_mb: 8000, runtime: 120}   # cpus_per_task: model.threads (the rule)
+  tune:                 {mem_mb: 2000, runtime: 30, cpus_per_task: 1}
+  simulate:             {mem_mb: 3000, runtime: 10, cpus_per_task: 1}
+  evaluate:             {mem_mb: 4000, runtime: 30, cpus_per_task: 1}
+  figures:              {mem_mb: 8000, runtime: 60, cpus_per_task: 1}
+  record:               {mem_mb: 8000, runtime: 60, cpus_per_task: 1}
+  bench:                {mem_mb: 8000, runtime: 60, cpus_per_task: 2}
+  sweep_train_patchmlp: {mem_mb: 8000, runtime: 240}   # cpus_per_task: model.threads (the rule)
+  sweep_train_linear:   {mem_mb: 4000, runtime: 30, cpus_per_task: 1}
+  sweep_forecast:       {mem_mb: 3000, runtime: 10, cpus_per_task: 1}
+  sweep_tune:           {mem_mb: 2000, runtime: 30, cpus_per_task: 1}
+  sweep_point:          {mem_mb: 4000, runtime: 60, cpus_per_task: 1}
+  sweep_summary:        {mem_mb: 2000, runtime: 15, cpus_per_task: 1}
 
 # The per-segment jobs (2-10 s each; 110 per dataset and per swept horizon) run 20 to a
 # SLURM job instead of flooding the queue: a group job takes 20 connected components.
