@@ -10,6 +10,10 @@ rule bench:
     log:
         "logs/bench.log",
     threads: 2
+    resources:
+        mem_mb=8000,
+        runtime=60,
+        cpus_per_task=2,
     conda:
         "../envs/pipeline.yaml"
     shell:

@@ -37,6 +37,10 @@ rule fetch:
     benchmark:
         f"{BENCH}/fetch.tsv"
     threads: 1
+    resources:
+        mem_mb=1000,
+        runtime=60,
+        cpus_per_task=1,
     conda:
         "../envs/pipeline.yaml"
     shell:
@@ -59,6 +63,10 @@ checkpoint prepare:
     benchmark:
         f"{BENCH}/prepare.tsv"
     threads: 2
+    resources:
+        mem_mb=4000,
+        runtime=30,
+        cpus_per_task=2,
     conda:
         "../envs/pipeline.yaml"
     shell:
@@ -77,6 +85,10 @@ rule data_summary:
     benchmark:
         f"{BENCH}/data_summary.tsv"
     threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=15,
+        cpus_per_task=1,
     conda:
         "../envs/pipeline.yaml"
     shell:

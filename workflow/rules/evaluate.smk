@@ -25,6 +25,10 @@ rule evaluate:
     benchmark:
         f"{BENCH}/evaluate.tsv"
     threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=30,
+        cpus_per_task=1,
     conda:
         "../envs/pipeline.yaml"
     shell:

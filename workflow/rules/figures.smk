@@ -42,6 +42,10 @@ rule figures:
     benchmark:
         f"{BENCH}/figures.tsv"
     threads: 1
+    resources:
+        mem_mb=8000,
+        runtime=60,
+        cpus_per_task=1,
     conda:
         "../envs/pipeline.yaml"
     shell:

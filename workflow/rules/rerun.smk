@@ -18,6 +18,10 @@ rule record:
     benchmark:
         f"{BENCH}/record.tsv"
     threads: 1
+    resources:
+        mem_mb=8000,
+        runtime=60,
+        cpus_per_task=1,
     conda:
         "../envs/pipeline.yaml"
     shell:

@@ -22,6 +22,10 @@ rule tune:
     benchmark:
         f"{BENCH}/tune.tsv"
     threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+        cpus_per_task=1,
     conda:
         "../envs/pipeline.yaml"
     shell:
@@ -50,6 +54,10 @@ rule simulate:
     benchmark:
         f"{BENCH}/simulate/{{seg}}.tsv"
     threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=10,
+        cpus_per_task=1,
     conda:
         "../envs/pipeline.yaml"
     shell:

@@ -17,6 +17,11 @@ rule train_patchmlp:
     benchmark:
         f"{BENCH}/train_patchmlp.tsv"
     threads: config["model"]["threads"]
+    resources:
+        mem_mb=8000,
+        runtime=240,
+        cpus_per_task=config["model"]["threads"],
+        gpu=1 if config["model"]["device"] == "cuda" else 0,
     conda:
         "../envs/pipeline.yaml"
     shell:
@@ -38,6 +43,10 @@ rule train_linear:
     benchmark:
         f"{BENCH}/train_linear.tsv"
     threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=30,
+        cpus_per_task=1,
     conda:
         "../envs/pipeline.yaml"
     shell:
@@ -59,6 +68,10 @@ rule validation_table:
     benchmark:
         f"{BENCH}/validation_table.tsv"
     threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=30,
+        cpus_per_task=1,
     conda:
         "../envs/pipeline.yaml"
     shell:
@@ -80,6 +93,10 @@ checkpoint retrain_plan:
     benchmark:
         f"{BENCH}/retrain_plan.tsv"
     threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=15,
+        cpus_per_task=1,
     conda:
         "../envs/pipeline.yaml"
     shell:
@@ -100,6 +117,11 @@ rule retrain:
     benchmark:
         f"{BENCH}/retrain/{{trained_on}}.tsv"
     threads: config["model"]["threads"]
+    resources:
+        mem_mb=8000,
+        runtime=120,
+        cpus_per_task=config["model"]["threads"],
+        gpu=1 if config["model"]["device"] == "cuda" else 0,
     conda:
         "../envs/pipeline.yaml"
     shell:
