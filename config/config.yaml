@@ -117,6 +117,7 @@ metrics:
   paper_controller: patchmlp   # the predictive controller set beside the paper's table and in its figures (absent: the first predictive PID)
 
 diagnostics:
+  controllers: null        # controllers beyond the PIDs in the table (null: the top-level controllers list)
   nperseg: 8192            # Welch segment length for spectra (0.5 Hz resolution at 0.244 ms)
   fmax_hz: 300.0           # highest frequency considered
   excess_db: 10.0          # a peak is novel if it exceeds the training spectrum by this much

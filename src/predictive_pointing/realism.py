@@ -79,10 +79,17 @@ def select_segments(index, n: int) -> list:
 
 
 def load_forecasters(cfg: dict, models_dir: str | Path) -> dict:
-    """The config's predictors plus the oracle, as :class:`Forecaster` objects (they must run on ``d_hat``)."""
-    from .forecast.registry import load_forecaster
+    """The config's predictors plus the oracle, as :class:`Forecaster` objects (they must run on ``d_hat``).
 
-    names = list(cfg["predictors"]) + (["oracle"] if "oracle" not in cfg["predictors"] else [])
+    Predictors with per-segment models (``patchmlp_retrained``) are left out of the table.
+    """
+    from .forecast.registry import PREDICTORS, load_forecaster
+
+    names = [p for p in cfg["predictors"] if p in PREDICTORS]
+    skipped = [p for p in cfg["predictors"] if p not in PREDICTORS]
+    if skipped:
+        log.info("realism: leaving out predictors %s (no single model to rerun on d_hat)", ", ".join(skipped))
+    names += [] if "oracle" in names else ["oracle"]
     return {name: load_forecaster(name, cfg, models_dir) for name in names}
 
 
@@ -148,7 +155,7 @@ def valid_from_of(loops, controllers, n: int) -> int:
 
 
 def realism_segment(cfg: dict, seg, info: dict, control_dir: str | Path, forecasters: dict,
-                    conds: list[Condition]) -> list[dict]:
+                    conds: list[Condition], models_dir: str | Path | None = None) -> list[dict]:
     """Per-segment rows (condition, controller, axis, rms, status) for every condition."""
     from .control.downstream import LoopDivergence, settle_samples
     from .control.registry import Artefacts, build_controllers, load_loop
@@ -158,8 +165,10 @@ def realism_segment(cfg: dict, seg, info: dict, control_dir: str | Path, forecas
     xy = np.asarray(seg.xy[:, :n], dtype=float)
     base = load_loop(control_dir, seg.ts, cfg)
     warmup = max([f.warmup for f in forecasters.values()] + [0])
-    art = Artefacts(control_dir=Path(control_dir), forecasts=forecasters, warmup=warmup, segment_id=seg.segment_id)
-    controllers = build_controllers(cfg, art, base)
+    art = Artefacts(control_dir=Path(control_dir), models_dir=Path(models_dir) if models_dir else None,
+                    forecasts=forecasters, warmup=warmup, segment_id=seg.segment_id)
+    only = cfg["realism"]["controllers"]
+    controllers = build_controllers(cfg if only is None else {**cfg, "controllers": list(only)}, art, base)
     loops = [condition_loop(base, info, c, seg.segment_id, n, cfg) for c in conds]
     valid_from = valid_from_of(loops, controllers, n)
     if valid_from >= n - 100:
@@ -254,7 +263,7 @@ def realism_table(cfg: dict, index: str | Path, control_dir: str | Path, models_
     for r in select_segments(idx, cfg["realism"]["segments"]):
         seg = read_segment(r["path"], r)
         t0 = time.perf_counter()
-        rows += realism_segment(cfg, seg, info, control_dir, forecasters, conds)
+        rows += realism_segment(cfg, seg, info, control_dir, forecasters, conds, models_dir)
         log.info("segment %s: %d conditions in %.1f s", seg.segment_id, len(conds), time.perf_counter() - t0)
     synthetic = bool((idx["source"].astype(str) == "synthetic").any())
     return summarise(rows), pd.DataFrame(rows), synthetic

@@ -181,7 +181,7 @@ def test_relaxation_equals_per_sample_loop(fir, which):
     by = {c.name: c for c in candidates(fir)}
     c = by["traditional"] if which == "traditional_up" else by[which]
     reqs = [ds.as_sensed(by["traditional"], lp)] if which == "shadowing" else []
-    res = ds.relax(c, d, noise, lp, requirements=reqs, tol=1e-13, max_iter=200)
+    res = ds.relax(c, d, noise, lp, requirements=reqs, tol=1e-13, max_iter=200, stall_runs=0)  # the fixed point
     m, u = ds.simulate_per_sample(c, d, noise, lp, requirements=reqs)
     assert res.iterations > 2
     assert np.max(np.abs(res.command - u)) <= 1e-9 * np.max(np.abs(u))
@@ -195,14 +195,14 @@ def test_lti_paths_agree_with_the_relaxation(fir):
     # the PID on the residual: closed-loop lfilter (true mirror) vs relaxation through d_hat (model)
     pid = ds.ResidualPID()
     a = pid.direct(d, noise, lp)
-    b = ds.relax(pid, d, noise, lp, tol=1e-11, max_iter=200)
+    b = ds.relax(pid, d, noise, lp, tol=1e-11, max_iter=200, stall_runs=0)
     assert np.max(np.abs(a.command - b.command)) <= 1e-9 * np.max(np.abs(a.command))
     # the feedforward FIR (it inverts the mirror: large gain near Nyquist, so a smaller model error
     # keeps |(G - G_model) K| < 1, which the relaxation needs): closed-loop lfilter vs relaxation
     lp = loop(true=mirror_tf(230.0 * 0.98, 0.3 * 1.02, TS), noise=noise)
     ff = Feedforward(fir)
     c = ds.simulate_lti_rows(ff, ds.lti_rows(ff), d, noise, lp)
-    e = ds.relax(ff, d, noise, lp, tol=1e-11, max_iter=300)
+    e = ds.relax(ff, d, noise, lp, tol=1e-11, max_iter=300, stall_runs=0)
     assert np.max(np.abs(c.command - e.command)) <= 1e-8 * np.max(np.abs(c.command))
     # simulate_controllers takes the LTI path for the feedforward
     sim = simulate_controllers(d, lp, [ff])
@@ -245,6 +245,9 @@ def test_unstable_and_diverging_loops_are_reported_not_nan(fir):
         ds.relax(Feedforward(big), d, None, lp, max_iter=60)
     with pytest.raises(ds.LoopDivergence, match="did not converge"):
         ds.relax(Feedforward(fir), d, None, loop(true=OFF), tol=1e-15, max_iter=3)
+    # a loop gain near 1: the relaxation is stopped early, not run to max_iter
+    with pytest.raises(ds.LoopDivergence, match="does not contract"):
+        ds.relax(Feedforward(fir), d, None, loop(true=mirror_tf(230.0 * 0.95, 0.3, TS)), max_iter=100, depth=0)
 
 
 def test_sensed_loop_builds_the_condition():

@@ -14,7 +14,8 @@ rule realism:
     params:
         control=lambda wc, input: os.path.dirname(input.pid),
         models=lambda wc, input: sibling(input.pid, "models"),
-        cfg=cfg_json("model", "control", "predictors", "controllers", "realism"),
+        cfg=cfg_json("model", "linear", "predictors", "controllers", "control", "realism", "adaptive", "supervisor",
+                     "control_learning"),
     log:
         f"{LOGS}/realism.log",
     benchmark:

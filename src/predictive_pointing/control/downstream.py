@@ -61,6 +61,9 @@ SERVO_GAINS = ("sensing", "upstream")
 MAX_GROWTH = 1e3
 #: runs mixed by the Anderson-accelerated relaxation (0: plain waveform relaxation)
 ANDERSON_DEPTH = 3
+#: a relaxation whose fixed-point residual has not fallen below STALL_RATIO x its first value after
+#: STALL_RUNS runs is reported as not contracting (a loop gain near or above 1), not run to max_iter
+STALL_RUNS, STALL_RATIO = 8, 0.05
 #: tolerance when splitting a delay in samples into integer and fractional parts
 _EPS = 1e-9
 
@@ -403,7 +406,8 @@ def _check_growth(name: str, d: np.ndarray, m: np.ndarray) -> None:
 
 
 def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requirements: Sequence = (),
-          tol: float | None = None, max_iter: int | None = None, depth: int = ANDERSON_DEPTH):
+          tol: float | None = None, max_iter: int | None = None, depth: int = ANDERSON_DEPTH,
+          stall_runs: int = STALL_RUNS):
     """The downstream loop of ANY causal controller by waveform relaxation on the whole series.
 
     ``xy`` is ``d (2, n)``, ``noise`` the sensor noise (or ``None``), ``loop`` the true loop
@@ -415,8 +419,9 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
     nonlinear GMRES-like variant: fewer runs of expensive controllers, the same fixed point).
     Stops when ``max |F(d_hat) - d_hat| <= tol x std(d + n)`` (then ``u = K(d_hat)`` is the
     loop's command to that accuracy); raises :class:`LoopDivergence` if that does not happen in
-    ``max_iter`` runs, if the residual keeps growing, if a command is not finite, or if the
-    loop's residual on the beam grows.
+    ``max_iter`` runs, if the residual has not fallen below :data:`STALL_RATIO` x its first
+    value after ``stall_runs`` runs (0: no such check), if it keeps growing, if a command is
+    not finite, or if the loop's residual on the beam grows.
     """
     from .feedforward import mirror_filter
 
@@ -445,6 +450,12 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
             converged = True
             break
         history.append(change)
+        if 0 < stall_runs <= len(history) and change > STALL_RATIO * history[0]:
+            raise LoopDivergence(
+                f"controller {controller.name!r}: the downstream loop through d_hat does not contract (fixed-point "
+                f"residual {history[0]:.2e} -> {change:.2e} x std(signal) in {it} runs: |(G - G_model) K| near or "
+                f"above 1, or the loop is unstable)"
+            )
         if len(history) > 4 and change > 1.0 and history[-1] > history[-2] > history[-3] > history[-4]:
             raise LoopDivergence(
                 f"controller {controller.name!r}: the downstream loop through d_hat diverges (fixed-point residual "
