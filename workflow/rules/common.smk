@@ -97,3 +97,29 @@ def measured_latency_arg(bench):
         return ""
     with open(bench[0]) as f:
         return f"--model-latency-ms {json.load(f)['streaming']['latency_p99_ms']:.6f}"
+
+
+# Where fetch downloads to and prepare reads from: data.path when set (rodare: the download
+# folder), else results/<name>/raw. fetch's output is the folder's manifest.json (written
+# last), not the folder itself, so Snakemake never deletes a user's data folder before a rerun.
+RAW = (config["data"]["path"] or f"{RES}/raw") if config["data"]["source"] == "rodare" else f"{RES}/raw"
+
+
+def prepare_input(wildcards):
+    """rodare: fetch's manifest; local: the recordings folder; synthetic: nothing."""
+    source = config["data"]["source"]
+    if source == "rodare":
+        return {"raw": f"{RAW}/manifest.json"}
+    if source == "local":
+        return {"raw": config["data"]["path"]}
+    return {}
+
+
+def prepare_raw_arg(wildcards, input):
+    """``--raw <folder>`` for rodare and local, nothing for synthetic."""
+    source = config["data"]["source"]
+    if source == "rodare":
+        return f"--raw {shlex.quote(RAW)}"
+    if source == "local":
+        return f"--raw {shlex.quote(str(input.raw))}"
+    return ""

@@ -1,37 +1,11 @@
 # Data stage: fetch (RODARE only) -> prepare (checkpoint: the index drives per-segment jobs) -> summary.
 
-# Where fetch downloads to and prepare reads from: data.path when set (rodare: the download
-# folder), else results/<name>/raw. fetch's output is the folder's manifest.json (written
-# last), not the folder itself, so Snakemake never deletes a user's data folder before a rerun.
-RAW = (config["data"]["path"] or f"{RES}/raw") if config["data"]["source"] == "rodare" else f"{RES}/raw"
-
-
-def prepare_input(wildcards):
-    """rodare: fetch's manifest; local: the recordings folder; synthetic: nothing."""
-    source = config["data"]["source"]
-    if source == "rodare":
-        return {"raw": f"{RAW}/manifest.json"}
-    if source == "local":
-        return {"raw": config["data"]["path"]}
-    return {}
-
-
-def prepare_raw_arg(wildcards, input):
-    """``--raw <folder>`` for rodare and local, nothing for synthetic."""
-    source = config["data"]["source"]
-    if source == "rodare":
-        return f"--raw {shlex.quote(RAW)}"
-    if source == "local":
-        return f"--raw {shlex.quote(str(input.raw))}"
-    return ""
-
-
 rule fetch:
     output:
         manifest=f"{RAW}/manifest.json",
     params:
         cfg=cfg_json("data"),
-        dest=shlex.quote(RAW),
+        dest=lambda wc, output: shlex.quote(os.path.dirname(output.manifest)),
     log:
         f"{LOGS}/fetch.log",
     benchmark:
