@@ -144,6 +144,7 @@ control_learning:          # control-aware learning (stage train-control, model/
   max_seconds: 60          # per variant: stop after the epoch that passes this wall time (0: no limit)
   seed: 0                  # torch and numpy seed
   response_tol: 1.0e-6     # mirror / PID-loop impulse responses truncated below this fraction of their peak
+  warm_taps: 512           # neural FFs: taps of the linear FF they start from (<= model.window; control.feedforward.ridge)
   inference: fast          # fast (FFT overlap-save) | plain (window by window, exactly causal) in simulate
   feedforward: {}          # overrides of epochs / lr / lr_schedule / chunk / max_seconds / seed for the neural FFs
   forecaster: {}           # the same overrides for patchmlp_control (forecaster fine-tuned on the PID residual)

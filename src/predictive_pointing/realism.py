@@ -116,15 +116,17 @@ def simulate_condition(xy: np.ndarray, loop, controllers) -> tuple[dict, dict]:
     flags one row; an unstable traditional PID flags the whole condition.
     """
     from .control.controllers import run_order
-    from .control.downstream import LoopDivergence, _transitive, as_sensed, run_sensed
+    from .control.downstream import LoopDivergence, as_sensed, run_sensed, sense_one
 
-    order = run_order(controllers)
+    order = [as_sensed(c, loop) for c in run_order(controllers)]
     by_name = {c.name: c for c in order}
     residuals, status, iterations = {}, {}, {}
     for c in order:
         try:
-            reqs = _transitive(as_sensed(c, loop), {k: as_sensed(v, loop) for k, v in by_name.items()})
-            res = run_sensed(xy, loop, [by_name[r.name] for r in reqs] + [c])[c.name]
+            if loop.sensing == "upstream":
+                res = run_sensed(xy, loop, [c] + [by_name[r] for r in _requirements(c, by_name)])[c.name]
+            else:
+                res = sense_one(c, xy, loop, by_name)
         except LoopDivergence as exc:
             status[c.name] = f"diverged: {exc}"
             log.warning("%s", exc)
@@ -133,6 +135,12 @@ def simulate_condition(xy: np.ndarray, loop, controllers) -> tuple[dict, dict]:
         status[c.name] = "ok"
         iterations[c.name] = int(getattr(res, "iterations", 1))
     return residuals, {"status": status, "iterations": iterations}
+
+
+def _requirements(c, by_name) -> list[str]:
+    from .control.downstream import _transitive
+
+    return [r.name for r in _transitive(c, by_name)]
 
 
 def valid_from_of(loops, controllers, n: int) -> int:

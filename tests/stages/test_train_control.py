@@ -38,7 +38,7 @@ def tiny(tmp_path_factory):
     root = tmp_path_factory.mktemp("cl")
     index = make_dataset(root / "data")
     cfg = load_config({**CFG, "control": {"pid": {"tune": False}, "feedforward": {"taps": 8}},
-                       "control_learning": {"epochs": 1, "chunk": 256, "forecaster": {"lr": 1e-4},
+                       "control_learning": {"epochs": 1, "chunk": 256, "warm_taps": 16, "forecaster": {"lr": 1e-4},
                                             "robust": {"n_draws": 3}}})
     tune.main(cfg, index, root / "control")
     train_stage.main(cfg, index, root / "models", model="patchmlp", threads=1, progress=False)

@@ -235,6 +235,7 @@ properties:
       max_seconds: {type: number, minimum: 0, default: 60}
       seed: {type: integer, minimum: 0, default: 0}
       response_tol: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 1.0e-6}
+      warm_taps: {type: integer, minimum: 1, default: 512}
       inference: {type: string, enum: [fast, plain], default: fast}
       feedforward:
         type: object

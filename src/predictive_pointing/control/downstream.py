@@ -615,21 +615,31 @@ def run_sensed(xy: np.ndarray, loop, controllers: Sequence) -> dict:
         for c in order:
             results[c.name] = c.run(s, loop, results)
         return results
-    exact = mirrors_equal(loop.mirror, loop.mirror_model)
     by_name = {c.name: c for c in order}
     for c in order:
-        if isinstance(c, PredictivePID) and isinstance(getattr(c, "_forecast", None), np.ndarray) and (
-                noise is not None or not exact):
-            raise ConfigError(f"controller {c.name!r}: a precomputed forecast cannot follow the sensor's d_hat "
-                              f"(noise or a mirror error); build it from its Forecaster")
-        rows = lti_rows(c)
-        if isinstance(c, ResidualPID):
-            results[c.name] = c.direct(d, noise, loop)
-        elif rows is not None and not exact:  # exact model: relax() needs one run, same numbers
-            results[c.name] = simulate_lti_rows(c, rows, d, noise, loop)
-        else:
-            results[c.name] = relax(c, d, noise, loop, _transitive(c, by_name))
+        results[c.name] = sense_one(c, d, loop, by_name)
     return results
+
+
+def sense_one(c, xy: np.ndarray, loop, by_name: Mapping) -> Result:
+    """One controller in the downstream loop it drives alone (its requirements run in its shadow).
+
+    ``by_name``: every controller by name, already mapped by :func:`as_sensed`. The PID on the
+    residual and known LTI controllers take their transfer-function path, the others :func:`relax`.
+    """
+    d = np.atleast_2d(np.asarray(xy, dtype=float))
+    noise = loop.noise
+    exact = mirrors_equal(loop.mirror, loop.mirror_model)
+    if isinstance(c, PredictivePID) and isinstance(getattr(c, "_forecast", None), np.ndarray) and (
+            noise is not None or not exact):
+        raise ConfigError(f"controller {c.name!r}: a precomputed forecast cannot follow the sensor's d_hat "
+                          f"(noise or a mirror error); build it from its Forecaster")
+    rows = lti_rows(c)
+    if isinstance(c, ResidualPID):
+        return c.direct(d, noise, loop)
+    if rows is not None and not exact:  # exact model: relax() needs one run, same numbers
+        return simulate_lti_rows(c, rows, d, noise, loop)
+    return relax(c, d, noise, loop, _transitive(c, by_name))
 
 
 def configure_loop(loop, cfg: dict, info: Mapping, segment_id: str, n: int):

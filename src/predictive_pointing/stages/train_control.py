@@ -4,7 +4,8 @@
 --models-dir models --model M`` with ``M`` one of
 
 * ``feedforward_neural``: Patch-MLP command through the mirror model, warm-started from the
-  linear FF -> ``models/feedforward_neural.pt`` + ``_history.json``;
+  linear FF with ``control_learning.warm_taps`` taps fitted on the training part
+  -> ``models/feedforward_neural.pt`` + ``_history.json``;
 * ``feedforward_neural_robust``: the same over mirrors drawn from ``control_learning.robust``
   -> ``models/feedforward_neural_robust.pt`` + ``_history.json``;
 * ``feedforward_robust``: the linear FF fitted on the same drawn mirrors -> ``models/feedforward_robust.npz``;
@@ -116,7 +117,7 @@ def _feedforward_neural(cfg, mcfg, seg, loop, fz, models_dir: Path, prov, thread
     if robust:
         draws, mirrors = drawn_mirrors(cfg, f_hz, zeta, seg.ts)
     res, fir = train_feedforward_neural(
-        seg.xy, seg.ts, mcfg, mirrors, L, train_settings(cfg, name), taps=int(ff_cfg["taps"]),
+        seg.xy, seg.ts, mcfg, mirrors, L, train_settings(cfg, name), taps=int(cfg["control_learning"]["warm_taps"]),
         ridge=float(ff_cfg["ridge"]), response_tol=float(cfg["control_learning"]["response_tol"]), name=name,
         threads=threads, provenance=prov,
     )
