@@ -37,7 +37,8 @@ model:                     # the paper's Patch-MLP (section "Patch MLP")
   d_model: 256             # patch embedding width
   hidden: [512, 128]       # ReLU layers after concatenation; output Linear(128, 2)
   horizon: 5               # forecast offset Delta in samples (1.22 ms at Ts = 0.244 ms)
-  epochs: 50               # passes over the training windows
+  epochs: 6                # passes over the training windows; 6 with init linear (fast trainer: ~75 s estimated on
+                           #   2 quiet cores; best epoch 4 of 6 measured), the paper: 50 with init random
   batch_size: 256          # windows per Adam step (the paper does not say; see README)
   lr: 0.001                # Adam learning rate with init: random (the paper's setting)
   lr_schedule: cosine      # constant | cosine (per-step decay to 0); the paper does not say (see README)
@@ -45,9 +46,10 @@ model:                     # the paper's Patch-MLP (section "Patch MLP")
                            #   architecture (its front end is a linear FIR bank), then fine-tuned with finetune_lr;
                            #   random: PyTorch's init trained with lr (the paper; 50 epochs stay ~1.6x above linear,
                            #   docs/measurements/training_quality/)
-  init_orders: [8, 16, 32, 64, 128, 256]   # init linear: LS orders per axis (<= window), the best on validation
+  init_orders: [8, 16, 32, 64, 128, 256, 512]   # init linear: LS orders per axis (<= window), the best on
+                           #   validation; 512 beats 256 on both twins, 1024 not (and fits ~3x slower)
   init_ridge: 1.0e-6       # init linear: relative Tikhonov regularisation of that LS fit
-  finetune_lr: 1.0e-5      # Adam learning rate after the linear warm start (measured: larger LRs leave it)
+  finetune_lr: 1.0e-5      # Adam learning rate after the linear warm start (3e-6 and 1e-4: measured worse)
   val_fraction: 0.2        # last 20 % of the training minute validates (temporal split)
   seed: 0                  # torch and numpy seed (same seed and threads -> same losses)
   trainer: fast            # fast (FFT over contiguous windows, same model and loss) | plain (reference)

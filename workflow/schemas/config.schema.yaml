@@ -58,12 +58,12 @@ properties:
       d_model: {type: integer, minimum: 1, default: 256}
       hidden: {type: array, items: {type: integer, minimum: 1}, minItems: 1, default: [512, 128]}
       horizon: {type: integer, minimum: 1, default: 5}
-      epochs: {type: integer, minimum: 1, default: 50}
+      epochs: {type: integer, minimum: 1, default: 6}
       batch_size: {type: integer, minimum: 1, default: 256}
       lr: {type: number, exclusiveMinimum: 0, default: 0.001}
       lr_schedule: {type: string, enum: [constant, cosine], default: cosine}
       init: {type: string, enum: [random, linear], default: linear}
-      init_orders: {type: array, items: {type: integer, minimum: 1}, minItems: 1, default: [8, 16, 32, 64, 128, 256]}
+      init_orders: {type: array, items: {type: integer, minimum: 1}, minItems: 1, default: [8, 16, 32, 64, 128, 256, 512]}
       init_ridge: {type: number, minimum: 0, default: 1.0e-6}
       finetune_lr: {type: number, exclusiveMinimum: 0, default: 1.0e-5}
       val_fraction: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.2}
