@@ -117,6 +117,8 @@ realism:                   # robustness table tables/realism.csv (snakemake real
 metrics:
   fwhm_bins: 200           # histogram bins over [min, max] for FWHM (half-max crossings interpolated)
   paper_controller: patchmlp   # the predictive controller set beside the paper's table and in its figures (absent: the first predictive PID)
+  controllers: [feedforward]   # beyond the PIDs (null: the top-level list; the adaptive ones and the supervisor
+                               #   add ~85 s CPU per segment: each relaxation run reruns their adaptation)
 
 diagnostics:
   controllers: null        # controllers beyond the PIDs in the table (null: the top-level controllers list)

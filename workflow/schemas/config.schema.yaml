@@ -177,7 +177,7 @@ properties:
       mirror_error_pct: {type: array, items: {type: number, exclusiveMinimum: -100}, minItems: 1, default: [0, -10, 10]}
       segments: {type: integer, minimum: 1, default: 3}
       duration_s: {type: ["number", "null"], exclusiveMinimum: 0, default: 5.0}
-      controllers: {type: ["array", "null"], items: {type: string, pattern: "^[a-z][a-z0-9_]*$"}, uniqueItems: true, default: null}
+      controllers: {type: ["array", "null"], items: {type: string, pattern: "^[a-z][a-z0-9_]*$"}, uniqueItems: true, default: [feedforward]}
   metrics:
     type: object
     additionalProperties: false

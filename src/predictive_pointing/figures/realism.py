@@ -55,6 +55,7 @@ def plot_realism(table, stem: str | os.PathLike, synthetic: bool = False) -> lis
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=min(len(labels), 3),
                frameon=False)
-    fig.suptitle("How much survives a real loop (dashed: upstream, no noise, exact mirror)", y=1.02)
+    fig.suptitle("How much survives a real loop (dashed: upstream, no noise, exact mirror; x at 0: unstable or "
+                 "not converging)", y=1.02)
     style.mark_synthetic(fig, synthetic)
     return style.save(fig, stem)
