@@ -212,7 +212,7 @@ def realism_segment(cfg: dict, seg, info: dict, control_dir: str | Path, forecas
     return rows
 
 
-def summarise(rows) -> "pd.DataFrame":
+def summarise(rows):
     """``tables/realism.csv`` from the per-segment rows (see the module docstring)."""
     import pandas as pd
 
