@@ -62,7 +62,11 @@ retrain:                   # predictor patchmlp_retrained: the paper's "retrain 
   epochs: 5                # fine-tuning epochs on the previous minute when it shows a line training lacked
   lr: 2.0e-4               # fine-tuning learning rate (from the trained model's weights and scaler)
 
-controllers: [feedforward]  # further controllers (control/registry.py): feedforward (control-aware FIR), ...
+# further controllers (control/registry.py), beside the traditional PID and one predictive PID per predictor:
+#   feedforward (control-aware FIR), feedforward_adaptive and linear_adaptive (adapted online, section
+#   adaptive), supervised (PID in shadow vs a learned one, section supervisor); control-aware learning:
+#   feedforward_robust, feedforward_neural, feedforward_neural_robust, patchmlp_control (section control_learning)
+controllers: [feedforward, feedforward_adaptive, linear_adaptive, supervised]
 
 linear:                    # least-squares (Wiener) predictor on the same window
   orders: [8, 16, 32, 64, 128, 256]   # candidate orders per axis, chosen by validation MSE
@@ -74,14 +78,14 @@ control:
     zeta: 0.35             # damping ratio
   sensing: upstream        # upstream (paper: every controller sees d, delay_ms late) | downstream (the sensor
                            # after the mirror reads d - m + noise; the PID acts on it, the others on d_hat = y + G_model u)
+  servo_gains: sensing     # gains of the predictive PIDs' servo: sensing (tuned for this sensing, as the traditional
+                           # PID's) | upstream (downstream too: faster, but a mirror error can destabilise the d_hat loop)
   noise:                   # white sensor noise (both sensings; none by default, as in the paper)
     level: 0.0             # std as a fraction of the training segment's raw RMS, per axis
     floor: false           # true: add the recording's own white-noise floor (pid.json noise_floor) in quadrature
     floor_band: 0.8        # the floor is the median PSD above this fraction of Nyquist (training segment)
     seed: 0                # segment <id>'s noise is drawn from (seed, crc32(id)): the same for every controller
   mirror_error:            # the true mirror vs control.mirror (the model every controller is designed with)
-  servo_gains: sensing     # gains of the predictive PIDs' servo: sensing (tuned for this sensing, as the traditional
-                           # PID's) | upstream (downstream too: faster, but a mirror error can destabilise the d_hat loop)
     f_pct: 0.0             # natural frequency off by this many per cent
     zeta_pct: 0.0          # damping ratio off by this many per cent
   relaxation:              # downstream loop through d_hat, closed by waveform relaxation (control/downstream.py)
@@ -113,15 +117,14 @@ realism:                   # robustness table tables/realism.csv (snakemake real
   mirror_error_pct: [0, -10, 10]     # true mirror f and zeta off from the model by these per cent (both at once)
   segments: 3              # test segments, evenly spaced in time
   duration_s: 5.0          # first seconds of each (null: the whole segment); keeps the job near a minute
+  controllers: [feedforward]   # beyond the PIDs (null: the top-level list; the adaptive ones and the supervisor
+                               #   add ~85 s CPU per segment: each relaxation run reruns their adaptation)
 
 metrics:
   fwhm_bins: 200           # histogram bins over [min, max] for FWHM (half-max crossings interpolated)
   paper_controller: patchmlp   # the predictive controller set beside the paper's table and in its figures (absent: the first predictive PID)
-  controllers: [feedforward]   # beyond the PIDs (null: the top-level list; the adaptive ones and the supervisor
-                               #   add ~85 s CPU per segment: each relaxation run reruns their adaptation)
 
 diagnostics:
-  controllers: null        # controllers beyond the PIDs in the table (null: the top-level controllers list)
   nperseg: 8192            # Welch segment length for spectra (0.5 Hz resolution at 0.244 ms)
   fmax_hz: 300.0           # highest frequency considered
   excess_db: 10.0          # a peak is novel if it exceeds the training spectrum by this much

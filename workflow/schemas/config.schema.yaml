@@ -91,7 +91,7 @@ properties:
     type: array
     items: {type: string, pattern: "^[a-z][a-z0-9_]*$"}
     uniqueItems: true
-    default: [feedforward]
+    default: [feedforward, feedforward_adaptive, linear_adaptive, supervised]
   linear:
     type: object
     additionalProperties: false
