@@ -21,6 +21,7 @@ include: "workflow/rules/simulate.smk"
 include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/rerun.smk"
+include: "workflow/rules/realism.smk"
 include: "workflow/rules/bench.smk"
 include: "workflow/rules/sweep.smk"
 

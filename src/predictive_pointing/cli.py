@@ -15,7 +15,7 @@ import sys
 from .errors import PointingError
 
 #: subcommand modules, in pipeline order
-STAGES = ["fetch", "prepare", "summary", "train", "retrain", "forecast", "tune", "simulate", "evaluate", "figures", "record", "bench", "sweep"]
+STAGES = ["fetch", "prepare", "summary", "train", "retrain", "forecast", "tune", "simulate", "evaluate", "realism", "figures", "record", "bench", "sweep"]
 STAGES.insert(STAGES.index("tune") + 1, "train_control")  # train-control: control-aware learning (after tune)
 
 

@@ -68,13 +68,38 @@ def hours_between(start: str, ref: str) -> float:
     return float((a - b).total_seconds() / 3600.0)
 
 
+def needs_live_forecasts(loop) -> bool:
+    """True where the forecasters must run on what the controllers see (``d_hat``, or ``d`` plus
+    sensor noise), not on the recorded signal: downstream sensing, sensor noise, a wrong mirror model."""
+    from .control.downstream import mirrors_equal
+
+    return loop.sensing == "downstream" or loop.noise is not None or not mirrors_equal(loop.mirror, loop.mirror_model)
+
+
 def simulate_segment(cfg: dict, seg, forecasts: dict, warmup: int, control_dir: str | Path,
                      models_dir: str | Path | None = None):
-    """Every controller of ``cfg`` on the segment ``seg``; returns the ``SegmentSimulation``."""
+    """Every controller of ``cfg`` on the segment ``seg``; returns the ``SegmentSimulation``.
+
+    The loop is the tuned one with the config's sensing, sensor noise and mirror-model error
+    (:func:`~predictive_pointing.control.downstream.configure_loop`). In the paper's setting
+    (upstream, no noise, exact mirror) the predictive PIDs follow the precomputed ``forecasts``;
+    otherwise the forecasters are loaded from ``models_dir`` and rerun on what the controllers see.
+    """
     from .control.controllers import simulate_controllers
-    from .control.registry import Artefacts, build_controllers, load_loop
+    from .control.downstream import configure_loop
+    from .control.registry import Artefacts, build_controllers, load_loop, read_pid_info
+    from .errors import ConfigError
 
     loop = load_loop(control_dir, seg.ts, cfg)
+    loop = configure_loop(loop, cfg, read_pid_info(Path(control_dir) / "pid.json"), seg.segment_id, seg.xy.shape[1])
+    if needs_live_forecasts(loop):
+        from .forecast.registry import load_forecaster
+
+        if models_dir is None:
+            raise ConfigError("control.sensing downstream / control.noise / control.mirror_error: the simulate stage "
+                              "needs --models-dir (the forecasters rerun on the sensed signal)")
+        forecasts = {name: load_forecaster(name, cfg, models_dir, device=cfg["model"]["device"],
+                                           segment_id=seg.segment_id) for name in forecasts}
     art = Artefacts(control_dir=Path(control_dir), models_dir=Path(models_dir) if models_dir else None,
                     forecasts=forecasts, warmup=warmup, segment_id=seg.segment_id)
     controllers = build_controllers(cfg, art, loop)

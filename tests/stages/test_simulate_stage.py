@@ -148,3 +148,20 @@ def test_adaptive_and_supervised_controllers_through_the_stage(dataset, tmp_path
     events = pd.read_csv(out["events"])
     assert list(events.columns[:2]) == ["segment_id", "controller"]
     assert set(events["controller"]) <= {"supervised", "feedforward_adaptive"}
+
+
+def test_downstream_sensing_through_the_stage(dataset, tmp_path):
+    """Downstream, exact mirror model, no noise: the d_hat controllers equal their upstream results;
+    the traditional PID differs (it acts on the measured residual, the delay inside its loop)."""
+    root, index, cfg, fc = dataset
+    ctl = tmp_path / "control"
+    slow = {**cfg, "control": {**cfg["control"], "pid": {"tune": False, "kp": 0.2, "ki": 0.1, "kd": 2e-4}}}
+    tune.main(slow, index, ctl)  # gains stable with the delay inside the loop too
+    up = simulate.main(slow, index, fc, ctl, "s001", tmp_path / "up.npz")
+    down_cfg = {**slow, "control": {**slow["control"], "sensing": "downstream"}}
+    with pytest.raises(ConfigError, match="models-dir"):
+        simulate.main(down_cfg, index, fc, ctl, "s001", tmp_path / "down.npz")
+    down = simulate.main(down_cfg, index, fc, ctl, "s001", tmp_path / "down.npz", models_dir=tmp_path)
+    with np.load(up["npz"]) as a, np.load(down["npz"]) as b:
+        np.testing.assert_allclose(b["residual_feedforward"], a["residual_feedforward"], atol=1e-5)
+        assert not np.allclose(b["residual_traditional"], a["residual_traditional"], atol=1e-3)

@@ -37,6 +37,8 @@ def all_outputs(wildcards):
         f"{RES}/tables/reductions.csv",
         f"{RES}/diagnostics/failures.csv",
         f"{RES}/recordings",
+        f"{RES}/tables/realism.csv",
+        f"{RES}/figures/realism.png",
     ]
     out += model_files()
     if {"patchmlp", "patchmlp_retrained"} & set(config["predictors"]):

@@ -21,6 +21,10 @@ rule realism:
     benchmark:
         f"{BENCH}/realism.tsv"
     threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=30,
+        cpus_per_task=1,
     conda:
         "../envs/pipeline.yaml"
     shell:
