@@ -49,7 +49,8 @@ model:                     # the paper's Patch-MLP (section "Patch MLP")
   init_orders: [8, 16, 32, 64, 128, 256, 512]   # init linear: LS orders per axis (<= window), the best on
                            #   validation; 512 beats 256 on both twins, 1024 not (and fits ~3x slower)
   init_ridge: 1.0e-6       # init linear: relative Tikhonov regularisation of that LS fit
-  finetune_lr: 1.0e-5      # Adam learning rate after the linear warm start (3e-6 and 1e-4: measured worse)
+  finetune_lr: 1.0e-5      # Adam learning rate after the linear warm start; 4-epoch sweep, best val MSE: 1e-6 1.141e-4,
+                           #   3e-6 1.134e-4, 1e-5 1.127e-4, 1e-4 1.125e-4 (noisiest) vs linear 1.169e-4
   val_fraction: 0.2        # last 20 % of the training minute validates (temporal split)
   seed: 0                  # torch and numpy seed (same seed and threads -> same losses)
   trainer: fast            # fast (FFT over contiguous windows, same model and loss) | plain (reference)
@@ -66,7 +67,7 @@ retrain:                   # predictor patchmlp_retrained: the paper's "retrain 
 #   feedforward (control-aware FIR), feedforward_adaptive and linear_adaptive (adapted online, section
 #   adaptive), supervised (PID in shadow vs a learned one, section supervisor); control-aware learning:
 #   feedforward_robust, feedforward_neural, feedforward_neural_robust, patchmlp_control (section control_learning)
-controllers: [feedforward, feedforward_adaptive, linear_adaptive, supervised]
+controllers: [feedforward, feedforward_adaptive, linear_adaptive, supervised]   # see above
 
 linear:                    # least-squares (Wiener) predictor on the same window
   orders: [8, 16, 32, 64, 128, 256]   # candidate orders per axis, chosen by validation MSE

@@ -8,7 +8,7 @@ from predictive_pointing.errors import ConfigError
 def test_default_config_is_valid_and_has_paper_settings():
     cfg = load_config()
     assert cfg["model"]["window"] == 2000 and cfg["model"]["patch"] == 100
-    assert cfg["model"]["horizon"] == 5 and cfg["model"]["epochs"] == 50
+    assert cfg["model"]["horizon"] == 5 and cfg["model"]["epochs"] == 6  # warm-started (docs/measurements/training_quality)
     assert cfg["control"]["delay_ms"] == 0.6 and cfg["control"]["mirror"] == {"f_hz": 200.0, "zeta": 0.35}
     assert cfg["data"]["synthetic"]["n_segments"] == 111
     assert results_name(cfg) == "synthetic"
