@@ -96,10 +96,12 @@ def run_trainer(name: str, data: str, **over) -> None:
     record(name, data, cfg, h, {"linear": linear_val(xy, cfg)}, up0)
 
 
-def run_centred(name: str, data: str, epochs: int, lr: float) -> None:
+def run_centred(name: str, data: str, epochs: int, lr: float, schedule_epochs: int | None = None) -> None:
     """Random init, fast trainer, but inputs and targets shifted by the training mean
     (scaled units): the same loss up to that shift, a better-conditioned first layer.
-    An experiment only (the package's trainer does not change inputs)."""
+    An experiment only (the package's trainer does not change inputs). ``schedule_epochs``:
+    the cosine runs over that many epochs (50: the first ``epochs`` of the paper's run, to
+    compare with ``../train_cosine_chunk1024_history.json``, the same run uncentred)."""
     up0 = uptime()
     xy = DATA[data]()
     cfg = PatchMLPConfig(chunk=1024, trainer="fast", lr_schedule="cosine", epochs=epochs, lr=lr)
@@ -114,7 +116,7 @@ def run_centred(name: str, data: str, epochs: int, lr: float) -> None:
     model = PatchMLP(cfg)
     opt = torch.optim.Adam(model.parameters(), lr=lr)
     steps = len(tr._fast_chunks(np.random.default_rng(0), ws.n_train, cfg.chunk))
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs * (steps + 1))
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=(schedule_epochs or epochs) * (steps + 1))
     h = {"train_loss": [], "val_loss": [], "elapsed_s": [],
          "init_val_loss": tr.evaluate_fast(model, series, ws.split, ws.n_val)}
     for _ in range(epochs):
@@ -183,10 +185,18 @@ EXPERIMENTS = {
     "conditioning_variant": lambda: conditioning("variant"),
     "random": lambda: run_trainer("random_lr1e-3_4ep", "default", epochs=4, init="random", lr=1e-3),
     "centred": lambda: run_centred("centred_random_lr1e-3_4ep", "default", epochs=4, lr=1e-3),
+    "centred50": lambda: run_centred("centred_random_lr1e-3_4of50ep", "default", epochs=4, lr=1e-3,
+                                     schedule_epochs=50),
+    "centred50_2ep": lambda: run_centred("centred_random_lr1e-3_2of50ep", "default", epochs=2, lr=1e-3,
+                                         schedule_epochs=50),
     "random_lr3e-4": lambda: run_trainer("random_lr3e-4_4ep", "default", epochs=4, init="random", lr=3e-4),
     **{f"warm_lr{lr:g}": (lambda lr=lr: run_trainer(f"warm_lr{lr:g}_4ep", "default", epochs=4, init="linear",
                                                     finetune_lr=lr))
        for lr in (1e-6, 3e-6, 1e-5, 3e-5, 1e-4)},
+    **{f"warm512_{data}_lr{lr:g}_{ep}ep": (lambda data=data, lr=lr, ep=ep: run_trainer(
+        f"warm512_lr{lr:g}_{ep}ep", data, epochs=ep, init="linear", finetune_lr=lr,
+        init_orders=(8, 16, 32, 64, 128, 256, 512)))
+       for data in ("default", "variant") for lr in (3e-6, 1e-5) for ep in (4, 6, 8)},
     "warm_long": lambda: run_trainer("warm_lr1e-5_12ep", "default", epochs=12, init="linear", finetune_lr=1e-5),
     "warm_variant": lambda: run_trainer("warm_lr1e-5_4ep", "variant", epochs=4, init="linear", finetune_lr=1e-5),
     "random_variant": lambda: run_trainer("random_lr1e-3_4ep", "variant", epochs=4, init="random", lr=1e-3),
