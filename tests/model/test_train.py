@@ -103,6 +103,8 @@ def test_device_errors():
 
 
 def test_bad_input():
+    with pytest.raises(ConfigError, match="model.init_orders"):
+        train_patchmlp(_series(), 1.0, PatchMLPConfig(**{**WARM, "init_orders": (400,)}), threads=1, progress=False)
     cfg = PatchMLPConfig(**TINY)
     with pytest.raises(DataError):
         train_patchmlp(np.full((2, 1400), np.nan), 1.0, cfg, threads=1, progress=False)

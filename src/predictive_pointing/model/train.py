@@ -184,6 +184,8 @@ def linear_warm_start(model: PatchMLP, train_xy: np.ndarray, cfg: PatchMLPConfig
     """
     from ..forecast.linear import LinearForecaster
 
+    if not any(1 <= p <= cfg.window for p in cfg.init_orders):
+        raise ConfigError(f"model.init_orders {list(cfg.init_orders)}: need at least one order in 1..{cfg.window} (model.window)")
     t0 = time.perf_counter()
     lin = LinearForecaster(cfg.horizon, orders=cfg.init_orders, ridge=cfg.init_ridge, window=cfg.window,
                            val_fraction=cfg.val_fraction).fit(train_xy)
