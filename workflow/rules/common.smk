@@ -56,9 +56,32 @@ def model_files(wildcards=None):
     return files
 
 
+#: control-aware learning variants and the file each trains (train_control rule)
+CONTROL_LEARNING = {
+    "feedforward_neural": "pt",
+    "feedforward_neural_robust": "pt",
+    "patchmlp_control": "pt",
+    "feedforward_robust": "npz",
+}
+
+
+def control_model_files(wildcards=None):
+    """The trained files of the control-aware controllers the config lists."""
+    return [f"{RES}/models/{c}.{CONTROL_LEARNING[c]}" for c in config["controllers"] if c in CONTROL_LEARNING]
+
+
+def control_training_inputs(wildcards):
+    """index and pid.json; patchmlp_control starts from the trained forecaster."""
+    inputs = {"index": f"{RES}/data/index.csv", "pid": f"{RES}/control/pid.json"}
+    if wildcards.variant == "patchmlp_control":
+        inputs["forecaster"] = f"{RES}/models/patchmlp.pt"
+    return inputs
+
+
 def segment_models(wildcards):
-    """Models a segment's forecasts need: the trained ones, and the retrained one in force for it."""
-    files = model_files()
+    """Models a segment needs: the trained forecasters, the control-aware controllers' files, and
+    the retrained Patch-MLP in force for it."""
+    files = model_files() + control_model_files()
     if "patchmlp_retrained" in config["predictors"]:
         plan_path = checkpoints.retrain_plan.get().output.plan
         plan = pd.read_csv(plan_path, dtype={"segment_id": str, "model_from": str}, keep_default_na=False)

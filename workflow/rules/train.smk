@@ -127,3 +127,61 @@ rule retrain:
     shell:
         "predictive-pointing retrain --config {params.cfg} --index {input.index} --models-dir {params.models}"
         " --segment {wildcards.trained_on} --out {output.model} --threads {threads} > {log} 2>&1"
+
+
+# Control-aware learning (opt-in: only when a variant is in `controllers`): the Patch-MLP
+# trained through the mirror (feedforward_neural[_robust]), the forecaster trained on its PID
+# loop's residual (patchmlp_control), and the robust linear feedforward.
+rule train_control:
+    input:
+        unpack(control_training_inputs),
+    output:
+        model=f"{RES}/models/{{variant}}.pt",
+        history=f"{RES}/models/{{variant}}_history.json",
+    wildcard_constraints:
+        variant="|".join(c for c, ext in CONTROL_LEARNING.items() if ext == "pt"),
+    params:
+        control=lambda wc, input: os.path.dirname(input.pid),
+        models=lambda wc, output: os.path.dirname(output.model),
+        cfg=cfg_json("model", "control", "control_learning"),
+    log:
+        f"{LOGS}/train_control/{{variant}}.log",
+    benchmark:
+        f"{BENCH}/train_control/{{variant}}.tsv"
+    threads: config["model"]["threads"]
+    resources:
+        mem_mb=8000,
+        runtime=60,
+        cpus_per_task=config["model"]["threads"],
+    conda:
+        "../envs/pipeline.yaml"
+    shell:
+        "predictive-pointing train-control --config {params.cfg} --index {input.index} --control-dir {params.control}"
+        " --models-dir {params.models} --model {wildcards.variant} --threads {threads} > {log} 2>&1"
+
+
+rule train_feedforward_robust:
+    input:
+        index=f"{RES}/data/index.csv",
+        pid=f"{RES}/control/pid.json",
+    output:
+        model=f"{RES}/models/feedforward_robust.npz",
+        history=f"{RES}/models/feedforward_robust_history.json",
+    params:
+        control=lambda wc, input: os.path.dirname(input.pid),
+        models=lambda wc, output: os.path.dirname(output.model),
+        cfg=cfg_json("model", "control", "control_learning"),
+    log:
+        f"{LOGS}/train_control/feedforward_robust.log",
+    benchmark:
+        f"{BENCH}/train_control/feedforward_robust.tsv"
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=30,
+        cpus_per_task=1,
+    conda:
+        "../envs/pipeline.yaml"
+    shell:
+        "predictive-pointing train-control --config {params.cfg} --index {input.index} --control-dir {params.control}"
+        " --models-dir {params.models} --model feedforward_robust --threads {threads} > {log} 2>&1"
