@@ -3,7 +3,7 @@ import sys
 
 import pytest
 
-from predictive_pointing.cli import STAGES, build_parser, main
+from predictive_pointing.cli import STAGES, build_parser, main, subcommand
 
 CONTRACT = ["fetch", "prepare", "train", "simulate", "evaluate", "figures", "record", "bench"]
 
@@ -11,10 +11,10 @@ CONTRACT = ["fetch", "prepare", "train", "simulate", "evaluate", "figures", "rec
 def test_every_contract_stage_is_a_subcommand():
     sub = next(a for a in build_parser()._actions if a.dest == "stage")
     assert set(CONTRACT) <= set(sub.choices)
-    assert set(sub.choices) == set(STAGES)
+    assert set(sub.choices) == {subcommand(s) for s in STAGES}
 
 
-@pytest.mark.parametrize("stage", STAGES)
+@pytest.mark.parametrize("stage", [subcommand(s) for s in STAGES])
 def test_each_stage_has_help(stage):
     proc = subprocess.run(
         [sys.executable, "-m", "predictive_pointing.cli", stage, "--help"], capture_output=True, text=True

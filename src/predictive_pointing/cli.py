@@ -14,9 +14,15 @@ import sys
 
 from .errors import PointingError
 
-#: subcommand modules, in pipeline order
-STAGES = ["fetch", "prepare", "summary", "train", "retrain", "forecast", "tune", "simulate", "evaluate", "realism", "figures", "record", "bench", "sweep"]
-STAGES.insert(STAGES.index("tune") + 1, "train_control")  # train-control: control-aware learning (after tune)
+#: stage modules (``stages/<name>.py``), in pipeline order; the subcommand is the name with
+#: ``-`` for ``_`` (``train_control`` -> ``train-control``)
+STAGES = ["fetch", "prepare", "summary", "train", "retrain", "forecast", "tune", "train_control", "simulate",
+          "evaluate", "realism", "figures", "record", "bench", "sweep"]
+
+
+def subcommand(stage: str) -> str:
+    """The subcommand of a stage module."""
+    return stage.replace("_", "-")
 
 
 def build_parser() -> argparse.ArgumentParser:
