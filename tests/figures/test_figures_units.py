@@ -95,5 +95,5 @@ def test_adaptation_sliding_rms_and_worst_minute(tmp_path):
     ts, n = 1e-3, 2000
     raw = np.random.default_rng(0).normal(size=(2, n))
     paths = plot_adaptation(ts, raw, {"traditional": 0.5 * raw, "supervised": 0.4 * raw}, tmp_path / "a",
-                            active=np.r_[np.zeros(n // 2), np.ones(n // 2)], switches=[n // 2])
+                            active=np.vstack([np.r_[np.zeros(n // 2), np.ones(n // 2)], np.ones(n)]), switches=[n // 2])
     assert {p.suffix for p in paths} == {".png", ".pdf"}

@@ -39,7 +39,7 @@ def plot_adaptation(ts: float, raw, residuals: dict, stem: str | os.PathLike, ac
     """Sliding RMS of each controller's residual over the minute, per axis, and the supervisor's choice.
 
     ``residuals``: controller -> (2, n); ``active``: the supervisor's per-sample share of the
-    learned controller (0 = PID, 1 = learned), drawn in a bottom panel when given;
+    learned controller (0 = PID, 1 = learned), ``(2, n)`` per axis or ``(n,)``, drawn in a bottom panel;
     ``switches``: sample indices of its switches (vertical ticks).
     """
     style.apply_style()
@@ -66,8 +66,12 @@ def plot_adaptation(ts: float, raw, residuals: dict, stem: str | os.PathLike, ac
         axs[i].set_yscale("log")
     axs[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=6, frameon=False)
     if active is not None:
-        a = np.asarray(active, dtype=float)
-        axs[-1].fill_between(t[::step], 0, a[::step], color=color("supervised"), alpha=0.3, lw=0, step="post")
+        a = np.atleast_2d(np.asarray(active, dtype=float))  # (axes, n): the learned controller's share per axis
+        for i, row in enumerate(a):
+            axs[-1].plot(t[::step], row[::step], color=color("supervised"), lw=0.8, ls=("-", "--")[i % 2],
+                         drawstyle="steps-post", label=f"{AXES[i]} axis" if len(a) > 1 else None)
+        if len(a) > 1:
+            axs[-1].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=6, frameon=False)
         axs[-1].set_ylim(-0.05, 1.05)
         axs[-1].set_yticks([0, 1], ["PID", "learned"])
         axs[-1].set_ylabel("supervisor")
