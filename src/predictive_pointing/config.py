@@ -14,6 +14,7 @@ nothing to keep in step), and a wheel holds copies of them.
 from __future__ import annotations
 
 import copy
+import functools
 import json
 import os
 from pathlib import Path
@@ -31,9 +32,15 @@ DEFAULT_CONFIG = RESOURCES / "config.yaml"
 
 
 def load_schema() -> dict:
-    """The config schema (package data)."""
+    """The config schema (package data); parsed once per process (a copy each call)."""
+    return copy.deepcopy(_schema())
+
+
+@functools.lru_cache(maxsize=1)
+def _schema() -> dict:
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when present: ~10x faster
     try:
-        return yaml.safe_load(SCHEMA_PATH.read_text())
+        return yaml.load(SCHEMA_PATH.read_text(), Loader=loader)
     except OSError as exc:
         raise ConfigError(f"{SCHEMA_PATH}: config schema not readable ({exc.strerror}); reinstall the package") from None
 
