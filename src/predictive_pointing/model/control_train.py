@@ -30,7 +30,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -38,7 +38,7 @@ import torch
 from ..errors import ConfigError, DataError
 from .mirror_loss import CausalResponse, residual_power, scaled_offset
 from .patch_mlp import MinMaxScaler, PatchMLP, PatchMLPConfig, init_linear_forecast
-from .train import _fast_chunks, fast_filters, fast_outputs, git_revision, window_split
+from .train import TrainResult, _fast_chunks, fast_filters, fast_outputs, git_revision, window_split
 
 log = logging.getLogger(__name__)
 
@@ -68,13 +68,8 @@ class ControlTrainConfig:
         self.epochs, self.chunk = int(self.epochs), int(self.chunk)
 
 
-@dataclass
-class ControlTrainResult:
-    """The trained model (best-validation weights), its scaler and the history."""
-
-    model: PatchMLP
-    scaler: MinMaxScaler
-    history: dict = field(default_factory=dict)
+#: the trained model (best-validation weights), its scaler and the history: the forecaster trainer's result type
+ControlTrainResult = TrainResult
 
 
 @dataclass(frozen=True)
