@@ -1,0 +1,5 @@
+data:
+  name: cl_variant
+control_learning:
+  epochs: 2
+  max_seconds: 0
