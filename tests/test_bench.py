@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 import torch
 
 from predictive_pointing import bench
@@ -86,3 +87,15 @@ def test_trainer_quality_section_and_subset(tmp_path):
     md = (tmp_path / "bench.md").read_text()
     assert "training quality" in md and "best validation MSE" in md
     assert json.loads((tmp_path / "bench.json").read_text())["training_quality"]["epochs"] == 2
+
+
+def test_adaptation_cost_section():
+    """The adaptive controllers' and the supervisor's CPU per sample, against Ts."""
+    from predictive_pointing.bench import bench_adaptation
+
+    res = bench_adaptation({}, 20000)
+    per = res["per_sample_s"]
+    assert set(per) == {"traditional", "feedforward", "feedforward_adaptive", "supervised"}
+    assert all(v > 0 for v in per.values())
+    assert res["fraction_of_ts"]["supervised"] == pytest.approx(per["supervised"] / res["ts_s"])
+    assert res["n_samples"] == 20000

@@ -277,31 +277,35 @@ def bench_training_quality(mcfg, seconds: float, epochs: int, threads: int, seed
 def bench_simulation(results_dir: str | os.PathLike, cfg: dict) -> dict:
     """Simulate every test segment of a finished run and evaluate them, in one process.
 
-    Uses the real stage functions (``simulate.main`` per segment, then ``evaluate.main``)
-    on the run's own forecasts and tuned PID, writing into a temporary folder; this is the
-    compute of the per-segment Snakemake jobs without their process start-up.
+    The library calls the per-segment jobs make (:func:`simulation.simulate_segment` on the
+    run's own forecasts and tuned PID, :func:`evaluation.evaluate_tables`), without their
+    process start-up and file writes.
     """
-    import tempfile
+    import pandas as pd
 
-    from .data.segments import read_index
-    from .stages import evaluate as evaluate_stage
-    from .stages import simulate as simulate_stage
+    from .config import load_config
+    from .data.segments import read_index, read_segment
+    from .evaluation import evaluate_tables
+    from .simulation import read_forecasts, segment_metric_rows, simulate_segment
 
+    cfg = load_config(cfg)
     results = Path(results_dir)
-    index_path = results / "data" / "index.csv"
-    index = read_index(index_path)
-    ids = list(index.loc[index["role"] == "test", "segment_id"])
-    with tempfile.TemporaryDirectory(prefix="pp-bench-sim-") as tmp:
-        tmp = Path(tmp)
-        t0 = time.perf_counter()
-        for sid in ids:
-            simulate_stage.main(cfg, index_path, results / "forecasts" / f"{sid}.npz", results / "control", sid,
-                                tmp / "simulate" / f"{sid}.npz")
-        t1 = time.perf_counter()
-        evaluate_stage.main(cfg, index_path, tmp / "simulate", tmp)
-        t2 = time.perf_counter()
-    return {"results_dir": str(results), "n_segments": len(ids), "simulate_s": t1 - t0, "evaluate_s": t2 - t1,
-            "total_s": t2 - t0, "per_segment_s": (t1 - t0) / max(1, len(ids))}
+    index = read_index(results / "data" / "index.csv")
+    train_start = str(index.loc[index["role"] == "train", "start_time"].iloc[0])
+    test = index[index["role"] == "test"]
+    rows = []
+    t0 = time.perf_counter()
+    for _, r in test.iterrows():
+        seg = read_segment(r["path"], r)
+        fc, warmup = read_forecasts(results / "forecasts" / f"{seg.segment_id}.npz", seg.xy.shape[1])
+        sim = simulate_segment(cfg, seg, fc, warmup, results / "control", results / "models")
+        rows += segment_metric_rows(seg, sim, train_start, int(cfg["metrics"]["fwhm_bins"]))
+    t1 = time.perf_counter()
+    evaluate_tables(cfg, index, pd.DataFrame(rows))
+    t2 = time.perf_counter()
+    n = len(test)
+    return {"results_dir": str(results), "n_segments": n, "simulate_s": t1 - t0, "evaluate_s": t2 - t1,
+            "total_s": t2 - t0, "per_segment_s": (t1 - t0) / max(1, n)}
 
 
 def _stream_stats(res: dict, first: int) -> dict:
@@ -391,6 +395,42 @@ def bench_controller(cfg: dict, ts: float, n: int, repeats: int) -> dict:
     }
     res["speedup"] = _ratio(res["per_sample_loop_s"], res["transfer_function_s"])
     return res
+
+
+def bench_adaptation(cfg: dict, n: int, seed: int = 4034) -> dict:
+    """CPU time per sample of the adaptive controllers and the supervisor against Ts.
+
+    One synthetic minute (twin segment 1, ``n`` samples), the config's mirror, PID gains
+    (``control.pid``) and adaptation/supervisor settings; the static feedforward is fitted on
+    twin segment 0. Process CPU time of each controller's own work
+    (:func:`predictive_pointing.control.adaptive.cost_per_sample`), one BLAS thread expected.
+    """
+    from .config import load_config
+    from .control.adaptive import AdaptiveFeedforward, cost_per_sample, settings_from_config
+    from .control.controllers import Feedforward, Loop, TraditionalPID
+    from .control.feedforward import fit_feedforward
+    from .control.mirror import mirror_tf
+    from .control.pid import PIDGains
+    from .control.supervisor import Supervisor
+    from .control.timing import TimingModel
+    from .data.synthetic import SyntheticParams, generate_segment
+
+    cfg = load_config(cfg)
+    ctl, sup = cfg["control"], cfg["supervisor"]
+    params = SyntheticParams(seed=seed, n_segments=2, duration_s=n * 0.244e-3)
+    train, test = generate_segment(params, 0), generate_segment(params, 1)
+    ts = train.ts
+    timing = TimingModel(ts=ts, delay_ms=ctl["delay_ms"], model_latency_ms=ctl["model_latency_ms"],
+                         horizon=cfg["model"]["horizon"], lead=ctl["lead"]).check()
+    mirror = mirror_tf(ctl["mirror"]["f_hz"], ctl["mirror"]["zeta"], ts)
+    loop = Loop(ts=ts, timing=timing, mirror=mirror, gains=PIDGains(ctl["pid"]["kp"], ctl["pid"]["ki"], ctl["pid"]["kd"]))
+    fir = fit_feedforward(train.xy, mirror, timing.latency_samples, ctl["feedforward"]["taps"], ctl["feedforward"]["ridge"])
+    adaptive = AdaptiveFeedforward(fir, settings_from_config(cfg, "feedforward"), bool(cfg["adaptive"]["feedforward"]["intercept"]))
+    supervisor = Supervisor("feedforward_adaptive", float(sup["window_ms"]), float(sup["ratio"]), float(sup["dwell_ms"]),
+                            float(sup["blend_ms"]), float(sup["fallback_hold_ms"]))
+    per = cost_per_sample(test.xy, loop, [TraditionalPID(), Feedforward(fir), adaptive, supervisor], repeats=2)
+    return {"n_samples": int(test.xy.shape[1]), "ts_s": ts,
+            "per_sample_s": per, "fraction_of_ts": {k: v / ts for k, v in per.items()}}
 
 
 def workflow_run(configfile: str | os.PathLike, cores: int = 2, results_name: str = "bench_workflow",
@@ -532,6 +572,13 @@ def to_markdown(res: dict) -> str:
             f"| controller ({c['n_samples']} samples) | s (per-sample loop vs transfer function) | "
             f"{_fmt(c['per_sample_loop_s'])} | {_fmt(c['transfer_function_s'])} | {_fmt(c['speedup'], 'x')} |"
         )
+    ad = res.get("adaptation")
+    if ad:
+        for name in ("feedforward_adaptive", "supervised"):
+            lines.append(
+                f"| adaptation ({ad['n_samples']} samples, one thread) | {name}: CPU per sample, us (static "
+                f"feedforward vs {name}) | {_fmt(ad['per_sample_s']['feedforward'] * 1e6)} | "
+                f"{_fmt(ad['per_sample_s'][name] * 1e6)} | {100 * ad['fraction_of_ts'][name]:.2f} % of Ts |")
     sm = res.get("simulation")
     if sm:
         lines.append(
@@ -568,7 +615,7 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
     matmuls suffer most from other processes' load); ``None`` takes ``model.threads``.
     Streaming always runs on one thread. ``trainer_quality_s`` adds the plain-vs-fast
     training comparison on that many seconds of data (slow: minutes to an hour).
-    ``sections`` restricts the run to some of batch, training, streaming, controller.
+    ``sections`` restricts the run to some of batch, training, streaming, controller, adaptation.
     """
     import torch
 
@@ -595,7 +642,7 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
         "model": {**mcfg.to_dict(), "n_parameters": model.n_parameters(), "weights": "random (seed 0)"},
         "machine": machine_facts(threads),
     }
-    want = set(sections or ("batch", "training", "streaming", "controller"))
+    want = set(sections or ("batch", "training", "streaming", "controller", "adaptation"))
     if "batch" in want:
         log.info("bench: batch inference on %d samples", n_batch)
         res["batch_inference"] = bench_batch(model, n_batch, repeats)
@@ -613,6 +660,9 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
     if "controller" in want:
         log.info("bench: controller simulation on %d samples", n_ctl)
         res["controller"] = bench_controller(cfg, ts, n_ctl, repeats)
+    if "adaptation" in want:
+        log.info("bench: adaptive controllers and supervisor on %d samples", n_ctl)
+        res["adaptation"] = bench_adaptation(cfg, n_ctl)
     if simulation_of:
         log.info("bench: simulation + evaluation of every test segment of %s", simulation_of)
         res["simulation"] = bench_simulation(simulation_of, cfg)

@@ -36,7 +36,7 @@ def add_parser(sub) -> None:
     p.add_argument("--simulation-of", default=None, metavar="RESULTS_DIR",
                    help="also time simulate + evaluate of every test segment of a finished run (e.g. results/synthetic)")
     p.add_argument("--sections", default=None,
-                   help="comma-separated subset of batch,training,streaming,controller (default: all)")
+                   help="comma-separated subset of batch,training,streaming,controller,adaptation (default: all)")
     p.set_defaults(func=run)
 
 
@@ -59,7 +59,7 @@ def main(config=None, out: str = "results/bench", *, quick: bool = False, workfl
     if int(repeats) < 1:
         raise ConfigError(f"--repeats must be >= 1, got {repeats}")
     cfg = load_config(config)
-    bad = sorted(set(sections or ()) - {"batch", "training", "streaming", "controller"})
+    bad = sorted(set(sections or ()) - {"batch", "training", "streaming", "controller", "adaptation"})
     if bad:
         raise ConfigError(f"--sections: unknown section(s) {', '.join(bad)}")
     res = run_bench(cfg, out, quick=quick, repeats=repeats, workflow=workflow, threads=threads,
