@@ -5,7 +5,7 @@ import json
 import pytest
 import torch
 
-from predictive_pointing import bench
+from predictive_pointing import benchmarks as bench
 from predictive_pointing.stages import bench as stage
 
 torch.set_num_threads(1)
@@ -91,7 +91,7 @@ def test_trainer_quality_section_and_subset(tmp_path):
 
 def test_adaptation_cost_section():
     """The adaptive controllers' and the supervisor's CPU per sample, against Ts."""
-    from predictive_pointing.bench import bench_adaptation
+    from predictive_pointing.benchmarks import bench_adaptation
 
     res = bench_adaptation({}, 20000)
     per = res["per_sample_s"]

@@ -6,7 +6,7 @@ import numpy as np
 import torch
 
 from predictive_pointing.data.segments import read_index, train_segment
-from predictive_pointing.forecast.patchmlp import PatchMLPForecaster
+from predictive_pointing.forecast.patchmlp_forecaster import PatchMLPForecaster
 
 torch.set_num_threads(2)
 seg = train_segment(read_index("results/synthetic/data/index.csv"))

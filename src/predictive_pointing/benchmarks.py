@@ -417,7 +417,7 @@ def bench_adaptation(cfg: dict, n: int, seed: int = 4034) -> dict:
 
     cfg = load_config(cfg)
     ctl, sup = cfg["control"], cfg["supervisor"]
-    params = SyntheticParams(seed=seed, n_segments=2, duration_s=n * 0.244e-3)
+    params = SyntheticParams(seed=seed, n_segments=2, duration_s=n * 0.244e-3, novel_line_segments=[])
     train, test = generate_segment(params, 0), generate_segment(params, 1)
     ts = train.ts
     timing = TimingModel(ts=ts, delay_ms=ctl["delay_ms"], model_latency_ms=ctl["model_latency_ms"],

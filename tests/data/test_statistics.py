@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from predictive_pointing.data.segments import Segment, write_index, write_segment
-from predictive_pointing.data.summary import SUMMARY_COLUMNS, plot_training_psd, summarize, training_psd, write_summary
+from predictive_pointing.data.statistics import SUMMARY_COLUMNS, plot_training_psd, summarize, training_psd, write_summary
 from predictive_pointing.data.synthetic import SyntheticParams, generate_all
 
 

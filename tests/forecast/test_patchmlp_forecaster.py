@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from predictive_pointing.errors import ConfigError
-from predictive_pointing.forecast.patchmlp import PatchMLPForecaster
+from predictive_pointing.forecast.patchmlp_forecaster import PatchMLPForecaster
 from predictive_pointing.model.checkpoint import save_checkpoint
 from predictive_pointing.model.patch_mlp import MinMaxScaler, PatchMLP, PatchMLPConfig
 

@@ -6,7 +6,7 @@ import torch
 
 from predictive_pointing.errors import CheckpointError, ConfigError
 from predictive_pointing.forecast.linear import LinearForecaster
-from predictive_pointing.forecast.patchmlp import PatchMLPForecaster
+from predictive_pointing.forecast.patchmlp_forecaster import PatchMLPForecaster
 from predictive_pointing.forecast.registry import PREDICTORS, load_forecaster, validation_table
 from predictive_pointing.model.checkpoint import save_checkpoint
 from predictive_pointing.model.patch_mlp import PatchMLPConfig

@@ -73,7 +73,7 @@ def test_fine_tune_learns_the_new_line_and_keeps_the_scaler(tmp_path):
     assert min(h["val_loss"]) < h["init_val_loss"]  # the fine-tune improves on the old model for the new minute
     np.testing.assert_array_equal(res.scaler.lo, first.scaler.lo)  # scaler of the original training
     # the registry puts the fine-tuned model in force where the plan says, the original elsewhere
-    from predictive_pointing.forecast.patchmlp import PatchMLPForecaster
+    from predictive_pointing.forecast.patchmlp_forecaster import PatchMLPForecaster
     from predictive_pointing.forecast.registry import load_forecaster
 
     save_checkpoint(tmp_path / "retrained" / "s2.pt", res.model, res.scaler, ts=TS)

@@ -7,7 +7,7 @@ from predictive_pointing.config import load_config
 from predictive_pointing.control.registry import Artefacts, build_controllers, load_loop
 from predictive_pointing.control.controllers import simulate_controllers
 from predictive_pointing.data.segments import read_index, read_segment
-from predictive_pointing.forecast.patchmlp import PatchMLPForecaster
+from predictive_pointing.forecast.patchmlp_forecaster import PatchMLPForecaster
 
 r = Path(sys.argv[1]); names = sys.argv[2].split(",")
 cfg = load_config(sys.argv[3])

@@ -150,7 +150,7 @@ def _feedforward_robust(cfg: dict, art, loop: Loop) -> Controller:
 
 @register("patchmlp_control")
 def _patchmlp_control(cfg: dict, art, loop: Loop) -> Controller:
-    from ..forecast.patchmlp import PatchMLPForecaster
+    from ..forecast.patchmlp_forecaster import PatchMLPForecaster
 
     path = _models_dir(art, "patchmlp_control") / "patchmlp_control.pt"
     f = PatchMLPForecaster.from_checkpoint(path, method=cfg["control_learning"]["inference"], horizon=loop.timing.horizon)

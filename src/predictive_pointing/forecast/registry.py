@@ -50,12 +50,12 @@ def load_forecaster(name: str, cfg: dict, models_dir: str | os.PathLike, method:
             raise ConfigError(f"{models_dir / MODEL_FILES['linear']}: fitted for horizon {f.horizon}, config model.horizon is {horizon}")
         return f
     if name == "patchmlp":
-        from .patchmlp import PatchMLPForecaster
+        from .patchmlp_forecaster import PatchMLPForecaster
 
         return PatchMLPForecaster.from_checkpoint(models_dir / MODEL_FILES["patchmlp"], method=method, horizon=horizon,
                                                   device=device)
     if name == "patchmlp_retrained":
-        from .patchmlp import PatchMLPForecaster
+        from .patchmlp_forecaster import PatchMLPForecaster
         from .retrain import PLAN_FILE, model_for, read_plan
 
         path = models_dir / MODEL_FILES["patchmlp"]

@@ -1,7 +1,7 @@
 """Stage ``bench``: plain vs fast inference, training, streaming and controller simulation.
 
 Writes ``bench.json`` and ``bench.md`` (a Markdown table) into ``--out`` (default
-``results/bench``); see :mod:`predictive_pointing.bench`. ``--quick`` makes every size
+``results/bench``); see :mod:`predictive_pointing.benchmarks`. ``--quick`` makes every size
 small (seconds; for tests), ``--workflow CONFIGFILE`` also times the whole workflow
 (``snakemake --cores 2`` from empty results). The streaming ``latency_p99_ms`` is what
 ``control.use_measured_latency`` takes as the model latency.
@@ -53,7 +53,7 @@ def main(config=None, out: str = "results/bench", *, quick: bool = False, workfl
     """Run the benchmark with ``config`` (path, JSON string or dict); return the results dict."""
     from pathlib import Path
 
-    from ..bench import run_bench
+    from ..benchmarks import run_bench
     from ..errors import ConfigError
 
     if int(repeats) < 1:

@@ -23,6 +23,6 @@ def run(args) -> int:
 
 
 def main(index: str | Path, out: str | Path, psd: str | Path) -> None:
-    from ..data.summary import write_summary
+    from ..data.statistics import write_summary
 
     write_summary(index, out, Path(psd).with_suffix(""))
