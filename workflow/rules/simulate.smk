@@ -48,8 +48,8 @@ rule simulate:
     params:
         control=lambda wc, input: os.path.dirname(input.pid),
         models=lambda wc, output: sibling(output.forecasts, "models"),
-        cfg=cfg_json("model", "linear", "predictors", "controllers", "control", "metrics", "diagnostics", "retrain",
-                     "adaptive", "supervisor", "control_learning"),
+        cfg=cfg_json("model", "linear", "predictors", "controllers", "control", "metrics", "adaptive", "supervisor",
+                     "control_learning"),
     log:
         f"{LOGS}/simulate/{{seg}}.log",
     benchmark:
