@@ -54,3 +54,11 @@ def test_line_association_asks_about_the_lines_actually_found():
     assert t.loc[120.0, "n_degraded_with_line"] == 1 and t.loc[120.0, "n_good_with_line"] == 1
     empty = diagnostics.line_association_table(fail.assign(degraded=False), 1.0)
     assert empty.empty and "n_degraded_with_line" in empty.columns
+
+
+def test_a_line_that_costs_rms_without_a_failure_is_asked_about():
+    fail = pd.DataFrame({"segment_id": list("abc"), "degraded": [False, False, False],
+                         "degraded_rms": [True, True, False], "novel_peaks_hz": ["97.1", "96.9", ""]})
+    t = diagnostics.line_association_table(fail, 1.0).set_index("freq_hz")
+    assert list(t.index) == [pytest.approx(97.0)]
+    assert t.iloc[0]["n_worse_rms_with_line"] == 2 and t.iloc[0]["n_degraded"] == 0

@@ -207,6 +207,10 @@ def line_association(failures_df: pd.DataFrame, freq_hz: float, tol_hz: float) -
         "n_good": int((~deg).sum()),
         "n_good_with_line": int((~deg & has).sum()),
     }
+    if "degraded_rms" in failures_df.columns:
+        worse = failures_df["degraded_rms"].astype(bool).to_numpy()
+        out["n_worse_rms"] = int(worse.sum())
+        out["n_worse_rms_with_line"] = int((worse & has).sum())
     out["frac_degraded_with_line"] = out["n_degraded_with_line"] / out["n_degraded"] if out["n_degraded"] else float("nan")
     out["frac_good_with_line"] = out["n_good_with_line"] / out["n_good"] if out["n_good"] else float("nan")
     if "novel_line_hz_truth" in failures_df.columns:
@@ -222,11 +226,15 @@ def line_association(failures_df: pd.DataFrame, freq_hz: float, tol_hz: float) -
 def candidate_lines(failures_df: pd.DataFrame, tol_hz: float, configured=None) -> list[float]:
     """The lines worth asking about: novel peaks found in degraded segments, plus ``configured``.
 
-    Peaks of all degraded segments are clustered (neighbours within ``tol_hz`` form one
+    A segment counts as degraded here when it fails (all three metrics) or is worse on RMS
+    alone (``degraded_rms``, when the table has it: a line can cost RMS without a failure).
+    Peaks of all such segments are clustered (neighbours within ``tol_hz`` form one
     line, reported at the cluster's median); a configured frequency (e.g. the paper's
     67.7 Hz) is added unless a found line lies within ``tol_hz`` of it. Sorted by frequency.
     """
     deg = failures_df["degraded"].astype(bool).to_numpy()
+    if "degraded_rms" in failures_df.columns:
+        deg = deg | failures_df["degraded_rms"].astype(bool).to_numpy()
     peaks = sorted(p for v, d in zip(failures_df["novel_peaks_hz"], deg) if d for p in _peak_list(v))
     lines, cluster = [], []
     for p in peaks:

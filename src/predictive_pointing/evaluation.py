@@ -186,8 +186,10 @@ def reductions_markdown(tables: dict, index_df, predictor: str, baseline: str = 
             lines.append(f"- worse {names[m]}: {int(fail[f'degraded_{m}'].sum())} segments")
         if assoc is not None and len(assoc):
             lines += ["", "Spectral lines absent from training (found in degraded segments, or configured):", "",
-                      "| line (Hz) | degraded with it | other segments with it |", "|---|---|---|"]
-            for a in assoc.itertuples(index=False):
-                lines.append(f"| {a.freq_hz:.2f} ± {a.tol_hz:g} | {a.n_degraded_with_line} of {a.n_degraded} | "
-                             f"{a.n_good_with_line} of {a.n_good} |")
+                      "| line (Hz) | failures with it | worse-RMS segments with it | other segments with it |",
+                      "|---|---|---|---|"]
+            for a in assoc.to_dict("records"):
+                worse = (f"{a['n_worse_rms_with_line']} of {a['n_worse_rms']}" if "n_worse_rms" in a else "n/a")
+                lines.append(f"| {a['freq_hz']:.2f} ± {a['tol_hz']:g} | {a['n_degraded_with_line']} of {a['n_degraded']} | "
+                             f"{worse} | {a['n_good_with_line']} of {a['n_good']} |")
     return "\n".join(lines) + "\n"
