@@ -90,9 +90,9 @@ def test_forecast_stage_passes_model_device(monkeypatch, tmp_path):
     seen = []
     real = registry.load_forecaster
 
-    def spy(name, cfg, models_dir, method="fast", device="auto"):
+    def spy(name, cfg, models_dir, method="fast", device="auto", segment_id=None):
         seen.append((name, device))
-        return real(name, cfg, models_dir, method=method, device=device)
+        return real(name, cfg, models_dir, method=method, device=device, segment_id=segment_id)
 
     monkeypatch.setattr(registry, "load_forecaster", spy)
     cfg = {**CFG, "predictors": ["persistence"], "model": {**CFG["model"], "device": "cpu"}}
