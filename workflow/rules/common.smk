@@ -53,6 +53,8 @@ def model_files(wildcards=None):
         files.append(f"{RES}/models/patchmlp.pt")
     if "linear" in config["predictors"]:
         files.append(f"{RES}/models/linear.npz")
+    if "patchmlp_retrained" in config["predictors"]:
+        files.append(f"{RES}/models/retrained/plan.csv")  # the checkpoint runs before any segment job
     return files
 
 
