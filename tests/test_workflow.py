@@ -109,3 +109,11 @@ def test_report_builds(workdir):
     _snakemake(workdir, "--report", "report.html")
     html = (workdir / "report.html").read_text(errors="replace")
     assert len(html) > 10_000 and "reductions" in html
+
+
+def test_adding_the_retrained_predictor_plans_its_checkpoint_and_every_segment(workdir):
+    """Existing segment results must not be kept when patchmlp_retrained joins the predictors."""
+    planned = _planned_rules(_snakemake(
+        workdir, "-n", "--config", 'predictors=["persistence","linear","patchmlp","patchmlp_retrained"]'))
+    assert {"retrain_plan", "simulate", "evaluate"} <= planned
+    assert not planned & {"prepare", "train_patchmlp", "train_linear", "tune"}
