@@ -86,3 +86,44 @@ def test_fine_tune_learns_the_new_line_and_keeps_the_scaler(tmp_path):
     np.testing.assert_array_equal(got.predict(new), want)
     orig = load_forecaster("patchmlp_retrained", cfg_h, tmp_path, method="plain", device="cpu", segment_id="s2")
     assert not np.allclose(orig.predict(new)[:, 500:], want[:, 500:])
+
+
+def test_retrain_stage_writes_a_checkpoint_the_registry_loads(tmp_path):
+    """The stage's fine-tuned checkpoint (with its history) loads with weights_only=True."""
+    import torch
+
+    from predictive_pointing.forecast.registry import load_forecaster
+    from predictive_pointing.model.checkpoint import save_checkpoint
+    from predictive_pointing.model.patch_mlp import PatchMLPConfig
+    from predictive_pointing.model.train import train_patchmlp
+    from predictive_pointing.stages import retrain
+
+    torch.set_num_threads(1)
+    tiny = dict(window=200, patch=20, d_model=16, hidden=[32, 16], batch_size=64, chunk=128, epochs=2,
+                init="linear", init_orders=[4, 8])
+    rng = np.random.default_rng(1)
+    t = np.arange(3000) * TS
+    rows = []
+    for i in range(3):
+        xy = np.vstack([np.sin(2 * np.pi * 21 * t + i), np.cos(2 * np.pi * 37 * t)]) + 0.05 * rng.normal(size=(2, 3000))
+        seg = Segment(f"s{i}", xy, TS, f"2024-01-01T1{i}:00:00", role="train" if i == 0 else "test", source="synthetic")
+        rows.append(seg.index_row(write_segment(tmp_path / "data", seg)))
+        if i == 0:
+            first = train_patchmlp(xy, TS, PatchMLPConfig(**tiny), threads=1, progress=False)
+    index = write_index(tmp_path / "data", rows)
+    save_checkpoint(tmp_path / "models" / "patchmlp.pt", first.model, first.scaler, ts=TS)
+    cfg = {"model": {**tiny, "threads": 1}, "retrain": {"epochs": 1, "lr": 1e-4}}
+    out = retrain.fine_tune_main(cfg, index, tmp_path / "models", "s1", tmp_path / "models" / "retrained" / "s1.pt", 1)
+    pd.DataFrame({"segment_id": ["s2"], "start_time": [""], "model_from": ["s1"], "trigger": [True],
+                  "novel_peaks_hz": [""]}).to_csv(out.parent / "plan.csv", index=False)
+    f = load_forecaster("patchmlp_retrained", {"model": {"horizon": 5}}, tmp_path / "models", device="cpu",
+                        segment_id="s2")
+    assert f.name == "patchmlp_retrained" and np.isfinite(f.predict(first_xy(tmp_path))[:, 300:]).all()
+
+
+def first_xy(root):
+    from predictive_pointing.data.segments import read_index, read_segment
+
+    idx = read_index(root / "data" / "index.csv")
+    r = idx.iloc[0]
+    return read_segment(r["path"], r).xy

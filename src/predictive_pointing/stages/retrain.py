@@ -53,6 +53,7 @@ def plan_main(cfg: dict, index: str | Path, out: str | Path) -> Path:
 
 def fine_tune_main(cfg: dict, index: str | Path, models_dir: str | Path | None, segment: str | None,
                    out: str | Path | None, threads: int | None = None) -> Path:
+    import json
     from ..data.segments import read_index, read_segment
     from ..errors import ConfigError, DataError
     from ..forecast.retrain import fine_tune
@@ -69,7 +70,9 @@ def fine_tune_main(cfg: dict, index: str | Path, models_dir: str | Path | None, 
     rcfg = cfg["retrain"]
     result = fine_tune(Path(models_dir) / "patchmlp.pt", seg.xy, seg.ts, int(rcfg["epochs"]), float(rcfg["lr"]),
                        int(threads or cfg["model"]["threads"]))
+    # plain JSON types only: the checkpoint is read back with torch.load(weights_only=True)
+    history = json.loads(json.dumps(result.history, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
     save_checkpoint(out, result.model, result.scaler, ts=seg.ts, extra={"fine_tuned_on": seg.segment_id,
-                                                                        "history": result.history})
+                                                                        "history": history})
     log.info("fine-tuned on %s: best validation MSE %.3e -> %s", segment, result.history.get("best_val_loss", float("nan")), out)
     return Path(out)
