@@ -1,7 +1,6 @@
 """Adaptive feedforward and linear predictor: the forgetting-LS engine against batch LS,
 the frozen case against the static controllers, causality, and a line that starts mid-minute."""
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -19,7 +18,7 @@ from predictive_pointing.control.adaptive import (
     sliding_rms,
 )
 from predictive_pointing.control.controllers import Feedforward, Loop, PredictivePID, TraditionalPID, causality_violation
-from predictive_pointing.data import synthetic as syn
+from late_line import rms, twin_with_late_line
 from predictive_pointing.errors import ConfigError
 from predictive_pointing.forecast.linear import LinearForecaster
 
@@ -180,21 +179,6 @@ def test_adaptive_linear_frozen_is_the_static_predictive_pid(loop):
 
 
 # ---------------------------------------------------------------------------- a line training lacked
-
-
-def twin_with_late_line(line_hz, onset_s, duration_s=12.0, seed=5, number=3):
-    """A twin variant (not the default seed) whose test minute gets a line at ``line_hz`` from ``onset_s``."""
-    p = syn.SyntheticParams(seed=seed, n_segments=5, duration_s=duration_s, novel_line_hz=line_hz, novel_line_segments=[number])
-    with_line = syn.generate_segment(p, number).xy
-    base = syn.generate_segment(dataclasses.replace(p, novel_line_segments=[]), number).xy
-    k0 = int(round(onset_s / p.ts_s))
-    line = with_line - base
-    line[:, :k0] = 0.0
-    return syn.generate_segment(p, 0).xy, base + line, k0
-
-
-def rms(r):
-    return np.sqrt(np.mean((r - r.mean(axis=1, keepdims=True)) ** 2, axis=1))
 
 
 @pytest.fixture(scope="module")

@@ -17,6 +17,7 @@ from predictive_pointing.control.controllers import (
 )
 from predictive_pointing.control.feedforward import mirror_filter
 from predictive_pointing.control.supervisor import Supervisor
+from late_line import rms, twin_with_late_line
 from predictive_pointing.errors import ConfigError
 
 TS = 0.244e-3
@@ -33,25 +34,6 @@ def modes(n, seed, freqs=(23.0, 41.0, 88.0)):
         y = lfilter([1.0], [1.0, -2 * r * np.cos(th), r * r], rng.normal(size=(2, n)), axis=1)
         out += y / y.std(axis=1, keepdims=True)
     return out + 0.02 * rng.normal(size=(2, n)) + np.array([[3.0], [-1.0]])
-
-
-def twin_with_late_line(line_hz, onset_s, duration_s, seed, number=3):
-    """A twin variant whose test minute gets a line training lacks at ``line_hz`` from ``onset_s``."""
-    import dataclasses
-
-    from predictive_pointing.data import synthetic as syn
-
-    p = syn.SyntheticParams(seed=seed, n_segments=5, duration_s=duration_s, novel_line_hz=line_hz, novel_line_segments=[number])
-    with_line = syn.generate_segment(p, number).xy
-    base = syn.generate_segment(dataclasses.replace(p, novel_line_segments=[]), number).xy
-    k0 = int(round(onset_s / p.ts_s))
-    line = with_line - base
-    line[:, :k0] = 0.0
-    return syn.generate_segment(p, 0).xy, base + line, k0
-
-
-def rms(r):
-    return np.sqrt(np.mean((r - r.mean(axis=1, keepdims=True)) ** 2, axis=1))
 
 
 @pytest.fixture(scope="module")
