@@ -16,18 +16,11 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from tiny_sweep import TINY
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.slurm
 
-TINY = """\
-data: {name: tiny, synthetic: {n_segments: 3, duration_s: 3.0, novel_line_segments: [2]}}
-predictors: [persistence, linear]
-controllers: [feedforward]
-linear: {orders: [8, 32]}
-diagnostics: {nperseg: 1024}
-sweep: {table: config/sweep_test.tsv}
-"""
 TABLE = "control.delay_ms\tcontrol.mirror.f_hz\n0.3\t150\n0.9\t300\n"
 SLURM_ARGS = ["--profile", "workflow/profiles/slurm", "--jobs", "4", "--slurm-status-command", "squeue",
               "--slurm-no-account", "--slurm-init-seconds-before-status-checks", "2"]

@@ -15,18 +15,11 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from tiny_sweep import TINY
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.slow
 
-TINY = """\
-data: {name: tiny, synthetic: {n_segments: 3, duration_s: 3.0, novel_line_segments: [2]}}
-predictors: [persistence, linear]
-controllers: [feedforward]
-linear: {orders: [8, 32]}
-diagnostics: {nperseg: 1024}
-sweep: {table: config/sweep_test.tsv}
-"""
 ROWS = [(0.3, 150, 5), (0.3, 300, 5), (0.6, 150, 5), (0.6, 300, 5), (0.9, 300, 7), (1.2, 300, 7)]
 HEADER = "control.delay_ms\tcontrol.mirror.f_hz\tmodel.horizon\n"
 
