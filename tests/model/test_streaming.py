@@ -109,3 +109,50 @@ def test_wrong_horizon_rejected():
     model = PatchMLP(**TINY)
     with pytest.raises(ValueError):
         StreamingPredictor(model, MinMaxScaler(np.zeros(2), np.ones(2)), horizon=5)
+
+
+def _tasks_per_sample(sp, xy):
+    """Stream ``xy`` and count the background tasks each sample runs."""
+    counts, run = [], sp._task
+
+    def task(job):
+        counts[-1] += 1
+        run(job)
+
+    sp._task = task
+    sp.reset()
+    for x, y in xy.T:
+        counts.append(0)
+        sp.push(x, y)
+        sp.background()
+    return np.array(counts)
+
+
+def test_paper_model_schedule_is_even_and_exact():
+    """The levels' blocks all start on the same samples (power-of-two block sizes); the
+    scheduler spreads them so that no sample runs more than two tasks, and the forecasts
+    still equal the batch path's (every block done before its outputs are due)."""
+    torch.manual_seed(1)
+    model = PatchMLP()
+    sp = StreamingPredictor(model, MinMaxScaler(np.full(2, -50.0), np.full(2, 50.0)))
+    xy = physical_series(2000 + 2048, seed=2)
+    counts = _tasks_per_sample(sp, xy)[2000:]  # steady state: every level running
+    assert counts.max() <= 2
+    # the average is what the levels need: sum of tasks per block / block size
+    assert counts.mean() == pytest.approx(sum(lv.n_tasks / lv.bs for lv in sp.levels), rel=0.05)
+    ref = batch_reference(model, MinMaxScaler(np.full(2, -50.0), np.full(2, 50.0)), xy)
+    check(sp.predict_series(xy), ref, MinMaxScaler(np.full(2, -50.0), np.full(2, 50.0)), 2000)
+
+
+def test_matmul_levels_split_into_even_tasks():
+    torch.manual_seed(1)
+    sp = StreamingPredictor(PatchMLP(), MinMaxScaler(np.zeros(2), np.ones(2)), direct_taps=16, fft_from=64)
+    mm = [lv for lv in sp.levels if not lv.use_fft]
+    assert [lv.lo for lv in mm] == [16, 32, 64]
+    # taps [64, 128), blocks of 32 outputs: 32 x 128 x 512 multiply-adds in three tasks
+    assert mm[-1].n_tasks == 3 and sum(w.shape[1] for w in mm[-1].wt) == 512
+
+
+def test_rate_margin_below_one_rejected():
+    with pytest.raises(ValueError, match="rate_margin"):
+        StreamingPredictor(PatchMLP(**TINY), MinMaxScaler(np.zeros(2), np.ones(2)), rate_margin=0.5)

@@ -37,6 +37,13 @@ import scipy.fft
 
 from .patch_mlp import MinMaxScaler, PatchMLP
 
+#: multiply-adds per matrix-multiply task: about the cost of one FFT task (~40 us on one core)
+MATMUL_TASK_MACS = 700_000
+#: background work rate = this x the average rate the levels need (tasks per sample); the
+#: even-pace rule of ``background`` covers the rest (1.0 measured best: more slack runs
+#: two tasks on more samples; docs/measurements/streaming_schedule.md)
+DEFAULT_RATE_MARGIN = 1.0
+
 
 def limit_blas_threads(n: int = 1) -> list[str]:
     """Set the thread count of every OpenBLAS loaded in this process (numpy's, scipy's).
@@ -116,7 +123,12 @@ class _MLPTail:
 
 
 class _Level:
-    """Taps ``[lo, hi)`` of the filter bank, computed in blocks of ``bs`` outputs ahead of time."""
+    """Taps ``[lo, hi)`` of the filter bank, computed in blocks of ``bs`` outputs ahead of time.
+
+    A block is split into tasks of about equal cost (one unit of background work each):
+    for FFT levels the input transform, then groups of filters; for matrix-multiply levels
+    groups of filters of about :data:`MATMUL_TASK_MACS` multiply-adds each.
+    """
 
     def __init__(self, a: np.ndarray, lo: int, hi: int, bs: int, use_fft: bool, rows: int):
         h1, c, n = a.shape
@@ -140,11 +152,16 @@ class _Level:
                 [np.ascontiguousarray(spec[g0:g1, ci].T, dtype=np.complex64) for ci in range(c)]
                 for g0, g1 in self.groups
             ]
+            self.n_tasks = 1 + len(self.groups)  # input FFT, then one task per group
         else:
-            # (L*C, H1) with element [m*C + c, o] = F[o, c, m], matching rows u[j+m, c]
-            self.wt = np.ascontiguousarray(f.transpose(2, 1, 0).reshape(self.length * c, h1), dtype=np.float32)
-            self.groups = []
-        self.n_tasks = 1 + len(self.groups)
+            macs = bs * self.length * c * h1
+            groups = max(1, min(h1, round(macs / MATMUL_TASK_MACS), self.slots))
+            bounds = np.linspace(0, h1, groups + 1).round().astype(int)
+            self.groups = list(zip(bounds[:-1], bounds[1:]))
+            # per group (L*C, cols) with element [m*C + c, o] = F[o, c, m], matching rows u[j+m, c]
+            wt = f.transpose(2, 1, 0).reshape(self.length * c, h1)
+            self.wt = [np.ascontiguousarray(wt[:, g0:g1], dtype=np.float32) for g0, g1 in self.groups]
+            self.n_tasks = len(self.groups)  # the first one also builds the input matrix
 
 
 class _Job:
@@ -165,6 +182,8 @@ class StreamingPredictor:
     direct_taps : newest taps computed on the critical path (>= 1)
     fft_from : levels with block size >= this use FFT, shorter ones a matrix multiply
     rows : filters per FFT task (a task is one unit of background work)
+    rate_margin : background tasks run per sample, as a multiple (>= 1) of the average
+        the levels need; more slack keeps fewer tasks pending, less spreads them thinner
 
     Use: ``f = sp.push(x, y)`` when a sample arrives (the forecast of the sample
     ``horizon`` steps later, physical units, NaN until a full window has arrived), then
@@ -180,6 +199,7 @@ class StreamingPredictor:
         direct_taps: int = 16,
         fft_from: int = 64,
         rows: int = 32,
+        rate_margin: float = DEFAULT_RATE_MARGIN,
     ):
         cfg = model.cfg
         if horizon is not None and int(horizon) != cfg.horizon:
@@ -204,6 +224,10 @@ class StreamingPredictor:
             self.levels.append(_Level(a, lo, hi, bs, use_fft=bs >= fft_from, rows=rows))
             lo = hi
         self.max_span = max([lv.span for lv in self.levels], default=0)
+        if not float(rate_margin) >= 1.0:
+            raise ValueError(f"rate_margin must be >= 1, got {rate_margin}")
+        #: background tasks per sample: the levels' average need x rate_margin
+        self.rate = float(rate_margin) * sum(lv.n_tasks / lv.bs for lv in self.levels)
         self.lo_scale = scaler.lo.astype(np.float64)
         self.span_scale = (scaler.hi - scaler.lo).astype(np.float64)
         self.reset()
@@ -222,6 +246,7 @@ class StreamingPredictor:
         self._t = -1  # index of the last pushed sample
         self._bg_due = False
         self._jobs: list[_Job] = []
+        self._credit = 0.0
         self._nan = np.full(c, np.nan)
 
     # ----------------------------------------------------------- critical path
@@ -258,43 +283,49 @@ class StreamingPredictor:
 
     # ------------------------------------------------------------- idle time
     def background(self) -> None:
-        """Deferred work for the idle time before the next sample (ahead-of-time tap blocks)."""
+        """Deferred work for the idle time before the next sample (ahead-of-time tap blocks).
+
+        Earliest deadline first at a steady rate: each call earns ``rate`` tasks of credit
+        and runs that many (whole ones) from the job due first, but never fewer than every
+        pending job needs to meet its deadline at an even pace. Without the steady rate the
+        blocks of all levels would start on the same sample (their block sizes are powers of
+        two) and pile up there.
+        """
         if not self._bg_due:
             return
         self._bg_due = False
         s = self._t
         n = self.n_taps
+        jobs = self._jobs
         for lv in self.levels:
             t0 = s + 1 + lv.lo - lv.bs  # block whose last input sample is s
             if t0 >= 0 and t0 % lv.bs == 0 and t0 + lv.bs - 1 >= n - 1:
-                self._jobs.append(_Job(lv, t0, t0 - 1))
-        if not self._jobs:
+                jobs.append(_Job(lv, t0, t0 - 1))
+        if not jobs:
+            self._credit = 0.0
             return
-        keep = []
-        for job in self._jobs:
-            lv = job.level
-            left = lv.n_tasks - job.done
-            slots_left = job.deadline - s + 1
-            k = left if slots_left <= 1 else math.ceil(left / slots_left)
-            for _ in range(k):
-                self._task(job)
-            if job.done < lv.n_tasks:
-                keep.append(job)
-        self._jobs = keep
+        jobs.sort(key=lambda j: j.deadline)
+        # fewest tasks now that keeps every deadline at an even pace from here on
+        need, left = 0, 0
+        for job in jobs:
+            left += job.level.n_tasks - job.done
+            need = max(need, math.ceil(left / max(1, job.deadline - s + 1)))
+        self._credit = min(self._credit + self.rate, self.rate + 1.0)
+        k = max(need, int(self._credit))
+        self._credit = max(0.0, self._credit - k)
+        while k > 0 and jobs:
+            job = jobs[0]
+            self._task(job)
+            k -= 1
+            if job.done == job.level.n_tasks:
+                jobs.pop(0)
 
     def _task(self, job: _Job) -> None:
         lv = job.level
         t0 = job.t0
-        if job.done == 0:
-            r0 = t0 - lv.hi + 1 - self._base
-            u = self._buf[r0 : r0 + lv.span]  # (span, C): samples t0-hi+1 .. t0+bs-1-lo
-            if lv.use_fft:
-                job.u_f = scipy.fft.rfft(u, n=lv.nfft, axis=0).T.copy()[:, :, None]  # (C, F, 1)
-            else:
-                win = np.lib.stride_tricks.sliding_window_view(u, lv.length, axis=0)  # (bs, C, L)
-                hank = win.transpose(0, 2, 1).reshape(lv.bs, lv.length * self.channels)  # [j, m*C+c]
-                self._add(t0, 0, self.h1, hank @ lv.wt)
-        else:
+        if lv.use_fft and job.done == 0:
+            job.u_f = scipy.fft.rfft(self._block_input(job), n=lv.nfft, axis=0).T.copy()[:, :, None]  # (C, F, 1)
+        elif lv.use_fft:
             gi = job.done - 1
             g0, g1 = lv.groups[gi]
             spec, uf = lv.spec[gi], job.u_f
@@ -303,7 +334,19 @@ class StreamingPredictor:
                 prod += spec[ci] * uf[ci]
             out = scipy.fft.irfft(prod, n=lv.nfft, axis=0)[: lv.bs]  # (bs, rows)
             self._add(t0, g0, g1, out)
+        else:
+            if job.done == 0:
+                win = np.lib.stride_tricks.sliding_window_view(self._block_input(job), lv.length, axis=0)  # (bs, C, L)
+                job.u_f = np.ascontiguousarray(win.transpose(0, 2, 1).reshape(lv.bs, lv.length * self.channels))
+            g0, g1 = lv.groups[job.done]
+            self._add(t0, g0, g1, job.u_f @ lv.wt[job.done])
         job.done += 1
+
+    def _block_input(self, job: _Job) -> np.ndarray:
+        """Input rows ``(span, C)`` of a block: samples ``t0 - hi + 1 .. t0 + bs - 1 - lo``."""
+        lv = job.level
+        r0 = job.t0 - lv.hi + 1 - self._base
+        return self._buf[r0 : r0 + lv.span]
 
     def _add(self, t0: int, g0: int, g1: int, out: np.ndarray) -> None:
         """Accumulate ``out (bs, g1-g0)`` into the ring rows ``t0 .. t0+bs-1``, columns g0:g1."""
