@@ -60,6 +60,17 @@ def test_untrained_command_is_the_linear_feedforward(loop):
     np.testing.assert_allclose(res.mirror, mirror_filter(res.command, loop.mirror), atol=1e-12)
 
 
+def test_streaming_path_gives_the_same_commands():
+    """Sample by sample (real time), push(x[k]) is the command u[k + L] of the batch path."""
+    xy = signal(seed=3, n=600)
+    net = _net(H, xy, trained=True)
+    u = net.command(xy)
+    streamed = net.streaming(direct_taps=2, fft_from=4, rows=3).predict_series(xy)
+    first = TINY["window"] - 1
+    span = (net.scaler.hi - net.scaler.lo)[:, None]
+    assert np.max(np.abs(streamed[:, first : -L] - u[:, first + L :]) / span) < 5e-5
+
+
 def test_causal_contract(loop):
     xy = signal(1)
     plain = NeuralFeedforward(_net(H, xy, trained=True, method="plain"))

@@ -63,6 +63,16 @@ class NeuralFeedforwardModel:
     def warmup(self) -> int:
         return self.model.cfg.window - 1 + self.L
 
+    def streaming(self, **kwargs):
+        """The real-time path: a :class:`~..model.streaming.StreamingPredictor` of this network.
+
+        The network is the Patch-MLP with output offset ``L``, so ``push(x[k])`` returns the
+        command ``u[k + L]`` (to be applied ``L`` samples later), at the forecaster's cost.
+        """
+        from ..model.streaming import StreamingPredictor
+
+        return StreamingPredictor(self.model, self.scaler, horizon=self.L, **kwargs)
+
     def linear_command(self, xy: np.ndarray) -> np.ndarray:
         from .feedforward import FeedforwardFIR
 
