@@ -45,6 +45,44 @@ def _schema() -> dict:
         raise ConfigError(f"{SCHEMA_PATH}: config schema not readable ({exc.strerror}); reinstall the package") from None
 
 
+def schema_default(key: str):
+    """The schema's default of the dotted config key ``key`` (e.g. ``"model.window"``).
+
+    The one home of every default: dataclasses that mirror a config section take their
+    field defaults from here. A mapping comes filled the way :func:`validate_config`
+    fills it (``schema_default("data.columns")`` is ``{"time": None, "x": None, "y":
+    None}``). Returns a fresh copy each call (lists and dicts may be changed freely);
+    raises :class:`ConfigError` naming ``key`` where the schema has no such key or no
+    default for it.
+    """
+    return copy.deepcopy(_schema_default(key))
+
+
+@functools.lru_cache(maxsize=None)
+def _schema_default(key: str):
+    node = _schema()
+    for depth, part in enumerate(key.split(".")):
+        props = node.get("properties") if isinstance(node, dict) else None
+        if not props or part not in props:
+            where = ".".join(key.split(".")[:depth]) or "the top level"
+            raise ConfigError(f"{key}: not a key of the config schema (no {part!r} under {where})")
+        node = props[part]
+    if "default" not in node:
+        raise ConfigError(f"{key}: the config schema gives no default for this key")
+    return _fill_defaults(copy.deepcopy(node["default"]), node)
+
+
+def _fill_defaults(value, node: dict):
+    """``value`` with the defaults of ``node``'s properties filled in, recursively (as validation does)."""
+    if isinstance(value, dict):
+        for prop, sub in node.get("properties", {}).items():
+            if prop in value:
+                value[prop] = _fill_defaults(value[prop], sub)
+            elif "default" in sub:
+                value[prop] = _fill_defaults(copy.deepcopy(sub["default"]), sub)
+    return value
+
+
 def load_config(source: str | os.PathLike | dict | None = None, validate: bool = True) -> dict:
     """Config from a YAML/JSON file path, a JSON string, a dict, or the default config.
 
@@ -117,6 +155,6 @@ def add_config_argument(parser) -> None:
 
 
 def results_name(cfg: dict) -> str:
-    """Name of the results folder: ``data.name`` or the source."""
-    data = cfg.get("data", {})
-    return data.get("name") or data.get("source", "synthetic")
+    """Name of the results folder: ``data.name`` or the source (``cfg`` as :func:`load_config` returns it)."""
+    data = cfg["data"]
+    return data["name"] or data["source"]
