@@ -16,6 +16,8 @@ from predictive_pointing.model.mirror_loss import CausalResponse, impulse_respon
 from predictive_pointing.model.patch_mlp import MinMaxScaler, PatchMLP, PatchMLPConfig
 from predictive_pointing.model.train import fast_outputs
 
+from schema_defaults import assert_schema_defaults  # noqa: E402 (tests/helpers)
+
 torch.set_num_threads(1)
 TS = 0.244e-3
 G = mirror_tf(200.0, 0.35, TS)
@@ -145,3 +147,8 @@ def test_robust_variant_trains_on_every_drawn_mirror():
     np.testing.assert_allclose(res.history["init_val_power"], want, rtol=2e-4)
     u = fir.command(xy)
     assert np.all(np.isfinite(mirror_filter(u, mirrors[0])))
+
+
+def test_train_config_defaults_are_the_schemas():
+    keys = {f: f"control_learning.{f}" for f in ControlTrainConfig.__dataclass_fields__}
+    assert_schema_defaults(ControlTrainConfig, keys)

@@ -7,6 +7,8 @@ import torch
 from predictive_pointing.errors import ConfigError
 from predictive_pointing.model.patch_mlp import MinMaxScaler, PatchMLP, PatchMLPConfig, init_linear_forecast
 
+from schema_defaults import assert_schema_defaults  # noqa: E402 (tests/helpers)
+
 torch.set_num_threads(1)
 TINY = dict(window=200, patch=20, d_model=16, hidden=(32, 16))
 
@@ -100,3 +102,10 @@ def test_init_linear_forecast_errors():
         init_linear_forecast(m, np.zeros((2, 2, 10)), np.zeros(2))
     with pytest.raises(ConfigError, match="model.init"):
         PatchMLPConfig(**TINY, init="zeros")
+
+
+def test_config_defaults_are_the_schemas():
+    """Every field but channels is model.<field> and defaults to the schema's default."""
+    keys = {f: f"model.{f}" for f in PatchMLPConfig.__dataclass_fields__ if f != "channels"}
+    assert_schema_defaults(PatchMLPConfig, keys, not_config={"channels"})
+    assert PatchMLPConfig().channels == 2

@@ -13,7 +13,7 @@ from predictive_pointing.model.train import (
 )
 
 torch.set_num_threads(1)
-TINY = dict(window=200, patch=20, d_model=16, hidden=(32, 16), batch_size=64, chunk=128, epochs=3)
+TINY = dict(window=200, patch=20, d_model=16, hidden=(32, 16), batch_size=64, chunk=128, epochs=3, init="random")
 
 
 def _series(n=1400, seed=0):

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from ..config import schema_default
 from ..errors import ConfigError, DataError
 from .mirror_loss import CausalResponse, residual_power, scaled_offset
 from .patch_mlp import MinMaxScaler, PatchMLP, PatchMLPConfig, init_linear_forecast
@@ -45,14 +46,14 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class ControlTrainConfig:
-    """Settings of one control-aware training run (config section ``control_learning``)."""
+    """Settings of one control-aware training run (config section ``control_learning``; defaults: the schema's)."""
 
-    epochs: int = 10  # passes over the training items
-    lr: float = 1e-5  # Adam learning rate (from a warm start: small)
-    lr_schedule: str = "cosine"  # "constant" or "cosine" (per step, to 0 over all epochs)
-    chunk: int = 1024  # contiguous items per Adam step
-    max_seconds: float = 0.0  # stop after the epoch that passes this wall time (0: no limit)
-    seed: int = 0
+    epochs: int = schema_default("control_learning.epochs")  # passes over the training items
+    lr: float = schema_default("control_learning.lr")  # Adam learning rate (from a warm start: small)
+    lr_schedule: str = schema_default("control_learning.lr_schedule")  # "constant" or "cosine" (per step, to 0 over all epochs)
+    chunk: int = schema_default("control_learning.chunk")  # contiguous items per Adam step
+    max_seconds: float = schema_default("control_learning.max_seconds")  # stop after the epoch that passes this wall time (0: no limit)
+    seed: int = schema_default("control_learning.seed")
 
     def __post_init__(self):
         if int(self.epochs) < 0:

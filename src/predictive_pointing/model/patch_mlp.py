@@ -16,31 +16,42 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..config import schema_default
 from ..errors import ConfigError
+
+
+#: input channels: the x and the y axis (fixed by the data format, not a config key)
+CHANNELS = 2
 
 
 @dataclass
 class PatchMLPConfig:
-    """Hyper-parameters of the model and its training; travels inside every checkpoint."""
+    """Hyper-parameters of the model and its training; travels inside every checkpoint.
 
-    window: int = 2000  # N: input samples per axis
-    patch: int = 100  # P: samples per patch and axis; M = N / P patches
-    d_model: int = 256  # d: patch embedding width
-    hidden: tuple[int, ...] = (512, 128)  # widths of the ReLU layers after concatenation
-    horizon: int = 5  # forecast d[k] from the window that ends at k - horizon
-    channels: int = 2  # x and y
-    epochs: int = 50
-    batch_size: int = 256
-    lr: float = 1e-3  # Adam learning rate from a random init (the paper's)
-    lr_schedule: str = "cosine"  # "constant" or "cosine" (per-step cosine decay to 0 over all epochs)
-    init: str = "random"  # "random" (PyTorch default, the paper) or "linear" (warm start, see init_linear_forecast)
-    init_orders: tuple[int, ...] = (8, 16, 32, 64, 128, 256)  # init linear: LS orders, best on validation
-    init_ridge: float = 1e-6  # init linear: relative ridge of the LS fit (as linear.ridge)
-    finetune_lr: float = 1e-5  # Adam learning rate after the linear warm start
-    val_fraction: float = 0.2  # last 20 % of the training minute validates
-    seed: int = 0
-    trainer: str = "fast"  # "fast" (FFT chunks) or "plain" (reference)
-    chunk: int = 1024  # fast trainer: contiguous windows per FFT chunk
+    Every field but ``channels`` is the config key ``model.<field>`` and defaults to the
+    schema's default (``workflow/schemas/config.schema.yaml``, documented in
+    ``config/config.yaml``). The paper's own training (init random, 50 epochs, lr 1e-3)
+    differs from those defaults in ``init`` and ``epochs``.
+    """
+
+    window: int = schema_default("model.window")  # N: input samples per axis
+    patch: int = schema_default("model.patch")  # P: samples per patch and axis; M = N / P patches
+    d_model: int = schema_default("model.d_model")  # d: patch embedding width
+    hidden: tuple[int, ...] = tuple(schema_default("model.hidden"))  # widths of the ReLU layers after concatenation
+    horizon: int = schema_default("model.horizon")  # forecast d[k] from the window that ends at k - horizon
+    channels: int = CHANNELS  # x and y
+    epochs: int = schema_default("model.epochs")
+    batch_size: int = schema_default("model.batch_size")
+    lr: float = schema_default("model.lr")  # Adam learning rate from a random init
+    lr_schedule: str = schema_default("model.lr_schedule")  # "constant" or "cosine" (per-step cosine decay to 0 over all epochs)
+    init: str = schema_default("model.init")  # "random" (PyTorch default, the paper) or "linear" (warm start, see init_linear_forecast)
+    init_orders: tuple[int, ...] = tuple(schema_default("model.init_orders"))  # init linear: LS orders, best on validation
+    init_ridge: float = schema_default("model.init_ridge")  # init linear: relative ridge of the LS fit (as linear.ridge)
+    finetune_lr: float = schema_default("model.finetune_lr")  # Adam learning rate after the linear warm start
+    val_fraction: float = schema_default("model.val_fraction")  # last part of the training minute validates
+    seed: int = schema_default("model.seed")
+    trainer: str = schema_default("model.trainer")  # "fast" (FFT chunks) or "plain" (reference)
+    chunk: int = schema_default("model.chunk")  # fast trainer: contiguous windows per FFT chunk
 
     def __post_init__(self):
         self.hidden = tuple(int(h) for h in self.hidden)
