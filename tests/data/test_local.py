@@ -10,6 +10,8 @@ import pytest
 from predictive_pointing.data.local import infer_ts, load_file, load_folder
 from predictive_pointing.errors import DataError
 
+from schema_defaults import assert_schema_defaults  # noqa: E402 (tests/helpers)
+
 TS = 0.000244
 N = 40
 
@@ -432,3 +434,9 @@ def test_load_folder_orders_datetime_recordings_by_their_start(tmp_path):
                                             "2024-05-13T10:25:00.000+00:00"]
     assert all(s.extra["start_from"] == "timestamps" for s in segs)
     assert segs[0].ts == pytest.approx(TS_LAB, rel=1e-3)
+
+
+def test_read_options_defaults_are_the_schemas():
+    assert_schema_defaults(ReadOptions, {"columns": "data.columns", "time_unit": "data.time_unit",
+                                         "time_format": "data.time_format", "decimal": "data.decimal"})
+    assert ReadOptions().column("x") is None

@@ -21,6 +21,8 @@ from predictive_pointing.data.synthetic import (
 )
 from predictive_pointing.errors import ConfigError
 
+from schema_defaults import assert_schema_defaults  # noqa: E402 (tests/helpers)
+
 FLAGGED = [2, 5]
 
 
@@ -221,3 +223,12 @@ def test_variants_line_onset_modes_and_units():
         SyntheticParams.from_config({**base, "novel_line_onset_s": 5.0})
     with pytest.raises(ConfigError, match="mode_scale"):
         SyntheticParams.from_config({**base, "mode_scale": 10.0})
+
+
+def test_params_defaults_are_the_schemas():
+    keys = {f: f"data.synthetic.{f}" for f in SyntheticParams.__dataclass_fields__}
+    assert_schema_defaults(SyntheticParams, keys)
+    assert isinstance(SyntheticParams().offset, tuple)
+    a, b = SyntheticParams(), SyntheticParams()
+    a.novel_line_segments.append(3)
+    assert b.novel_line_segments == [27, 28, 29, 64, 65, 93]  # each instance its own list

@@ -45,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import schema_default
 from ..errors import DataError
 from .segments import Segment
 
@@ -82,10 +83,10 @@ class ReadOptions:
     """What detection cannot guess: the config's ``data.columns``, ``time_unit``,
     ``time_format`` and ``decimal`` (all ``None`` / ``"auto"``: detect)."""
 
-    columns: dict = field(default_factory=lambda: {"time": None, "x": None, "y": None})
-    time_unit: str = "auto"
-    time_format: str | None = None
-    decimal: str = "auto"
+    columns: dict = field(default_factory=lambda: schema_default("data.columns"))
+    time_unit: str = schema_default("data.time_unit")
+    time_format: str | None = schema_default("data.time_format")
+    decimal: str = schema_default("data.decimal")
 
     @classmethod
     def from_config(cls, data: dict) -> "ReadOptions":

@@ -30,6 +30,7 @@ from typing import Iterator
 import numpy as np
 from scipy import signal
 
+from ..config import schema_default
 from ..errors import ConfigError
 from .segments import Segment
 
@@ -137,19 +138,21 @@ _MODES, _DRIFT, _NOISE, _LINE, _OUTLIER = range(5)
 
 @dataclass
 class SyntheticParams:
-    """Settings of the twin (config section ``data.synthetic``)."""
+    """Settings of the twin (config section ``data.synthetic``; every default is the schema's)."""
 
-    seed: int = 4034                  # every segment is a pure function of (seed, number)
-    n_segments: int = 111             # 1 train + 110 test, like the real set
-    duration_s: float = 60.0          # seconds per segment
-    ts_ms: float = 0.244              # sample period of the PHELIX MAS
-    novel_line_hz: float = 67.7       # the "gantry" line absent from training
-    novel_line_segments: list[int] = field(default_factory=lambda: [27, 28, 29, 64, 65, 93])
-    novel_line_onset_s: float | None = None   # None: the whole minute; else the line starts this far into it
-    mode_scale: float = 1.0           # variants: every structural mode's frequency times this
-    scale: float = 1.0                # variants: output units per micrometre (e.g. px/um)
-    offset: tuple[float, float] = (0.0, 0.0)   # variants: constant beam position added (output units)
-    units: str = "um"                 # unit label of the output
+    seed: int = schema_default("data.synthetic.seed")  # every segment is a pure function of (seed, number)
+    n_segments: int = schema_default("data.synthetic.n_segments")  # 1 train + 110 test, like the real set
+    duration_s: float = schema_default("data.synthetic.duration_s")  # seconds per segment
+    ts_ms: float = schema_default("data.synthetic.ts_ms")  # sample period of the PHELIX MAS
+    novel_line_hz: float = schema_default("data.synthetic.novel_line_hz")  # the "gantry" line absent from training
+    novel_line_segments: list[int] = field(default_factory=lambda: schema_default("data.synthetic.novel_line_segments"))
+    #: None: the whole minute; else the line starts this far into it
+    novel_line_onset_s: float | None = schema_default("data.synthetic.novel_line_onset_s")
+    mode_scale: float = schema_default("data.synthetic.mode_scale")  # variants: every mode's frequency times this
+    scale: float = schema_default("data.synthetic.scale")  # variants: output units per micrometre (e.g. px/um)
+    #: variants: constant beam position added (output units)
+    offset: tuple[float, float] = tuple(schema_default("data.synthetic.offset"))
+    units: str = schema_default("data.synthetic.units")  # unit label of the output
 
     @classmethod
     def from_config(cls, d: dict | None, train_segment: int = 0) -> "SyntheticParams":
