@@ -18,6 +18,8 @@ from predictive_pointing.control.controllers import (
 from predictive_pointing.errors import ConfigError
 from predictive_pointing.forecast.persistence import PersistenceForecaster
 
+from schema_defaults import assert_schema_defaults  # noqa: E402 (tests/helpers)
+
 TS = 0.244e-3
 N = 4000
 
@@ -117,3 +119,10 @@ def test_check_lag_refuses_a_learned_controller_that_sees_the_future(loop):
 def test_loop_refuses_a_mirror_at_another_sample_time():
     with pytest.raises(ConfigError, match="dt"):
         Loop(ts=TS, timing=TimingModel(TS), mirror=mirror_tf(200.0, 0.35, 2 * TS), gains=PIDGains(0.5, 0.1))
+
+
+def test_loop_defaults_are_the_schemas():
+    """sensing and the relaxation settings default to the schema's; the other defaults are no config keys."""
+    assert_schema_defaults(Loop, {"sensing": "control.sensing", "relax_tol": "control.relaxation.tol",
+                                  "relax_max_iter": "control.relaxation.max_iter"},
+                           not_config={"mirror_model", "noise", "residual_gains"})

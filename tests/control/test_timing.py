@@ -6,6 +6,8 @@ import pytest
 from predictive_pointing.control.timing import TimingModel
 from predictive_pointing.errors import ConfigError, TimingError
 
+from schema_defaults import assert_schema_defaults  # noqa: E402 (tests/helpers)
+
 TS = 0.244e-3
 
 
@@ -81,3 +83,8 @@ def test_dict_roundtrip():
     tm = TimingModel(TS, 0.5, 0.2, 6, 1)
     back = TimingModel.from_dict(tm.to_dict())
     assert back == tm and tm.to_dict()["latency_samples"] == 3
+
+
+def test_defaults_are_the_schemas():
+    assert_schema_defaults(TimingModel, {"delay_ms": "control.delay_ms", "model_latency_ms": "control.model_latency_ms",
+                                         "horizon": "model.horizon", "lead": "control.lead"})

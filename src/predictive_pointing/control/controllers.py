@@ -26,6 +26,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ..config import schema_default
 from ..errors import ConfigError, DataError
 from .closed_loop import ServoLoop
 from .pid import PIDGains, pid_tf
@@ -37,17 +38,21 @@ SETTLE_TOL = 1e-3
 
 @dataclass
 class Loop:
-    """What every controller on a segment shares (plant, model of it, timing, gains)."""
+    """What every controller on a segment shares (plant, model of it, timing, gains).
+
+    ``sensing``, ``relax_tol`` and ``relax_max_iter`` default to the schema's ``control.sensing``,
+    ``control.relaxation.tol`` and ``control.relaxation.max_iter``.
+    """
 
     ts: float
     timing: TimingModel
     mirror: object  # python-control TransferFunction, discrete at ts: the true mirror
     gains: PIDGains
     mirror_model: object | None = None  # what the controllers assume; None -> the true mirror
-    sensing: str = "upstream"  # "upstream" (paper: controllers see d) | "downstream" (sensor after the mirror)
+    sensing: str = schema_default("control.sensing")  # "upstream" (paper: controllers see d) | "downstream" (sensor after the mirror)
     noise: np.ndarray | None = None  # (2, n) sensor noise of this segment, or None (see control.downstream)
-    relax_tol: float = 1e-5  # downstream relaxation: stop at max |F(d_hat) - d_hat| <= tol x std(d + n)
-    relax_max_iter: int = 30  # downstream relaxation: controller runs before LoopDivergence
+    relax_tol: float = schema_default("control.relaxation.tol")  # downstream relaxation: stop at max |F(d_hat) - d_hat| <= tol x std(d + n)
+    relax_max_iter: int = schema_default("control.relaxation.max_iter")  # downstream relaxation: controller runs before LoopDivergence
     residual_gains: PIDGains | None = None  # downstream traditional PID (delay inside its loop); None -> gains
 
     def __post_init__(self):

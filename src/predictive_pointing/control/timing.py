@@ -22,6 +22,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ..config import schema_default
 from ..errors import ConfigError, TimingError
 
 # tolerance for comparing sample counts built from ms / s floats
@@ -30,13 +31,17 @@ _EPS = 1e-9
 
 @dataclass
 class TimingModel:
-    """Sample period (s), system delay and model latency (ms), forecast horizon and lead (samples)."""
+    """Sample period (s), system delay and model latency (ms), forecast horizon and lead (samples).
+
+    Defaults are the schema's ``control.delay_ms``, ``control.model_latency_ms``,
+    ``model.horizon`` and ``control.lead``.
+    """
 
     ts: float
-    delay_ms: float = 0.6
-    model_latency_ms: float = 0.3
-    horizon: int = 5
-    lead: int = 0
+    delay_ms: float = schema_default("control.delay_ms")
+    model_latency_ms: float = schema_default("control.model_latency_ms")
+    horizon: int = schema_default("model.horizon")
+    lead: int = schema_default("control.lead")
 
     def __post_init__(self):
         self.ts = float(self.ts)
