@@ -41,20 +41,27 @@ def run(args) -> int:
 
 
 def main(cfg: dict, dest, *, progress: bool = True, backoff_s: float = 1.0) -> list[Path]:
-    """Fetch ``cfg["data"]["rodare"]`` (url, record; timeout_s 60, retries 4) into ``dest``."""
+    """Fetch ``cfg["data"]["rodare"]`` (url, record, timeout_s, retries) into ``dest``.
+
+    ``cfg`` is the validated config (:func:`config.load_config`, as :func:`run` loads it;
+    the schema fills every ``data.rodare`` key). It is not loaded here, so a config without
+    the section is an error rather than a download of the schema's default record.
+    """
     from ..data.rodare import fetch_record
 
     try:
         section = cfg["data"]["rodare"]
         url, record = section["url"], section["record"]
+        timeout, retries = float(section["timeout_s"]), int(section["retries"])
     except (KeyError, TypeError) as exc:
-        raise ConfigError(f"config: data.rodare.url and data.rodare.record are required for fetch (missing {exc})") from None
+        raise ConfigError(f"config: data.rodare needs url, record, timeout_s and retries for fetch (missing {exc}; "
+                          "load the config through config.load_config)") from None
     paths = fetch_record(
         url,
         record,
         dest,
-        timeout=float(section.get("timeout_s", 60)),
-        retries=int(section.get("retries", 4)),
+        timeout=timeout,
+        retries=retries,
         backoff_s=backoff_s,
         progress=progress,
     )

@@ -49,29 +49,32 @@ def _synthetic_one(args):
 
 def main(cfg: dict, out: str | Path, raw: str | Path | None = None, jobs: int = 1,
          min_samples: int | None = None) -> Path:
-    """Prepare the dataset of ``cfg['data']`` into ``out``; return the index path."""
+    """Prepare the dataset of ``cfg['data']`` into ``out``; return the index path.
+
+    ``cfg``: anything :func:`load_config` takes (it is validated and completed here).
+    """
     from ..data.segments import write_index, write_segment
 
+    cfg = load_config(cfg)
     data = cfg["data"]
     source = data["source"]
     out = Path(out)
-    train = int(data.get("train_segment", 0))
-    model = cfg.get("model", {})
+    train = int(data["train_segment"])
     if min_samples is None:
-        min_samples = int(model.get("window", 2000)) + int(model.get("horizon", 5))
+        min_samples = int(cfg["model"]["window"]) + int(cfg["model"]["horizon"])
 
     if source == "synthetic":
         from ..data import synthetic
 
-        n = int(data.get("synthetic", {}).get("n_segments", 111))
+        n = int(data["synthetic"]["n_segments"])
         if train >= n:
             raise ConfigError(f"data.train_segment ({train}) must be < data.synthetic.n_segments ({n})")
-        params = synthetic.SyntheticParams.from_config(data.get("synthetic", {}), train_segment=train)
+        params = synthetic.SyntheticParams.from_config(data["synthetic"], train_segment=train)
         segments = _generate(params, train, jobs)
     elif source in ("local", "rodare"):
         from ..data import local
 
-        folder = raw or data.get("path")
+        folder = raw or data["path"]
         if not folder:
             raise ConfigError(f"data.path: a folder of recordings is required for data.source {source!r}")
         segments = local.load_folder(

@@ -57,7 +57,7 @@ def select_segments(spec: list[str], index, failures, showcase_after_min: float)
 
 
 def main(cfg: dict, results_dir: str | Path, index: str | Path, out_dir: str | Path) -> list[Path]:
-    """Write the recordings and the manifest; return the paths written."""
+    """Write the recordings and the manifest; return the paths written (``cfg``: anything :func:`load_config` takes)."""
     import numpy as np
     import pandas as pd
 
@@ -67,17 +67,17 @@ def main(cfg: dict, results_dir: str | Path, index: str | Path, out_dir: str | P
     from ..results import load_simulation, read_events
     from ..io import write_json
 
+    cfg = load_config(cfg)
     results, out = Path(results_dir), Path(out_dir)
     idx = read_index(index)
     synthetic = bool((idx["source"].astype(str) == "synthetic").any())
-    rec_cfg = cfg.get("record", {})
-    spec = list(rec_cfg.get("segments", ["train", "showcase", "degraded"]))
-    decimate = int(rec_cfg.get("decimate", 4))
+    spec = list(cfg["record"]["segments"])
+    decimate = int(cfg["record"]["decimate"])
     fail_path = results / "diagnostics" / "failures.csv"
     failures = pd.read_csv(fail_path, dtype={"segment_id": str}) if fail_path.is_file() else None
     if failures is None and "degraded" in spec:
         raise DataError(f"{fail_path}: not found (needed for record.segments 'degraded'; run evaluate first)")
-    chosen = select_segments(spec, idx, failures, float(cfg.get("figures", {}).get("showcase_after_min", 135)))
+    chosen = select_segments(spec, idx, failures, float(cfg["figures"]["showcase_after_min"]))
     dataset, run_id = results.resolve().name, recording.new_run_id()
     paths = []
     manifest = {"synthetic": synthetic, "decimate": decimate, "dataset": dataset, "run_id": run_id, "segments": []}

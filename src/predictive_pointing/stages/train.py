@@ -41,12 +41,12 @@ def run(args) -> int:
 
 
 def model_settings(cfg: dict):
-    """``(PatchMLPConfig, device, threads)`` from the config's ``model`` section."""
+    """``(PatchMLPConfig, device, threads)`` from the ``model`` section of a validated config."""
     from ..model.patch_mlp import PatchMLPConfig
 
-    section = dict(cfg.get("model", {}))
-    device = str(section.pop("device", "cpu"))
-    threads = int(section.pop("threads", 2))
+    section = dict(cfg["model"])
+    device = str(section.pop("device"))
+    threads = int(section.pop("threads"))
     return PatchMLPConfig.from_dict(section), device, threads
 
 
@@ -58,12 +58,16 @@ def main(
     threads: int | None = None,
     progress: bool = True,
 ) -> list[Path]:
-    """Train ``model`` on the index's training segment; return the files written."""
+    """Train ``model`` on the index's training segment; return the files written.
+
+    ``cfg``: anything :func:`config.load_config` takes (it is validated and completed here).
+    """
     from ..data.segments import read_index, train_segment
     from ..errors import ConfigError
 
     if model not in MODELS:
         raise ConfigError(f"--model must be one of {', '.join(MODELS)}, got {model!r}")
+    cfg = config_mod.load_config(cfg)
     mcfg, device, cfg_threads = model_settings(cfg)
     threads = int(threads or cfg_threads)
     seg = train_segment(read_index(index))
@@ -84,10 +88,10 @@ def _train_linear(cfg, mcfg, seg, models_dir: Path, provenance: dict) -> list[Pa
     from ..forecast.linear import LinearForecaster
     from ..io import write_json
 
-    lin = dict(cfg.get("linear", {}))
+    lin = cfg["linear"]
     t0 = time.perf_counter()
     f = LinearForecaster(
-        mcfg.horizon, orders=lin.get("orders", (8, 16, 32, 64, 128, 256)), ridge=float(lin.get("ridge", 1e-6)),
+        mcfg.horizon, orders=lin["orders"], ridge=float(lin["ridge"]),
         window=mcfg.window, val_fraction=mcfg.val_fraction,
     ).fit(seg.xy, seg.ts)
     path = models_dir / "linear.npz"

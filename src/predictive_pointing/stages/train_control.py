@@ -75,6 +75,7 @@ def main(cfg: dict, index, control_dir, models_dir, model: str, threads: int | N
 
     if model not in MODELS:
         raise ConfigError(f"--model must be one of {', '.join(MODELS)}, got {model!r}")
+    cfg = config_mod.load_config(cfg)
     mcfg, _device, cfg_threads = model_settings(cfg)
     threads = int(threads or cfg_threads)
     seg = train_segment(read_index(index))
