@@ -39,12 +39,16 @@ from pathlib import Path
 import numpy as np
 
 from . import io
+from .config import load_config, schema_default
+from .errors import ConfigError
 
 log = logging.getLogger(__name__)
 
 #: windows per training epoch in the paper's setting (80 % of a 60 s minute at 0.244 ms)
 PAPER_EPOCH_WINDOWS = 196_700
 PAPER_EPOCHS = 50
+#: seed of the synthetic twin whose segments the training and adaptation sections use (the schema's)
+TWIN_SEED = schema_default("data.synthetic.seed")
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -103,18 +107,19 @@ def _series(n: int, seed: int = 0) -> np.ndarray:
 
 
 def _model_config(cfg: dict, quick: bool):
+    """The Patch-MLP config of the validated ``cfg``'s ``model`` section (``quick``: small sizes)."""
     from .model.patch_mlp import PatchMLPConfig
 
     known = {f.name for f in fields(PatchMLPConfig)}
-    d = {k: v for k, v in (cfg.get("model") or {}).items() if k in known}
+    d = {k: v for k, v in cfg["model"].items() if k in known}
     if quick:
         d.update(window=200, patch=20, d_model=32, hidden=[64, 16], chunk=256, batch_size=64)
     return PatchMLPConfig.from_dict(d)
 
 
 def _ts(cfg: dict) -> float:
-    syn = (cfg.get("data") or {}).get("synthetic") or {}
-    return float(syn.get("ts_ms", 0.244)) * 1e-3
+    """Sample period (s) of the validated ``cfg``'s synthetic twin."""
+    return float(cfg["data"]["synthetic"]["ts_ms"]) * 1e-3
 
 
 def _plain_batch(model, scaled):
@@ -188,7 +193,7 @@ def _first_reach(points: list[tuple[float, float]], target: float) -> dict:
     return {"seconds": None, "epoch": None}
 
 
-def bench_time_to_quality(cfg: dict, mcfg, threads: int, seconds: float = 60.0, seed: int = 4034) -> dict:
+def bench_time_to_quality(cfg: dict, mcfg, threads: int, seconds: float = 60.0, seed: int = TWIN_SEED) -> dict:
     """Wall time until the validation MSE first reaches a target, plain and fast trainer side by side.
 
     Data: the first ``seconds`` of the synthetic twin's training segment (60: the paper's
@@ -207,10 +212,9 @@ def bench_time_to_quality(cfg: dict, mcfg, threads: int, seconds: float = 60.0, 
     seg = generate_segment(SyntheticParams(seed=seed), 0)
     n = min(seg.n_samples, int(round(seconds / seg.ts)))
     xy = seg.xy[:, :n]
-    lin_cfg = cfg.get("linear") or {}
+    lin_cfg = cfg["linear"]
     t0 = time.perf_counter()
-    lin = LinearForecaster(mcfg.horizon, orders=lin_cfg.get("orders", (8, 16, 32, 64, 128, 256)),
-                           ridge=float(lin_cfg.get("ridge", 1e-6)), window=mcfg.window,
+    lin = LinearForecaster(mcfg.horizon, orders=lin_cfg["orders"], ridge=float(lin_cfg["ridge"]), window=mcfg.window,
                            val_fraction=mcfg.val_fraction).fit(xy)
     out: dict = {
         "seconds": n * seg.ts, "n_samples": int(n), "threads": int(threads), "epochs": int(mcfg.epochs),
@@ -243,7 +247,7 @@ def bench_time_to_quality(cfg: dict, mcfg, threads: int, seconds: float = 60.0, 
     return out
 
 
-def bench_training_quality(mcfg, seconds: float, epochs: int, threads: int, seed: int = 4034) -> dict:
+def bench_training_quality(mcfg, seconds: float, epochs: int, threads: int, seed: int = TWIN_SEED) -> dict:
     """Plain vs fast trainer on the same data: best validation MSE and wall time, side by side.
 
     Data: the first ``seconds`` of the synthetic twin's training segment (the paper's
@@ -283,7 +287,6 @@ def bench_simulation(results_dir: str | os.PathLike, cfg: dict) -> dict:
     """
     import pandas as pd
 
-    from .config import load_config
     from .data.segments import read_index, read_segment
     from .evaluation import evaluate_tables
     from .simulation import read_forecasts, segment_metric_rows, simulate_segment
@@ -371,12 +374,10 @@ def bench_controller(cfg: dict, ts: float, n: int, repeats: int) -> dict:
         from .control.pid import PIDGains
     except ImportError as exc:  # pragma: no cover - written by another developer
         return {"skipped": f"control.closed_loop not available ({exc})"}
-    ctl = cfg.get("control") or {}
-    mir = ctl.get("mirror") or {}
-    pid = ctl.get("pid") or {}
+    mir, pid = cfg["control"]["mirror"], cfg["control"]["pid"]
     loop = servo_loop(
-        mirror_tf(float(mir.get("f_hz", 200.0)), float(mir.get("zeta", 0.35)), ts),
-        PIDGains(kp=float(pid.get("kp", 0.5)), ki=float(pid.get("ki", 0.05)), kd=float(pid.get("kd", 0.0))),
+        mirror_tf(float(mir["f_hz"]), float(mir["zeta"]), ts),
+        PIDGains(kp=float(pid["kp"]), ki=float(pid["ki"]), kd=float(pid["kd"])),
     )
     ref = _series(n, seed=4)
     tf_t, loop_t = [], []
@@ -397,7 +398,7 @@ def bench_controller(cfg: dict, ts: float, n: int, repeats: int) -> dict:
     return res
 
 
-def bench_adaptation(cfg: dict, n: int, seed: int = 4034) -> dict:
+def bench_adaptation(cfg: dict, n: int, seed: int = TWIN_SEED) -> dict:
     """CPU time per sample of the adaptive controllers and the supervisor against Ts.
 
     One synthetic minute (twin segment 1, ``n`` samples), the config's mirror, PID gains
@@ -405,7 +406,6 @@ def bench_adaptation(cfg: dict, n: int, seed: int = 4034) -> dict:
     twin segment 0. Process CPU time of each controller's own work
     (:func:`predictive_pointing.control.adaptive.cost_per_sample`), one BLAS thread expected.
     """
-    from .config import load_config
     from .control.adaptive import AdaptiveFeedforward, cost_per_sample, settings_from_config
     from .control.controllers import Feedforward, Loop, TraditionalPID
     from .control.feedforward import fit_feedforward
@@ -417,7 +417,8 @@ def bench_adaptation(cfg: dict, n: int, seed: int = 4034) -> dict:
 
     cfg = load_config(cfg)
     ctl, sup = cfg["control"], cfg["supervisor"]
-    params = SyntheticParams(seed=seed, n_segments=2, duration_s=n * 0.244e-3, novel_line_segments=[])
+    ts_ms = SyntheticParams().ts_ms  # the twin's sample period: n samples exactly
+    params = SyntheticParams(seed=seed, n_segments=2, duration_s=n * ts_ms * 1e-3, ts_ms=ts_ms, novel_line_segments=[])
     train, test = generate_segment(params, 0), generate_segment(params, 1)
     ts = train.ts
     timing = TimingModel(ts=ts, delay_ms=ctl["delay_ms"], model_latency_ms=ctl["model_latency_ms"],
@@ -433,24 +434,34 @@ def bench_adaptation(cfg: dict, n: int, seed: int = 4034) -> dict:
             "per_sample_s": per, "fraction_of_ts": {k: v / ts for k, v in per.items()}}
 
 
+def workflow_dir(path: str | os.PathLike | None = None) -> Path:
+    """The workflow's folder (the one with the ``Snakefile``): ``path``, by default the current directory."""
+    folder = Path.cwd() if path is None else Path(path)
+    if not (folder / "Snakefile").is_file():
+        raise ConfigError(f"{folder}: no Snakefile here; run the workflow benchmark from the repository root "
+                          "or name the workflow's folder")
+    return folder.resolve()
+
+
 def workflow_run(configfile: str | os.PathLike, cores: int = 2, results_name: str = "bench_workflow",
-                 timeout_s: float | None = None) -> dict:
+                 timeout_s: float | None = None, workdir: str | os.PathLike | None = None) -> dict:
     """Run the whole workflow (``snakemake --cores N``) from empty results in a subprocess.
 
-    The config is copied with ``data.name = results_name`` so that the run starts from an
-    empty ``results/<results_name>``; returns wall time, return code and the peak RSS of
-    the children (``ru_maxrss`` of ``RUSAGE_CHILDREN``: the largest waited-for descendant).
+    ``workdir``: the workflow's folder (with the ``Snakefile``; default: the current
+    directory, see :func:`workflow_dir`); snakemake runs there. The config is copied with
+    ``data.name = results_name`` so that the run starts from an empty
+    ``<workdir>/results/<results_name>``; returns wall time, return code and the peak RSS
+    of the children (``ru_maxrss`` of ``RUSAGE_CHILDREN``: the largest waited-for descendant).
     """
     import shutil
     import tempfile
 
     import yaml
 
-    from .config import REPO_ROOT
-
+    root = workflow_dir(workdir)
     cfg = yaml.safe_load(Path(configfile).read_text()) or {}
-    cfg.setdefault("data", {})["name"] = results_name
-    results = REPO_ROOT / "results" / results_name
+    cfg.setdefault("data", {})["name"] = results_name  # an override of the user's file, not a default
+    results = root / "results" / results_name
     if results.exists():
         shutil.rmtree(results)
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as fh:
@@ -460,13 +471,14 @@ def workflow_run(configfile: str | os.PathLike, cores: int = 2, results_name: st
     cmd = [snakemake, "--cores", str(int(cores)), "--configfile", tmp]
     try:
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, cwd=REPO_ROOT, capture_output=True, text=True, timeout=timeout_s)
+        proc = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=timeout_s)
         wall = time.perf_counter() - t0
     finally:
         os.unlink(tmp)
     rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     return {
         "configfile": str(configfile),
+        "workdir": str(root),
         "cores": int(cores),
         "results": str(results),
         "returncode": proc.returncode,
@@ -607,8 +619,13 @@ def to_markdown(res: dict) -> str:
 def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, repeats: int = 5,
               workflow: str | os.PathLike | None = None, threads: int | None = 1,
               trainer_quality_s: float | None = None, sections: tuple[str, ...] | None = None,
-              simulation_of: str | os.PathLike | None = None) -> dict:
+              simulation_of: str | os.PathLike | None = None,
+              workflow_dir: str | os.PathLike | None = None) -> dict:
     """Run every section; write ``bench.json`` and ``bench.md`` into ``out_dir``; return the results.
+
+    ``cfg``: anything :func:`config.load_config` takes (validated and completed here).
+    ``workflow``: a config file to time the whole workflow with, run in ``workflow_dir``
+    (the folder with the ``Snakefile``; default: the current directory).
 
     ``threads``: torch threads for batch inference and training (both ways alike). The
     default 1 gives reproducible ratios on a shared machine (multi-threaded small FFTs and
@@ -621,9 +638,10 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
 
     from .model.patch_mlp import PatchMLP
 
+    cfg = load_config(cfg)
     repeats = max(1, int(repeats))
     if threads is None:
-        threads = int((cfg.get("model") or {}).get("threads", 2))
+        threads = int(cfg["model"]["threads"])
     threads = max(1, int(threads))
     torch.set_num_threads(threads)
     ts = _ts(cfg)
@@ -649,7 +667,7 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
     if "training" in want:
         log.info("bench: training throughput on %d samples", n_train)
         res["training"] = bench_training(mcfg, ts, n_train, min(repeats, 3), threads)
-        train_threads = int((cfg.get("model") or {}).get("threads", 2))
+        train_threads = int(cfg["model"]["threads"])
         ttq_cfg = mcfg if not quick else type(mcfg).from_dict({**mcfg.to_dict(), "epochs": 2})
         log.info("bench: time to quality of both trainers, %d epochs, %d threads", ttq_cfg.epochs, train_threads)
         res["time_to_quality"] = bench_time_to_quality(cfg, ttq_cfg, train_threads, 2.0 if quick else 60.0)
@@ -672,7 +690,7 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
             mcfg, 2.0 if quick else trainer_quality_s, 2 if quick else mcfg.epochs, threads)
     if workflow is not None:
         log.info("bench: whole workflow with %s", workflow)
-        res["workflow"] = workflow_run(workflow, cores=2)
+        res["workflow"] = workflow_run(workflow, cores=2, workdir=workflow_dir)
     res["machine"]["load_average_end"] = list(os.getloadavg())
     out_dir = Path(out_dir)
     io.write_json(out_dir / "bench.json", res)

@@ -27,6 +27,8 @@ def add_parser(sub) -> None:
     p.add_argument("--quick", action="store_true", help="small sizes (a smoke test, seconds)")
     p.add_argument("--workflow", default=None, metavar="CONFIGFILE",
                    help="also run the whole workflow with this config from empty results and time it")
+    p.add_argument("--workflow-dir", default=None, metavar="DIR",
+                   help="folder of the workflow's Snakefile for --workflow (default: the current directory)")
     p.add_argument("--repeats", type=int, default=5, help="repeats per measurement; medians are reported (default 5)")
     p.add_argument("--threads", type=int, default=1,
                    help="torch threads for batch inference and training, both ways alike (default 1; 0: model.threads)")
@@ -43,13 +45,13 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     main(args.config, args.out, quick=args.quick, workflow=args.workflow, repeats=args.repeats,
          threads=args.threads or None, trainer_quality_s=args.trainer_quality, simulation_of=args.simulation_of,
-         sections=tuple(args.sections.split(",")) if args.sections else None)
+         sections=tuple(args.sections.split(",")) if args.sections else None, workflow_dir=args.workflow_dir)
     return 0
 
 
 def main(config=None, out: str = "results/bench", *, quick: bool = False, workflow=None, repeats: int = 5,
          threads: int | None = 1, trainer_quality_s: float | None = None,
-         sections: tuple[str, ...] | None = None, simulation_of=None) -> dict:
+         sections: tuple[str, ...] | None = None, simulation_of=None, workflow_dir=None) -> dict:
     """Run the benchmark with ``config`` (path, JSON string or dict); return the results dict."""
     from pathlib import Path
 
@@ -63,7 +65,8 @@ def main(config=None, out: str = "results/bench", *, quick: bool = False, workfl
     if bad:
         raise ConfigError(f"--sections: unknown section(s) {', '.join(bad)}")
     res = run_bench(cfg, out, quick=quick, repeats=repeats, workflow=workflow, threads=threads,
-                    trainer_quality_s=trainer_quality_s, sections=sections, simulation_of=simulation_of)
+                    trainer_quality_s=trainer_quality_s, sections=sections, simulation_of=simulation_of,
+                    workflow_dir=workflow_dir)
     for name in ("bench.json", "bench.md"):
         print(Path(out) / name)
     return res
