@@ -21,20 +21,25 @@ DATA = b"t,x,y\n0,1,2\n"
 
 
 @pytest.fixture
-def site():
-    """A fake Invenio record 7 with one file, on 127.0.0.1; counts file requests."""
-    hits = {"file": 0}
+def rodare():
+    """A fake Invenio site on 127.0.0.1: ``rodare(record, files)`` serves ``files`` (name -> bytes)
+    as record ``record`` and returns ``(url, hits)``, ``hits[name]`` counting that file's downloads."""
+    records: dict = {}
+    hits: dict = {}
 
     class Handler(BaseHTTPRequestHandler):
         def do_GET(self):  # noqa: N802
             base = f"http://127.0.0.1:{self.server.server_address[1]}"
-            if self.path == "/api/records/7":
-                body, ctype = json.dumps({"files": [{
-                    "key": "m1.csv", "size": len(DATA), "checksum": "md5:" + hashlib.md5(DATA).hexdigest(),
-                    "links": {"self": base + "/files/m1.csv"}}]}).encode(), "application/json"
-            elif self.path == "/files/m1.csv":
-                hits["file"] += 1
-                body, ctype = DATA, "text/csv"
+            parts = self.path.strip("/").split("/")
+            if parts[:2] == ["api", "records"] and len(parts) == 3 and parts[2] in records:
+                rec = parts[2]
+                body = json.dumps({"files": [
+                    {"key": k, "size": len(v), "checksum": "md5:" + hashlib.md5(v).hexdigest(),
+                     "links": {"self": f"{base}/files/{rec}/{k}"}} for k, v in records[rec].items()]}).encode()
+                ctype = "application/json"
+            elif parts[0] == "files" and len(parts) == 3 and parts[2] in records.get(parts[1], {}):
+                hits[parts[2]] = hits.get(parts[2], 0) + 1
+                body, ctype = records[parts[1]][parts[2]], "text/csv"
             else:
                 self.send_error(404)
                 return
@@ -50,7 +55,12 @@ def site():
     server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
     thread = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
     thread.start()
-    yield f"http://127.0.0.1:{server.server_address[1]}", hits
+
+    def serve(record: int, files: dict) -> tuple[str, dict]:
+        records[str(record)] = dict(files)
+        return f"http://127.0.0.1:{server.server_address[1]}", hits
+
+    yield serve
     server.shutdown()
     server.server_close()
     thread.join(timeout=5)
@@ -73,19 +83,19 @@ def test_parser_registers_fetch_with_help():
         parser.parse_args(["fetch"])  # --dest is required
 
 
-def test_main_fetches_the_configured_record(site, tmp_path):
-    url, hits = site
+def test_main_fetches_the_configured_record(rodare, tmp_path):
+    url, hits = rodare(7, {"m1.csv": DATA})
     cfg = {"data": {"rodare": {"url": url, "record": 7, "timeout_s": 5, "retries": 2}}}
     paths = fetch.main(cfg, tmp_path / "raw", progress=False)
     assert paths == [tmp_path / "raw" / "m1.csv"]
     assert paths[0].read_bytes() == DATA
     assert json.loads((tmp_path / "raw" / "manifest.json").read_text())["record"] == 7
     fetch.main(cfg, tmp_path / "raw", progress=False)
-    assert hits["file"] == 1  # second run resumes
+    assert hits == {"m1.csv": 1}  # second run resumes
 
 
-def test_run_with_inline_json_config(site, tmp_path, capsys):
-    url, _ = site
+def test_run_with_inline_json_config(rodare, tmp_path, capsys):
+    url, _ = rodare(7, {"m1.csv": DATA})
     cfg = json.dumps({"data": {"source": "rodare", "rodare": {"url": url, "record": 7, "timeout_s": 5}}})
     args = _parser().parse_args(["fetch", "--config", cfg, "--dest", str(tmp_path / "raw"), "--no-progress"])
     assert args.func(args) == 0
@@ -116,42 +126,6 @@ ROOT = Path(__file__).resolve().parents[2]
 def _recording(n: int, phase: float) -> bytes:
     lines = ["t,x,y"] + [f"{k * 1e-3:.6f},{(k * 7 + phase) % 5:.3f},{(k * 3 + phase) % 11:.3f}" for k in range(n)]
     return ("\n".join(lines) + "\n").encode()
-
-
-@pytest.fixture
-def record_site():
-    """A fake Invenio record 9 with two 300-sample recordings on 127.0.0.1."""
-    files = {"m1.csv": _recording(300, 0.0), "m2.csv": _recording(300, 1.0)}
-
-    class Handler(BaseHTTPRequestHandler):
-        def do_GET(self):  # noqa: N802
-            base = f"http://127.0.0.1:{self.server.server_address[1]}"
-            if self.path == "/api/records/9":
-                body = json.dumps({"files": [
-                    {"key": k, "size": len(v), "checksum": "md5:" + hashlib.md5(v).hexdigest(),
-                     "links": {"self": f"{base}/files/{k}"}} for k, v in files.items()]}).encode()
-                ctype = "application/json"
-            elif self.path.startswith("/files/") and self.path[7:] in files:
-                body, ctype = files[self.path[7:]], "text/csv"
-            else:
-                self.send_error(404)
-                return
-            self.send_response(200)
-            self.send_header("Content-Type", ctype)
-            self.send_header("Content-Length", str(len(body)))
-            self.end_headers()
-            self.wfile.write(body)
-
-        def log_message(self, *args):
-            pass
-
-    server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-    thread = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
-    thread.start()
-    yield f"http://127.0.0.1:{server.server_address[1]}"
-    server.shutdown()
-    server.server_close()
-    thread.join(timeout=5)
 
 
 def _workflow(tmp_path, data: dict) -> Path:
@@ -193,12 +167,14 @@ def test_workflow_fetches_into_data_path_dry_run(tmp_path):
 
 
 @pytest.mark.slow
-def test_workflow_fetch_then_prepare_from_data_path(record_site, tmp_path):
+def test_workflow_fetch_then_prepare_from_data_path(rodare, tmp_path):
+    url, hits = rodare(9, {"m1.csv": _recording(300, 0.0), "m2.csv": _recording(300, 1.0)})
     work = _workflow(tmp_path, {"source": "rodare", "path": "downloads/phelix",
-                                "rodare": {"url": record_site, "record": 9, "timeout_s": 5, "retries": 1}})
+                                "rodare": {"url": url, "record": 9, "timeout_s": 5, "retries": 1}})
     proc = _snakemake(work, "results/rodare/data/index.csv")
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
     assert sorted(p.name for p in (work / "downloads" / "phelix").iterdir()) == ["m1.csv", "m2.csv", "manifest.json"]
+    assert hits == {"m1.csv": 1, "m2.csv": 1}  # each file downloaded once
     assert not (work / "results" / "rodare" / "raw").exists()
     import pandas as pd
 
