@@ -190,3 +190,8 @@ supervisor:                # supervised (control/supervisor.py): traditional PID
   dwell_ms: 100.0          # minimum time between two switches of one axis
   blend_ms: 10.0           # bumpless transfer: the command crossfades over this time
   fallback_hold_ms: 0.0    # after a fallback to the PID stay at least this long (1000: failing static FF loses 5 % not 10 % after a line's onset, but the adaptive FF loses 7-20 %)
+
+identification:            # feedforward_identified (control/mirror_id.py): the mirror fitted from its position readback
+  identify_s: 1.0          # readback seconds of each run fitted (output-error LS of g G(f, zeta)); the model before that
+  readback_noise: 0.01     # white noise of the position sensor, x the command's std per axis
+  seed: 0                  # seed of that noise

@@ -299,3 +299,11 @@ properties:
       dwell_ms: {type: number, minimum: 0, default: 100.0}
       blend_ms: {type: number, minimum: 0, default: 10.0}
       fallback_hold_ms: {type: number, minimum: 0, default: 0.0}
+  identification:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      identify_s: {type: number, exclusiveMinimum: 0, default: 1.0}
+      readback_noise: {type: number, minimum: 0, default: 0.01}
+      seed: {type: integer, default: 0}

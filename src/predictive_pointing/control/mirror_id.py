@@ -1,0 +1,179 @@
+"""The mirror identified online from its position readback, and the feedforward that uses it.
+
+Why (measured, ``docs/measurements/mirror_identification/``): a fixed controller designed
+with a mirror model off by ``e`` in natural frequency leaves the extra residual
+``(G_true - G_model) u``, the same for every command that cancels the disturbance. Training
+over mirrors drawn from a range centred on the model (``feedforward_robust``,
+``feedforward_neural_robust``) therefore leaves the loss at ``+-10 %`` where it was (ratio
+1.02-1.03 of the nominal variants' loss); a design skewed toward one sign halves the
+loss there and doubles it at the other. What removes it is knowing the mirror.
+
+Tip-tilt platforms report their position (strain gauges or capacitive sensors), so the
+mirror's response to the commands already sent is measured. :func:`identify_mirror` fits
+``m = g G(f, zeta) u`` (the ZOH second-order mirror of ``control/mirror.py`` with a gain)
+to the first ``identify_s`` seconds of readback by output-error least squares (unbiased
+under white readback noise, unlike an ARX fit). :class:`IdentifiedFeedforward`
+(``feedforward_identified``) runs the adaptive feedforward with the configured model until
+then, and from then on the same adaptive feedforward with the identified mirror in its
+regressors and its target: the adaptation now sees the residual the real mirror leaves.
+
+Causality: the fit uses commands and readback before ``n_id``; the second run's
+solutions at samples ``k >= n_id`` use targets up to ``k - lag`` (its regressors are
+recomputed with the identified mirror once, at ``n_id``, from the stored signal), so the
+command at ``k`` depends on the signal up to ``k - lag`` only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+from .controllers import Controller, Loop, Result
+
+#: readback samples at the start of the fit window left out of the cost: the mirror's
+#: transient from an unknown initial state (its impulse response decays by 1e-3 within
+#: 7 / (zeta wn) = 16 ms at the paper's 200 Hz, zeta 0.35)
+SKIP_S = 0.02
+
+
+@dataclass(frozen=True)
+class MirrorFit:
+    """An identified mirror: ``g G(f_hz, zeta)``, and how well it explains the readback."""
+
+    f_hz: float
+    zeta: float
+    gain: float
+    rel_rms_error: float  # RMS(readback - fit) / RMS(readback change), fitted samples
+    n_samples: int
+
+    def tf(self, ts: float):
+        """The identified mirror as a discrete ``control.TransferFunction`` at ``ts``."""
+        from .mirror import mirror_tf
+
+        return self.gain * mirror_tf(self.f_hz, self.zeta, ts)
+
+
+def identify_mirror(u: np.ndarray, m: np.ndarray, ts: float, f0_hz: float, zeta0: float) -> MirrorFit:
+    """Fit ``m ~ g G(f, zeta) u`` (rows = axes, one mirror for all) by output-error least squares.
+
+    ``u``, ``m``: command and readback ``(rows, n)``; the fit starts from the model
+    ``(f0_hz, zeta0, 1)``. Both are taken relative to their first sample (the mirror at
+    rest there), with a free offset per axis (the first readback sample is noisy too), and
+    the first :data:`SKIP_S` seconds are left out of the cost.
+    """
+    from scipy.optimize import least_squares
+    from scipy.signal import lfilter
+
+    from .closed_loop import tf_coefficients
+    from .mirror import mirror_tf
+
+    u = np.atleast_2d(np.asarray(u, dtype=float))
+    m = np.atleast_2d(np.asarray(m, dtype=float))
+    if u.shape != m.shape:
+        raise ValueError(f"identify_mirror: command {u.shape} and readback {m.shape} differ in shape")
+    skip = int(math.ceil(SKIP_S / ts))
+    if u.shape[1] < 2 * skip + 8:
+        raise ConfigError(f"identification.identify_s: {u.shape[1]} samples are too few to identify the mirror "
+                          f"(need more than {2 * skip + 8}, i.e. {(2 * skip + 8) * ts:.3f} s)")
+    du = u - u[:, :1]
+    dm = (m - m[:, :1])[:, skip:]
+    scale = float(np.sqrt(np.mean(dm**2)))
+    if not scale > 0:
+        raise ConfigError("identification: the readback does not move in the fit window; nothing to identify")
+    nyquist = 0.5 / ts
+
+    rows = u.shape[0]
+
+    def residual(p):
+        f, z, g, offset = math.exp(p[0]), math.exp(p[1]), p[2], np.asarray(p[3:])[:, None]
+        b, a = tf_coefficients(mirror_tf(min(f, 0.99 * nyquist), z, ts))
+        return ((dm - g * lfilter(b, a, du, axis=1)[:, skip:] - offset) / scale).ravel()
+
+    sol = least_squares(residual, x0=[math.log(f0_hz), math.log(zeta0), 1.0] + [0.0] * rows,
+                        x_scale=[0.1, 0.1, 0.1] + [scale] * rows, xtol=1e-10, ftol=1e-12)
+    f, z, g = math.exp(sol.x[0]), math.exp(sol.x[1]), float(sol.x[2])
+    return MirrorFit(f_hz=f, zeta=z, gain=g, rel_rms_error=float(np.sqrt(np.mean(sol.fun**2))),
+                     n_samples=int(dm.size))
+
+
+class IdentifiedFeedforward(Controller):
+    """The adaptive feedforward that identifies the mirror from its readback (module docstring)."""
+
+    lti = False
+
+    def __init__(self, adaptive, f0_hz: float, zeta0: float, identify_s: float, readback_noise: float = 0.0,
+                 seed: int = 0, name: str = "feedforward_identified"):
+        if not identify_s > 0:
+            raise ConfigError(f"identification.identify_s: expected > 0 s, got {identify_s}")
+        if not readback_noise >= 0:
+            raise ConfigError(f"identification.readback_noise: expected >= 0, got {readback_noise}")
+        self.adaptive = adaptive
+        self.f0_hz, self.zeta0 = float(f0_hz), float(zeta0)
+        self.identify_s = float(identify_s)
+        self.readback_noise = float(readback_noise)
+        self.seed = int(seed)
+        self.name = name
+
+    @property
+    def warmup(self) -> int:
+        return self.adaptive.warmup
+
+    def lag(self, loop: Loop) -> int:
+        return self.adaptive.lag(loop)
+
+    def readback(self, command: np.ndarray, loop: Loop) -> np.ndarray:
+        """What the position sensor reports: the true mirror's response, plus white noise of
+        ``readback_noise`` times the command's standard deviation per axis."""
+        from .feedforward import mirror_filter
+
+        m = mirror_filter(command, loop.mirror)
+        if self.readback_noise > 0:
+            rng = np.random.default_rng(self.seed)
+            m = m + self.readback_noise * command.std(axis=1, keepdims=True) * rng.standard_normal(m.shape)
+        return m
+
+    def run(self, xy, loop, done=None) -> Result:
+        import pandas as pd
+
+        from .feedforward import mirror_filter
+
+        xy = np.asarray(xy, dtype=float)
+        first = self.adaptive.run(xy, loop, done)
+        n = xy.shape[1]
+        n_id = int(round(self.identify_s / loop.ts))
+        if n_id >= n:
+            return first
+        fit = identify_mirror(first.command[:, :n_id], self.readback(first.command[:, :n_id], loop), loop.ts,
+                              self.f0_hz, self.zeta0)
+        second = self.adaptive.run(xy, dataclasses.replace(loop, mirror_model=fit.tf(loop.ts)), done)
+        u = first.command.copy()
+        u[:, n_id:] = second.command[:, n_id:]
+        extra = {k: np.where(np.arange(n) < n_id, v, second.extra[k]) for k, v in first.extra.items()
+                 if k in second.extra}
+        events = pd.DataFrame([{
+            "sample": n_id, "time_s": n_id * loop.ts, "event": "mirror identified", "axis": "both",
+            "from": f"model f {self.f0_hz:.1f} Hz, zeta {self.zeta0:.3f}",
+            "to": f"f {fit.f_hz:.2f} Hz, zeta {fit.zeta:.4f}, gain {fit.gain:.4f} (fit error {fit.rel_rms_error:.2e})",
+        }])
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events,
+                      extra={**extra, "identified_f_hz": np.full(n, fit.f_hz)})
+
+
+def _register():
+    from .registry import register
+
+    @register("feedforward_identified")
+    def _feedforward_identified(cfg, art, loop):
+        from .registry import FACTORIES
+
+        section = cfg["identification"]
+        mirror = cfg["control"]["mirror"]
+        return IdentifiedFeedforward(FACTORIES["feedforward_adaptive"](cfg, art, loop), mirror["f_hz"], mirror["zeta"],
+                                     section["identify_s"], section["readback_noise"], section["seed"])
+
+
+_register()

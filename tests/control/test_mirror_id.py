@@ -1,0 +1,127 @@
+"""Mirror identification from the readback: known mirrors recovered, and the identified
+feedforward keeps its performance when the configured mirror model is off."""
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from predictive_pointing.config import load_config
+from predictive_pointing.control import PIDGains, TimingModel, fit_feedforward, mirror_tf
+from predictive_pointing.control.adaptive import AdaptiveFeedforward, AdaptSettings
+from predictive_pointing.control.controllers import Loop, causality_violation
+from predictive_pointing.control.feedforward import mirror_filter
+from predictive_pointing.control.mirror_id import IdentifiedFeedforward, identify_mirror
+from predictive_pointing.errors import ConfigError
+
+TS = 0.244e-3
+
+
+def modes(n, seed, freqs=(23.0, 41.0, 88.0)):
+    rng = np.random.default_rng(seed)
+    out = np.zeros((2, n))
+    for f in freqs:
+        r, th = np.exp(-2 * np.pi * f * 0.02 * TS), 2 * np.pi * f * TS
+        y = lfilter([1.0], [1.0, -2 * r * np.cos(th), r * r], rng.normal(size=(2, n)), axis=1)
+        out += y / y.std(axis=1, keepdims=True)
+    return out + 0.02 * rng.normal(size=(2, n)) + np.array([[3.0], [-1.0]])
+
+
+def settings():
+    return AdaptSettings(enabled=True, mode="block", memory_ms=500.0, block=128, blend=1.0, prior_samples=512.0,
+                         anchor=0.0)
+
+
+@pytest.mark.parametrize("f, zeta, gain", [(200.0, 0.35, 1.0), (183.0, 0.31, 0.97), (231.0, 0.42, 1.04)])
+def test_known_mirror_recovered_without_noise(f, zeta, gain):
+    u = modes(4096, 1)
+    m = gain * mirror_filter(u, mirror_tf(f, zeta, TS))
+    fit = identify_mirror(u, m, TS, 200.0, 0.35)
+    assert fit.f_hz == pytest.approx(f, rel=1e-5)
+    assert fit.zeta == pytest.approx(zeta, rel=1e-4)
+    assert fit.gain == pytest.approx(gain, rel=1e-5)
+    assert fit.rel_rms_error < 1e-5
+
+
+def test_readback_noise_costs_little():
+    u = modes(4096, 2)
+    m = mirror_filter(u, mirror_tf(180.0, 0.35, TS))
+    m += 0.01 * u.std(axis=1, keepdims=True) * np.random.default_rng(0).standard_normal(m.shape)
+    fit = identify_mirror(u, m, TS, 200.0, 0.35)
+    assert fit.f_hz == pytest.approx(180.0, rel=0.01)
+    assert fit.zeta == pytest.approx(0.35, rel=0.03)
+
+
+def test_too_short_or_still_readback_refused():
+    u = modes(100, 3)
+    with pytest.raises(ConfigError, match="identify_s"):
+        identify_mirror(u, u, TS, 200.0, 0.35)
+    still = np.ones((2, 1000))
+    with pytest.raises(ConfigError, match="does not move"):
+        identify_mirror(still, still, TS, 200.0, 0.35)
+
+
+def _loop(f_true):
+    return Loop(ts=TS, timing=TimingModel(TS), mirror=mirror_tf(f_true, 0.35, TS), mirror_model=mirror_tf(200.0, 0.35, TS),
+                gains=PIDGains(0.5, 0.23, 2.4e-4))
+
+
+@pytest.fixture(scope="module")
+def adaptive():
+    model = mirror_tf(200.0, 0.35, TS)
+    fir = fit_feedforward(modes(12000, 4), model, TimingModel(TS).latency_samples, taps=16)
+    return AdaptiveFeedforward(fir, settings(), True)
+
+
+def _rms(xy, res, skip):
+    r = (xy - res.mirror)[:, skip:]
+    return float(np.sqrt(np.mean((r - r.mean(axis=1, keepdims=True)) ** 2)))
+
+
+def test_exact_model_changes_nothing_but_the_noise(adaptive):
+    """With the model right and a clean readback, the identified FF is the adaptive FF."""
+    xy, loop = modes(12000, 5), _loop(200.0)
+    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.5, readback_noise=0.0)
+    a, b = adaptive.run(xy, loop, {}), ident.run(xy, loop, {})
+    n_id = int(round(0.5 / TS))
+    np.testing.assert_array_equal(b.command[:, :n_id], a.command[:, :n_id])
+    assert np.max(np.abs(b.command - a.command)) < 1e-6 * np.abs(a.command).max()
+    assert b.events.iloc[0]["sample"] == n_id and "f 200.00 Hz" in b.events.iloc[0]["to"]
+
+
+def test_mirror_off_by_ten_percent_loses_less_than_half(adaptive):
+    """True mirror 10 % slower than the model: the adaptive FF loses RMS, the identified one
+    loses at most half of that (measured on a 60 s twin: -1.0 % vs +4.9 %)."""
+    xy = modes(20000, 6)
+    skip = int(round(1.0 / TS))
+    nominal = _rms(xy, adaptive.run(xy, _loop(200.0), {}), skip)
+    off = _loop(180.0)
+    lost_adaptive = _rms(xy, adaptive.run(xy, off, {}), skip) / nominal - 1
+    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.5, readback_noise=0.01)
+    lost_identified = _rms(xy, ident.run(xy, off, {}), skip) / nominal - 1
+    assert lost_adaptive > 0.01
+    assert lost_identified <= 0.5 * lost_adaptive
+
+
+def test_causal_contract(adaptive):
+    xy, loop = modes(6000, 7), _loop(185.0)
+    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.3, readback_noise=0.01)
+    for k in (500, int(round(0.3 / TS)) + 40, 5000):  # before, just after and long after the fit
+        assert causality_violation(ident, xy, loop, k) == 0.0
+
+
+def test_registry_builds_it_from_the_config(adaptive, tmp_path):
+    from predictive_pointing.control.registry import FACTORIES, Artefacts, _load_plugins
+
+    _load_plugins()
+    adaptive.fir.save(tmp_path / "feedforward.npz")
+    cfg = load_config({"controllers": ["feedforward_identified"], "identification": {"identify_s": 0.25}})
+    c = FACTORIES["feedforward_identified"](cfg, Artefacts(control_dir=tmp_path), _loop(200.0))
+    assert isinstance(c, IdentifiedFeedforward) and c.identify_s == 0.25 and c.readback_noise == 0.01
+    assert c.f0_hz == 200.0 and c.zeta0 == 0.35
+
+
+def test_bad_settings_refused(adaptive):
+    with pytest.raises(ConfigError, match="identify_s"):
+        IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.0)
+    with pytest.raises(ConfigError, match="readback_noise"):
+        IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=1.0, readback_noise=-1.0)
