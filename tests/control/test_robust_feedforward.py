@@ -96,3 +96,26 @@ def test_sensitivity_table_by_hand():
     assert row.loss_pct_x == pytest.approx(100 * (row.rms_ratio_x - 1), rel=1e-12)
     assert not row.in_range
     assert table[(table.f_error_pct == 10) & (table.zeta_error_pct == 10)].in_range.all()
+
+
+def test_sensitivity_table_runs_mirror_aware_commands_per_true_mirror():
+    """A variant given as a function of the true mirror (one that measures it) is run per row."""
+    xy = band_noise(3000, seed=5)
+    G = mirror_tf(200.0, 0.35, TS)
+    u = fit_feedforward(xy, G, L, 8, 1e-6).command(xy)
+    seen = []
+
+    def perfect(true_g):  # cancels the signal exactly through whichever mirror is there
+        from scipy.signal import lfilter
+
+        from predictive_pointing.control.closed_loop import tf_coefficients
+
+        seen.append(true_g)
+        b, a = tf_coefficients(true_g)
+        return lfilter(a, np.r_[b[1:], 0.0], xy, axis=1)  # G^-1 one sample ahead: m[k] = d[k-1]
+
+    table = sensitivity_table({"fixed": u, "measured": perfect}, xy, 200.0, 0.35, TS, [-10, 10], valid_from=200)
+    assert len(seen) == len(sensitivity_cases([-10, 10]))
+    measured = table[table.variant == "measured"]
+    fixed = table[table.variant == "fixed"]
+    assert measured.loss_pct_x.abs().max() < 1.0 and fixed.loss_pct_x.max() > 1.0

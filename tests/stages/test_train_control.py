@@ -59,15 +59,25 @@ def test_every_variant_and_the_sensitivity_table(tiny):
     net = NeuralFeedforwardModel.load(models / "feedforward_neural.pt")
     assert net.L == 5 and net.model.cfg.window == 200
 
+    cfg = load_config({**cfg, "controllers": ["feedforward", "feedforward_adaptive", "feedforward_identified"],
+                       "identification": {"identify_s": 0.2}})
     out = train_control.main(cfg, index, root / "control", models, "sensitivity")
     table = pd.read_csv(out[0])
-    assert set(table.variant) == {"feedforward", "feedforward_robust", "feedforward_neural", "feedforward_neural_robust"}
+    assert set(table.variant) == {"feedforward", "feedforward_robust", "feedforward_neural", "feedforward_neural_robust",
+                                  "feedforward_adaptive", "feedforward_identified"}
     assert set(table.f_error_pct) == {-20.0, -10.0, -5.0, 0.0, 5.0, 10.0, 20.0}
     matched = table[(table.f_error_pct == 0) & (table.zeta_error_pct == 0)]
     np.testing.assert_allclose(matched.rms_ratio_x, 1.0)
     summary = json.loads(out[1].read_text())
-    assert set(summary["half_loss_check"]) == {"feedforward_robust@f-10%", "feedforward_robust@f+10%",
-                                               "feedforward_neural_robust@f-10%", "feedforward_neural_robust@f+10%"}
+    checks = summary["half_loss_check"]
+    assert set(checks) == {"feedforward_robust@f-10%", "feedforward_robust@f+10%",
+                           "feedforward_neural_robust@f-10%", "feedforward_neural_robust@f+10%",
+                           "feedforward_identified@f-10%", "feedforward_identified@f+10%"}
+    # the identified mirror loses less than the adaptive feedforward, which measures none (the
+    # half-loss criterion on a long signal: tests/control/test_mirror_id.py)
+    for sign in "-+":
+        c = checks[f"feedforward_identified@f{sign}10%"]
+        assert c["robust_loss_pct"] < c["nominal_loss_pct"], c
 
 
 def test_cli_refuses_a_missing_forecaster(tiny, tmp_path, capsys):

@@ -44,6 +44,8 @@ def all_outputs(wildcards):
     if {"patchmlp", "patchmlp_retrained"} & set(config["predictors"]):
         out.append(f"{RES}/models/loss_curve.png")
     out += [f"{RES}/figures/{name}.png" for name in FIGURES]
+    if MIRROR_AWARE & set(config["controllers"]):
+        out.append(f"{RES}/tables/mirror_sensitivity.csv")
     return out
 
 
@@ -65,6 +67,11 @@ CONTROL_LEARNING = {
     "patchmlp_control": "pt",
     "feedforward_robust": "npz",
 }
+
+
+#: controllers built to cope with a wrong mirror model: with any of them configured, the workflow
+#: makes the sensitivity table of every feedforward variant (rule mirror_sensitivity)
+MIRROR_AWARE = {"feedforward_robust", "feedforward_neural", "feedforward_neural_robust", "feedforward_identified"}
 
 
 def control_model_files(wildcards=None):

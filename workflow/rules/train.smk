@@ -185,3 +185,34 @@ rule train_feedforward_robust:
     shell:
         "predictive-pointing train-control --config {params.cfg} --index {input.index} --control-dir {params.control}"
         " --models-dir {params.models} --model feedforward_robust --threads {threads} > {log} 2>&1"
+
+
+# Mirror-error sensitivity of every feedforward variant configured (when one of MIRROR_AWARE is):
+# trained once with the model mirror, evaluated with true mirrors off by
+# control_learning.robust.sensitivity_pct, on the training segment's validation part.
+rule mirror_sensitivity:
+    input:
+        index=f"{RES}/data/index.csv",
+        pid=f"{RES}/control/pid.json",
+        models=control_model_files,
+    output:
+        table=f"{RES}/tables/mirror_sensitivity.csv",
+        summary=f"{RES}/tables/mirror_sensitivity.json",
+    params:
+        control=lambda wc, input: os.path.dirname(input.pid),
+        models=f"{RES}/models",
+        cfg=cfg_json("model", "control", "control_learning", "controllers", "adaptive", "identification"),
+    log:
+        f"{LOGS}/train_control/mirror_sensitivity.log",
+    benchmark:
+        f"{BENCH}/train_control/mirror_sensitivity.tsv"
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=30,
+        cpus_per_task=1,
+    conda:
+        "../envs/pipeline.yaml"
+    shell:
+        "predictive-pointing train-control --config {params.cfg} --index {input.index} --control-dir {params.control}"
+        " --models-dir {params.models} --model sensitivity --sensitivity-csv {output.table} > {log} 2>&1"

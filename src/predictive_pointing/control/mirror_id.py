@@ -163,6 +163,28 @@ class IdentifiedFeedforward(Controller):
                       extra={**extra, "identified_f_hz": np.full(n, fit.f_hz)})
 
 
+def adaptive_sensitivity_commands(cfg: dict, fir, xy: np.ndarray, loop: Loop, f0_hz: float, zeta0: float) -> dict:
+    """The adaptive feedforwards for the mirror-error sensitivity table, those in ``controllers``.
+
+    ``feedforward_adaptive`` (from ``fir``) adapts on the model mirror only, so upstream its
+    command is the same for every true mirror: an array. ``feedforward_identified`` measures
+    the true mirror: a function of it (``robust_feedforward.sensitivity_table`` runs it per row).
+    """
+    from .adaptive import AdaptiveFeedforward, settings_from_config
+
+    wanted = set(cfg["controllers"])
+    if not wanted & {"feedforward_adaptive", "feedforward_identified"}:
+        return {}
+    adaptive = AdaptiveFeedforward(fir, settings_from_config(cfg, "feedforward"),
+                                   bool(cfg["adaptive"]["feedforward"]["intercept"]))
+    out = {"feedforward_adaptive": adaptive.run(xy, loop, {}).command}
+    if "feedforward_identified" in wanted:
+        s = cfg["identification"]
+        ident = IdentifiedFeedforward(adaptive, f0_hz, zeta0, s["identify_s"], s["readback_noise"], s["seed"])
+        out["feedforward_identified"] = lambda true_g: ident.run(xy, dataclasses.replace(loop, mirror=true_g), {}).command
+    return out
+
+
 def _register():
     from .registry import register
 

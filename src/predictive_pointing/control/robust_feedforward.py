@@ -111,7 +111,8 @@ def sensitivity_table(commands: Mapping[str, np.ndarray], test_xy: np.ndarray, f
     """Residual RMS of each variant's command on ``test_xy`` under true mirrors off by ``mismatch_pct``.
 
     ``commands``: variant name -> command ``(2, n)`` on ``test_xy`` (each trained once with
-    the model mirror ``f_hz, zeta``). Rows per case and variant: ``variant, f_error_pct,
+    the model mirror ``f_hz, zeta``), or a function of the true mirror returning it (a
+    controller that measures the mirror, ``feedforward_identified``). Rows per case and variant: ``variant, f_error_pct,
     zeta_error_pct, f_true_hz, zeta_true, in_range`` (both errors within ``in_range_pct``),
     ``rms_x, rms_y``, ``rms_ratio_x/y`` (vs the same variant's matched row) and
     ``loss_pct_x/y`` (``100 (ratio - 1)``). RMS about the mean from ``valid_from``.
@@ -125,6 +126,7 @@ def sensitivity_table(commands: Mapping[str, np.ndarray], test_xy: np.ndarray, f
     for fe, ze in sensitivity_cases(mismatch_pct):
         true_g = mirror_tf(f_hz * (1 + fe / 100), zeta * (1 + ze / 100), ts)
         for name, u in commands.items():
+            u = u(true_g) if callable(u) else u
             rms = _rms((xy - mirror_filter(np.asarray(u, dtype=float), true_g))[:, valid_from:])
             rows.append({
                 "variant": name, "f_error_pct": fe, "zeta_error_pct": ze,

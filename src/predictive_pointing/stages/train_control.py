@@ -12,7 +12,7 @@
 * ``patchmlp_control``: ``models/patchmlp.pt`` fine-tuned on the PID's closed-loop residual
   (gains from ``control/pid.json``) -> ``models/patchmlp_control.pt`` + ``_history.json``;
 * ``sensitivity``: every feedforward variant present in ``models/`` (plus the linear FF fitted on
-  the training part) against true mirrors off by ``control.feedforward.mismatch_pct`` and
+  the training part, and ``feedforward_adaptive`` / ``feedforward_identified`` when in ``controllers``) against true mirrors off by ``control.feedforward.mismatch_pct`` and
   ``control_learning.robust.sensitivity_pct``, on the validation part -> ``--sensitivity-csv``
   (default ``models/feedforward_sensitivity.csv``) and a ``.json`` summary beside it.
 
@@ -189,6 +189,7 @@ def _sensitivity(cfg, mcfg, seg, loop, fz, models_dir: Path, out) -> list[Path]:
     import numpy as np
 
     from ..control.feedforward import fit_feedforward
+    from ..control.mirror_id import adaptive_sensitivity_commands
     from ..control.neural_feedforward import NeuralFeedforwardModel
     from ..control.robust_feedforward import fit_robust_feedforward, half_loss_check, sensitivity_table
     from ..io import write_csv, write_json
@@ -201,20 +202,23 @@ def _sensitivity(cfg, mcfg, seg, loop, fz, models_dir: Path, out) -> list[Path]:
     split = int(round(xy.shape[1] * (1.0 - mcfg.val_fraction)))
     taps, ridge = int(ff_cfg["taps"]), float(ff_cfg["ridge"])
     # linear variants refitted on the training part (the neural ones were trained on it)
-    commands = {"feedforward": fit_feedforward(xy[:, :split], loop.mirror_model, L, taps, ridge).command(xy)}
+    fir = fit_feedforward(xy[:, :split], loop.mirror_model, L, taps, ridge)
+    commands = {"feedforward": fir.command(xy)}
     _, mirrors = drawn_mirrors(cfg, f_hz, zeta, seg.ts)
     if (models_dir / "feedforward_robust.npz").is_file():  # the variant is configured: same fit on the training part
         commands["feedforward_robust"] = fit_robust_feedforward(xy[:, :split], mirrors, L, taps, ridge).command(xy)
     for name in ("feedforward_neural", "feedforward_neural_robust"):
         if (models_dir / f"{name}.pt").is_file():
             commands[name] = NeuralFeedforwardModel.load(models_dir / f"{name}.pt", method=cl["inference"]).command(xy)
+    commands.update(adaptive_sensitivity_commands(cfg, fir, xy, loop, f_hz, zeta))
     history = impulse_response(loop.mirror, float(cl["response_tol"])).length
     valid_from = split + mcfg.window - 1 + L + history  # every window and the mirror's memory inside validation
     pcts = sorted(set(float(p) for p in ff_cfg["mismatch_pct"]) | set(float(p) for p in cl["robust"]["sensitivity_pct"]))
     table = sensitivity_table(commands, xy, f_hz, zeta, seg.ts, pcts, valid_from=valid_from,
                               in_range_pct=float(cl["robust"]["spread_pct"]))
     pairs = {r: n for r, n in (("feedforward_robust", "feedforward"),
-                                ("feedforward_neural_robust", "feedforward_neural")) if r in commands and n in commands}
+                                ("feedforward_neural_robust", "feedforward_neural"),
+                                ("feedforward_identified", "feedforward_adaptive")) if r in commands and n in commands}
     summary = {"half_loss_check": half_loss_check(table, pairs, 10.0), "valid_from": int(valid_from),
                "n_samples": int(xy.shape[1] - valid_from), "variants": list(commands), "convention":
                "each variant trained once with the model mirror; true mirror = model * (1 + error)"}
