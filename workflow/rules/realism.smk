@@ -15,7 +15,7 @@ rule realism:
         control=lambda wc, input: os.path.dirname(input.pid),
         models=lambda wc, input: sibling(input.pid, "models"),
         cfg=cfg_json("model", "linear", "predictors", "controllers", "control", "realism", "adaptive", "supervisor",
-                     "control_learning"),
+                     "control_learning", "identification"),
     log:
         f"{LOGS}/realism.log",
     benchmark:

@@ -49,7 +49,7 @@ rule simulate:
         control=lambda wc, input: os.path.dirname(input.pid),
         models=lambda wc, output: sibling(output.forecasts, "models"),
         cfg=cfg_json("model", "linear", "predictors", "controllers", "control", "metrics", "adaptive", "supervisor",
-                     "control_learning"),
+                     "control_learning", "identification"),
     log:
         f"{LOGS}/simulate/{{seg}}.log",
     benchmark:

@@ -1,0 +1,16 @@
+# The mirror 10 % slower than every controller's model (control.mirror_error): what a fixed
+# design loses, and what the feedforward that identifies the mirror from its position
+# readback (feedforward_identified) keeps. Compare with config/variants/mirror_nominal.yaml.
+# snakemake --cores 2 --configfile config/variants/mirror_error_f-10.yaml
+data:
+  name: variant_mirror_error_f-10
+  synthetic:
+    n_segments: 12
+controllers: [feedforward, feedforward_robust, feedforward_adaptive, feedforward_identified, supervised]
+supervisor:
+  learned: feedforward_identified
+control:
+  mirror_error:
+    f_pct: -10.0
+figures:
+  showcase_after_min: 5
