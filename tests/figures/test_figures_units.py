@@ -307,7 +307,8 @@ def test_gains_over_time_panels_circles_and_bands(tmp_path, saved_figures):
     # distinct values per metric (+0, +1, +2) and axis (+0, +0.1): a swapped panel shows
     rows = [dict(segment_id=f"s{i}", hours=i * 0.1, controller=c, axis=a,
                  **{f"g_{m}": g + r + 0.1 * ("xy".index(a)) for r, m in enumerate(("rms", "p2v", "fwhm"))})
-            for i in (5, 0, 4, 1, 3, 2) for a in "xy" for c, g in (("traditional", 0.5), ("patchmlp", 0.6 if i == 3 else 0.4))]
+            for i in (5, 0, 4, 1, 3, 2) for a in "xy"
+            for c, g in (("traditional", 0.5), ("patchmlp", 0.6 if i == 3 else 0.4))]
     fails = pd.DataFrame(dict(segment_id=["s3", "s4"], degraded=[True, False]))
     check_images(gains.plot_gains_over_time(pd.DataFrame(rows), tmp_path / "gains", fails, synthetic=True))
     fig = saved_figures["gains"]
@@ -396,9 +397,9 @@ def test_predictor_comparison_bars(tmp_path, saved_figures):
             np.testing.assert_allclose([s[1][1] - s[0][1] for s in segs], 2 * (0.5 + 0.1 * j))
         (paper,) = [c for c in ax.collections if isinstance(c, PathCollection)]  # the paper's diamonds
         jp = present.index("patchmlp")
-        np.testing.assert_allclose(paper.get_offsets(),
-                                   [[a - 0.4 + width * (jp + 0.5), comparison.PAPER[("xy"[a], ("rms", "p2v", "fwhm")[im])]]
-                                    for a in (0, 1)])
+        metric = ("rms", "p2v", "fwhm")[im]
+        want = [[a - 0.4 + width * (jp + 0.5), comparison.PAPER[("xy"[a], metric)]] for a in (0, 1)]
+        np.testing.assert_allclose(paper.get_offsets(), want)
         assert hlines_at(ax) == [0.0]
     assert fig.axes[0].get_ylabel() == "reduction vs traditional PID (%)"
     labels = legend_labels(fig.legends[0])

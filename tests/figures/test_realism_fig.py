@@ -46,8 +46,9 @@ def test_plot_realism_draws_the_table(tmp_path, saved_figures):
 
 def test_plot_realism_one_panel_per_condition(tmp_path, saved_figures):
     rows = _rows()
-    extra = [{**r, "mirror_error_pct": -10.0, "noise": "2x", "rms": r["rms"] * (0.9 if r["controller"] == "linear" else 1.0),
-              "status": "ok" if r["controller"] != "feedforward" else r["status"]}
+    # a second grid condition: mirror -10 %, noise '2x'; linear 10 % lower RMS there
+    extra = [{**r, "mirror_error_pct": -10.0, "noise": "2x",
+              "rms": r["rms"] * (0.9 if r["controller"] == "linear" else 1.0)}
              for r in rows if not r["reference"]]
     plot_realism(realism.summarise(rows + extra), tmp_path / "realism")
     fig = saved_figures["realism"]
