@@ -139,6 +139,15 @@ def test_streaming_section(quick):
     assert s["latency_p99_ms"] == s["partitioned"]["latency_p99_ms"]
     assert s["compute_mean_ms"] == s["partitioned"]["compute_mean_ms"]
     assert quick[0]["streaming"]["latency_p99_ms"] == s["latency_p99_ms"]
+    # the deadline is the sample period; the neural feedforward streams through the same path
+    q = s["partitioned"]
+    assert q["deadline_ms"] == pytest.approx(quick[1]["ts_s"] * 1e3)
+    assert 0.0 <= q["over_deadline_fraction"] <= 1.0
+    assert (q["over_deadline_fraction"] == 0.0) == (q["compute_max_ms"] <= q["deadline_ms"])
+    nf = s["neural_feedforward"]
+    assert nf["lag"] == 4 and nf["steps"] == 500  # ceil((0.6 + 0.3) ms / 0.244 ms)
+    assert nf["latency_p50_ms"] <= nf["latency_p99_ms"] and nf["compute_p50_ms"] >= nf["latency_p50_ms"]
+    assert f"L = {nf['lag']}" in quick[2]
 
 
 def test_controller_section(quick):

@@ -311,10 +311,13 @@ def bench_simulation(results_dir: str | os.PathLike, cfg: dict) -> dict:
             "total_s": t2 - t0, "per_segment_s": (t1 - t0) / max(1, n)}
 
 
-def _stream_stats(res: dict, first: int) -> dict:
+def _stream_stats(res: dict, first: int, ts: float | None = None) -> dict:
+    """Latency and compute percentiles (ms); with ``ts``, how often compute overran the sample period."""
     lat = res["latency_s"][first:] * 1e3
     comp = res["compute_s"][first:] * 1e3
-    return {
+    extra = {} if ts is None else {"deadline_ms": ts * 1e3,
+                                   "over_deadline_fraction": float(np.mean(comp > ts * 1e3))}
+    return {**extra,
         "steps": int(lat.size),
         "latency_p50_ms": float(np.percentile(lat, 50)),
         "latency_p99_ms": float(np.percentile(lat, 99)),
@@ -323,14 +326,21 @@ def _stream_stats(res: dict, first: int) -> dict:
         "compute_mean_ms": float(comp.mean()),
         "compute_p50_ms": float(np.percentile(comp, 50)),
         "compute_p99_ms": float(np.percentile(comp, 99)),
+        "compute_p999_ms": float(np.percentile(comp, 99.9)),
         "compute_max_ms": float(comp.max()),
     }
 
 
-def bench_streaming(model, steps: int, plain_steps: int, direct_taps: int = 16) -> dict:
+def bench_streaming(model, steps: int, plain_steps: int, direct_taps: int = 16, ts: float | None = None,
+                    feedforward_lag: int | None = None) -> dict:
+    """Streaming latency and compute of the partitioned predictor vs the plain matvecs, one thread.
+
+    ``ts``: the sample period, the compute deadline. ``feedforward_lag``: also stream the
+    neural feedforward (the same architecture with output offset ``L``) for ``plain_steps``.
+    """
     import torch
 
-    from .model.patch_mlp import MinMaxScaler
+    from .model.patch_mlp import MinMaxScaler, PatchMLP, PatchMLPConfig
     from .model.streaming import PlainStreamingPredictor, StreamingPredictor, limit_blas_threads, timed_stream
 
     torch_threads = torch.get_num_threads()
@@ -347,7 +357,12 @@ def bench_streaming(model, steps: int, plain_steps: int, direct_taps: int = 16) 
         res["levels"] = [
             {"taps": [lv.lo, lv.hi], "block": lv.bs, "method": "fft" if lv.use_fft else "matmul"} for lv in sp.levels
         ]
-        res["partitioned"] = _stream_stats(fast, warm)
+        res["partitioned"] = _stream_stats(fast, warm, ts)
+        if feedforward_lag is not None:
+            torch.manual_seed(1)
+            net = PatchMLP(PatchMLPConfig.from_dict({**model.cfg.to_dict(), "horizon": int(feedforward_lag)})).eval()
+            nf = timed_stream(StreamingPredictor(net, scaler, direct_taps=direct_taps), xy[:, : warm + plain_steps])
+            res["neural_feedforward"] = {"lag": int(feedforward_lag), **_stream_stats(nf, warm, ts)}
         short = xy[:, : warm + plain_steps]
         for backend in ("numpy", "torch"):
             plain = timed_stream(PlainStreamingPredictor(model, scaler, backend=backend), short)
@@ -610,9 +625,22 @@ def to_markdown(res: dict) -> str:
             f"p99.9 latency {_fmt(q['latency_p999_ms'])} ms, max {_fmt(q['latency_max_ms'])} ms; compute p99 "
             f"{_fmt(q['compute_p99_ms'])} ms, max {_fmt(q['compute_max_ms'])} ms), "
             f"{s['plain_numpy']['steps']} steps for each plain matvec; one thread. "
-            "Latency = time in push (sample in, forecast out); compute = push + background.",
+            "Latency = time in push (sample in, forecast out); compute = push + background."
+            + (f" Compute over the deadline Ts = {_fmt(q['deadline_ms'])} ms on "
+               f"{_fmt(100 * q['over_deadline_fraction'])} % of samples (p99.9 {_fmt(q['compute_p999_ms'])} ms)."
+               if "deadline_ms" in q else ""),
             "",
         ]
+        nf = s.get("neural_feedforward")
+        if nf:
+            lines += [
+                f"Neural feedforward (the same network with output offset L = {nf['lag']}, "
+                f"`NeuralFeedforwardModel.streaming()`), {nf['steps']} steps: latency p99 "
+                f"{_fmt(nf['latency_p99_ms'])} ms, p99.9 {_fmt(nf['latency_p999_ms'])} ms; compute mean "
+                f"{_fmt(nf['compute_mean_ms'])} ms, p99 {_fmt(nf['compute_p99_ms'])} ms, over Ts on "
+                f"{_fmt(100 * nf['over_deadline_fraction'])} % of samples.",
+                "",
+            ]
     return "\n".join(lines)
 
 
@@ -674,7 +702,11 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
     torch.set_num_threads(threads)
     if "streaming" in want:
         log.info("bench: streaming, %d steps", steps)
-        res["streaming"] = bench_streaming(model, steps, plain_steps)
+        from .control.timing import TimingModel
+
+        lag = TimingModel(ts=ts, delay_ms=cfg["control"]["delay_ms"], model_latency_ms=cfg["control"]["model_latency_ms"],
+                          horizon=mcfg.horizon).latency_samples
+        res["streaming"] = bench_streaming(model, steps, plain_steps, ts=ts, feedforward_lag=lag)
     if "controller" in want:
         log.info("bench: controller simulation on %d samples", n_ctl)
         res["controller"] = bench_controller(cfg, ts, n_ctl, repeats)
