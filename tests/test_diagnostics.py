@@ -9,6 +9,8 @@ from predictive_pointing.data.segments import Segment, read_index, write_index, 
 from predictive_pointing.errors import DataError
 from predictive_pointing.metrics import metric_rows
 
+from schema_defaults import assert_signature_defaults  # noqa: E402 (tests/helpers)
+
 TS = 0.244e-3
 N = 60_000
 
@@ -136,3 +138,11 @@ def test_synthetic_twin_line_found_exactly_where_the_index_says():
         assert has_line == (number in params.novel_line_segments), (number, found)
         assert has_line == np.isfinite(seg.novel_line_hz)
         assert all(abs(f - 67.7) < 1.0 for f in found), (number, found)  # no other novel peak
+
+
+def test_keyword_defaults_are_the_schemas():
+    keys = {k: f"diagnostics.{k}" for k in ("nperseg", "excess_db", "prominence_db")}
+    assert_signature_defaults(diagnostics.novel_peaks, {**keys, "fmax": "diagnostics.fmax_hz"},
+                              not_config={"merge_bins", "train_ts"})
+    assert_signature_defaults(diagnostics.degraded_flags, {"predictor": "metrics.paper_controller"},
+                              not_config={"baseline"})

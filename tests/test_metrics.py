@@ -7,6 +7,8 @@ import pytest
 from predictive_pointing import metrics
 from predictive_pointing.errors import DataError
 
+from schema_defaults import assert_signature_defaults  # noqa: E402 (tests/helpers)
+
 
 def test_sine_rms_and_p2v():
     t = np.arange(100_000) * 1e-4
@@ -141,3 +143,9 @@ def test_gain_drift_recovers_a_linear_trend():
     assert d.loc[("traditional", "x", "rms"), "p_value"] < 1e-10
     assert d.loc[("traditional", "y", "fwhm"), "slope_per_10h"] == pytest.approx(0.0, abs=1e-12)
     assert d.loc[("traditional", "x", "p2v"), "n_segments"] == 50
+
+
+def test_keyword_defaults_are_the_schemas():
+    assert_signature_defaults(metrics.fwhm, {"bins": "metrics.fwhm_bins"})
+    assert_signature_defaults(metrics.gains, {"fwhm_bins": "metrics.fwhm_bins"})
+    assert_signature_defaults(metrics.metric_rows, {"fwhm_bins": "metrics.fwhm_bins"})

@@ -6,6 +6,8 @@ import pytest
 from predictive_pointing import spectra
 from predictive_pointing.metrics import rms
 
+from schema_defaults import assert_signature_defaults  # noqa: E402 (tests/helpers)
+
 TS = 0.244e-3
 
 
@@ -123,3 +125,7 @@ def test_allan_confidence_interval_covers_the_truth_at_its_level():
         alphas.add(float(res.alpha[0]))
     assert 0.60 <= hits / trials <= 0.76, hits / trials
     assert 0.0 in alphas  # white frequency noise identified as alpha = 0
+
+
+def test_keyword_defaults_are_the_schemas():
+    assert_signature_defaults(spectra.welch_psd, {"nperseg": "diagnostics.nperseg", "fmax": "diagnostics.fmax_hz"})

@@ -13,8 +13,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from .config import schema_default
 from .errors import DataError
 from .metrics import AXES, METRICS
+
+#: novel peaks: the training PSD is taken as its maximum within this many bins either side (a line
+#: that merely shifts by a bin is not novel), and peaks of both axes this close merge (no config key)
+MERGE_BINS = 2
 
 FAILURE_COLUMNS = [
     "segment_id", "start_time", "hours", "degraded_rms", "degraded_p2v", "degraded_fwhm",
@@ -23,7 +28,8 @@ FAILURE_COLUMNS = [
 
 
 def degraded_flags(
-    segments_df: pd.DataFrame, predictor: str = "patchmlp", baseline: str = "traditional"
+    segments_df: pd.DataFrame, predictor: str = schema_default("metrics.paper_controller"),
+    baseline: str = "traditional",
 ) -> pd.DataFrame:
     """Per segment: where ``predictor``'s gain is higher (worse) than ``baseline``'s.
 
@@ -103,11 +109,11 @@ def novel_peaks(
     test_x,
     train_x,
     ts: float,
-    nperseg: int = 8192,
-    fmax: float = 300.0,
-    excess_db: float = 10.0,
-    prominence_db: float = 6.0,
-    merge_bins: int = 2,
+    nperseg: int = schema_default("diagnostics.nperseg"),
+    fmax: float = schema_default("diagnostics.fmax_hz"),
+    excess_db: float = schema_default("diagnostics.excess_db"),
+    prominence_db: float = schema_default("diagnostics.prominence_db"),
+    merge_bins: int = MERGE_BINS,
     train_ts: float | None = None,
 ) -> list[tuple[float, float]]:
     """Spectral peaks of a test segment that the training data lacks.
@@ -162,7 +168,7 @@ def failures_table(
             train_psd[(n, train.ts)] = _psd_db(train.xy, train.ts, n, fmax)
         f_ref, ref_db = train_psd[(n, train.ts)]
         f, tdb = _psd_db(seg.xy, seg.ts, n, fmax)
-        peaks = _novel_from_db(f, tdb, f_ref, ref_db, float(cfg["excess_db"]), float(cfg["prominence_db"]), 2)
+        peaks = _novel_from_db(f, tdb, f_ref, ref_db, float(cfg["excess_db"]), float(cfg["prominence_db"]), MERGE_BINS)
         fl = flags.loc[sid]
         row = {
             "segment_id": sid,

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from .config import schema_default
 from .errors import DataError
 
 AXES = ("x", "y")
@@ -49,7 +50,7 @@ def p2v(x) -> np.ndarray | float:
     return float(out) if out.ndim == 0 else out
 
 
-def fwhm(x, bins: int = 200) -> np.ndarray | float:
+def fwhm(x, bins: int = schema_default("metrics.fwhm_bins")) -> np.ndarray | float:
     """Full width at half maximum of the position histogram, along the last axis.
 
     Binning: ``bins`` equal-width bins spanning ``[min(x), max(x)]`` of the series itself
@@ -95,7 +96,7 @@ def _ratio(a, b):
     return float(out) if out.ndim == 0 else out
 
 
-def gains(comp, orig, fwhm_bins: int = 200) -> dict:
+def gains(comp, orig, fwhm_bins: int = schema_default("metrics.fwhm_bins")) -> dict:
     """Gains ``G = metric(comp) / metric(orig)`` for RMS, P2V and FWHM (< 1 is better).
 
     Returns ``{"g_rms", "g_p2v", "g_fwhm"}`` (floats for ``(n,)``, arrays for ``(2, n)``);
@@ -128,7 +129,7 @@ def metric_rows(
     raw,
     residuals: dict,
     valid_from: int,
-    fwhm_bins: int = 200,
+    fwhm_bins: int = schema_default("metrics.fwhm_bins"),
 ) -> list[dict]:
     """One row per controller and axis (columns :data:`SEGMENT_COLUMNS`).
 

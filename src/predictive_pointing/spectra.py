@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .config import schema_default
 from .errors import DataError
 
 
@@ -20,7 +21,8 @@ def _series(x) -> np.ndarray:
     return x
 
 
-def welch_psd(x, ts: float, nperseg: int = 8192, fmax: float | None = 300.0):
+def welch_psd(x, ts: float, nperseg: int = schema_default("diagnostics.nperseg"),
+              fmax: float | None = schema_default("diagnostics.fmax_hz")):
     """One-sided Welch power spectral density in units²/Hz, up to ``fmax`` Hz.
 
     ``scipy.signal.welch`` with a Hann window, 50 % overlap, each segment's mean removed

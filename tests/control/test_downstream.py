@@ -21,6 +21,8 @@ from predictive_pointing.errors import ConfigError
 from predictive_pointing.forecast.oracle import OracleForecaster
 from predictive_pointing.forecast.persistence import PersistenceForecaster
 
+from schema_defaults import assert_signature_defaults  # noqa: E402 (tests/helpers)
+
 TS = 0.25e-3  # not the PHELIX Ts: a variant
 MODEL = mirror_tf(230.0, 0.3, TS)  # not the paper's mirror either
 OFF = mirror_tf(230.0 * 0.93, 0.3 * 1.08, TS)  # true mirror 7 % slower, 8 % more damped
@@ -266,3 +268,12 @@ def test_sensed_loop_builds_the_condition():
         ds.sensed_loop(loop(), info, "s1", 500, "sideways")
     with pytest.raises(ConfigError, match="servo_gains"):
         ds.sensed_loop(loop(), info, "s1", 500, "downstream", servo_gains="fast")
+
+
+def test_keyword_defaults_are_the_schemas():
+    assert_signature_defaults(ds.noise_floor_std, {"band": "control.noise.floor_band"})
+    keys = {"level": "control.noise.level", "floor": "control.noise.floor", "seed": "control.noise.seed",
+            "f_pct": "control.mirror_error.f_pct", "zeta_pct": "control.mirror_error.zeta_pct",
+            "tol": "control.relaxation.tol", "max_iter": "control.relaxation.max_iter",
+            "servo_gains": "control.servo_gains"}
+    assert_signature_defaults(ds.sensed_loop, keys)

@@ -15,6 +15,8 @@ from predictive_pointing.control.pid import PIDGains
 from predictive_pointing.control.timing import TimingModel
 from predictive_pointing.errors import CheckpointError, ConfigError
 
+from schema_defaults import assert_signature_defaults  # noqa: E402 (tests/helpers)
+
 TS = 0.244e-3
 G = mirror_tf(200.0, 0.35, TS)
 L = TimingModel(TS).latency_samples  # 4
@@ -113,3 +115,10 @@ def test_ridge_solve_matches_augmented_lstsq():
     lag = _regressors(np.arange(10.0), 2, 3)
     np.testing.assert_array_equal(lag[5], [3.0, 2.0, 1.0])
     np.testing.assert_array_equal(lag[0], [0.0, 0.0, 0.0])
+
+
+def test_keyword_defaults_are_the_schemas():
+    """One home per default: the fit's taps and ridge, the sensitivity's mismatches, are control.feedforward's."""
+    ff = {"taps": "control.feedforward.taps", "ridge": "control.feedforward.ridge"}
+    assert_signature_defaults(fit_feedforward, ff, not_config={"skip"})
+    assert_signature_defaults(feedforward_sensitivity, {**ff, "mismatch_pct": "control.feedforward.mismatch_pct"})

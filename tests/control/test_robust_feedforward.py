@@ -10,6 +10,8 @@ from predictive_pointing.control.robust_feedforward import (
 )
 from predictive_pointing.errors import ConfigError
 
+from schema_defaults import assert_signature_defaults  # noqa: E402 (tests/helpers)
+
 TS = 0.2e-3  # not the default twin's Ts
 L = 5
 
@@ -119,3 +121,9 @@ def test_sensitivity_table_runs_mirror_aware_commands_per_true_mirror():
     measured = table[table.variant == "measured"]
     fixed = table[table.variant == "fixed"]
     assert measured.loss_pct_x.abs().max() < 1.0 and fixed.loss_pct_x.max() > 1.0
+
+
+def test_keyword_defaults_are_the_schemas():
+    ff = {"taps": "control.feedforward.taps", "ridge": "control.feedforward.ridge"}
+    assert_signature_defaults(fit_robust_feedforward, ff, not_config={"skip"})
+    assert_signature_defaults(draw_mirrors, {"seed": "control_learning.robust.seed"})

@@ -6,12 +6,17 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
+from predictive_pointing.config import schema_default
 from predictive_pointing.control.closed_loop import servo_loop
 from predictive_pointing.control.mirror import mirror_tf
 from predictive_pointing.control.pid import PIDGains
 from predictive_pointing.control.timing import TimingModel
-from predictive_pointing.control.tuning import PIDResult, evaluate_pid, residual_rms, tune_pid
+from predictive_pointing.control.tuning import (
+    KDN_FROM_ZERO, PIDResult, evaluate_pid, residual_rms, schema_gains, tune_pid,
+)
 from predictive_pointing.errors import ConfigError
+
+from schema_defaults import assert_signature_defaults  # noqa: E402 (tests/helpers)
 
 TS = 0.244e-3
 G = mirror_tf(200.0, 0.35, TS)
@@ -112,3 +117,20 @@ def test_fixed_gains_unstable_downstream_are_reported_or_refused(signal):
     json.dumps(d, allow_nan=False)
     with pytest.raises(ConfigError, match="unstable closed loop with the 2.459-sample delay inside the loop"):
         pid_by_sensing(signal, TS, G, TM, hot, 200, tune=False, sensing="downstream")
+
+
+def test_keyword_defaults_are_the_schemas():
+    pid = {k: f"control.pid.{k}" for k in ("starts", "maxiter", "max_pole_radius", "min_stability_margin")}
+    assert_signature_defaults(tune_pid, {**pid, "sensing": "control.sensing"}, not_config={"x0", "valid_from"})
+    assert_signature_defaults(evaluate_pid, {"sensing": "control.sensing"},
+                              not_config={"valid_from", "tuned", "optimiser", "check"})
+    assert_signature_defaults(residual_rms, {"sensing": "control.sensing"}, not_config={"valid_from"})
+    assert PIDResult.__dataclass_fields__["sensing"].default == schema_default("control.sensing")
+
+
+def test_tuner_starts_from_the_schema_gains_without_x0(signal):
+    """x0=None: the first Nelder-Mead run starts at control.pid.kp/ki (kd = 0: KDN_FROM_ZERO)."""
+    assert schema_gains() == PIDGains(*(schema_default(f"control.pid.{k}") for k in ("kp", "ki", "kd")))
+    res = tune_pid(signal[:, :3000], TS, G, TM, valid_from=200, starts=1, maxiter=5)
+    kp, ki, kd = (schema_default(f"control.pid.{k}") for k in ("kp", "ki", "kd"))
+    assert kd == 0.0 and res.optimiser["runs"][0]["start"] == pytest.approx([kp, ki, KDN_FROM_ZERO])

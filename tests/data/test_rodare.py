@@ -17,6 +17,8 @@ import pytest
 from predictive_pointing.data import rodare
 from predictive_pointing.errors import ChecksumError, FetchError
 
+from schema_defaults import assert_signature_defaults  # noqa: E402 (tests/helpers)
+
 RECORD = 4034
 FAST = dict(timeout=5, retries=3, backoff_s=0.01, progress=False)
 
@@ -331,3 +333,9 @@ def test_large_file_with_progress_bar(site, tmp_path):
     site.record({"big.bin": big})
     (path,) = rodare.fetch_record(site.url, RECORD, tmp_path, timeout=5, retries=1, progress=True)
     assert path.read_bytes() == big
+
+
+def test_keyword_defaults_are_the_schemas():
+    assert_signature_defaults(rodare.fetch_record, {"timeout": "data.rodare.timeout_s", "retries": "data.rodare.retries"},
+                              not_config={"backoff_s", "progress"})
+    assert_signature_defaults(rodare.record_files, {"timeout": "data.rodare.timeout_s"}, not_config={"session"})

@@ -6,6 +6,8 @@ import pytest
 from predictive_pointing.errors import CheckpointError, ConfigError
 from predictive_pointing.forecast.linear import LinearForecaster
 
+from schema_defaults import assert_signature_defaults  # noqa: E402 (tests/helpers)
+
 
 def test_recovers_ar_coefficients():
     rng = np.random.default_rng(0)
@@ -60,3 +62,9 @@ def test_errors(tmp_path):
         LinearForecaster.load(tmp_path / "bad.npz")
     with pytest.raises(RuntimeError):
         LinearForecaster(horizon=5).predict(np.zeros((2, 10)))
+
+
+def test_keyword_defaults_are_the_schemas():
+    keys = {"orders": "linear.orders", "ridge": "linear.ridge", "window": "model.window",
+            "val_fraction": "model.val_fraction"}
+    assert_signature_defaults(LinearForecaster, keys)

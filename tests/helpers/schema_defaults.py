@@ -1,6 +1,8 @@
-"""Check that a dataclass takes its field defaults from the config schema (one home per default)."""
+"""Check that a dataclass takes its field defaults, or a function its keyword defaults, from the
+config schema (one home per default)."""
 
 import dataclasses
+import inspect
 
 from predictive_pointing.config import schema_default
 
@@ -31,3 +33,20 @@ def assert_schema_defaults(cls, keys: dict, not_config=()):
         f"{cls.__name__}: fields with defaults {sorted(defaults)} vs mapped {sorted(set(keys) | set(not_config))}")
     differ = {f: (defaults[f], schema_default(k)) for f, k in keys.items() if _plain(defaults[f]) != schema_default(k)}
     assert not differ, f"{cls.__name__}: defaults differ from the schema's (field: (dataclass, schema)): {differ}"
+
+
+def keyword_defaults(func) -> dict:
+    """``{parameter: default}`` of every parameter of ``func`` (a function, or a class: its ``__init__``) with a default."""
+    return {name: p.default for name, p in inspect.signature(func).parameters.items()
+            if p.default is not inspect.Parameter.empty}
+
+
+def assert_signature_defaults(func, keys: dict, not_config=()):
+    """Every defaulted parameter of ``func`` is either in ``keys`` (parameter -> dotted schema key) and
+    defaults to that key's schema default, or named in ``not_config`` (no config key)."""
+    name = getattr(func, "__qualname__", repr(func))
+    defaults = keyword_defaults(func)
+    assert set(defaults) == set(keys) | set(not_config), (
+        f"{name}: parameters with defaults {sorted(defaults)} vs mapped {sorted(set(keys) | set(not_config))}")
+    differ = {a: (defaults[a], schema_default(k)) for a, k in keys.items() if _plain(defaults[a]) != schema_default(k)}
+    assert not differ, f"{name}: defaults differ from the schema's (parameter: (signature, schema)): {differ}"

@@ -16,7 +16,7 @@ from predictive_pointing.model.mirror_loss import CausalResponse, impulse_respon
 from predictive_pointing.model.patch_mlp import MinMaxScaler, PatchMLP, PatchMLPConfig
 from predictive_pointing.model.train import fast_outputs
 
-from schema_defaults import assert_schema_defaults  # noqa: E402 (tests/helpers)
+from schema_defaults import assert_schema_defaults, assert_signature_defaults  # noqa: E402 (tests/helpers)
 
 torch.set_num_threads(1)
 TS = 0.244e-3
@@ -152,3 +152,13 @@ def test_robust_variant_trains_on_every_drawn_mirror():
 def test_train_config_defaults_are_the_schemas():
     keys = {f: f"control_learning.{f}" for f in ControlTrainConfig.__dataclass_fields__}
     assert_schema_defaults(ControlTrainConfig, keys)
+
+
+def test_keyword_defaults_are_the_schemas():
+    run = {"progress", "provenance", "name"}
+    assert_signature_defaults(train_through, {"threads": "model.threads"}, not_config={"progress", "provenance"})
+    assert_signature_defaults(train_control_forecaster, {"threads": "model.threads",
+                              "response_tol": "control_learning.response_tol"}, not_config=run)
+    # taps: 64 (control.feedforward.taps' value) while the stage passes control_learning.warm_taps
+    assert_signature_defaults(train_feedforward_neural, {"threads": "model.threads", "ridge": "control.feedforward.ridge",
+                              "response_tol": "control_learning.response_tol"}, not_config=run | {"taps"})

@@ -12,6 +12,8 @@ from predictive_pointing.model.train import (
     train_patchmlp, window_split,
 )
 
+from schema_defaults import assert_signature_defaults  # noqa: E402 (tests/helpers)
+
 torch.set_num_threads(1)
 TINY = dict(window=200, patch=20, d_model=16, hidden=(32, 16), batch_size=64, chunk=128, epochs=3, init="random")
 
@@ -188,3 +190,9 @@ def test_init_from_a_trained_model_continues_from_its_weights():
     series = torch.from_numpy(first.scaler.transform(other).astype(np.float32))
     assert h["init"] == "given" and h["lr"] == 3e-5 and h["linear_warm_start"] is None
     assert h["init_val_loss"] == pytest.approx(evaluate_fast(first.model, series, ws.split, ws.n_val), rel=1e-6)
+
+
+def test_keyword_defaults_are_the_schemas():
+    # device: "cpu" here, model.device (auto) in the config: the stage always passes it
+    assert_signature_defaults(train_patchmlp, {"threads": "model.threads"},
+                              not_config={"device", "progress", "provenance", "init"})

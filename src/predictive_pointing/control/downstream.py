@@ -48,6 +48,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ..config import schema_default
 from ..errors import ConfigError, DataError
 from .closed_loop import _filter, tf_coefficients
 from .controllers import Controller, Feedforward, PredictivePID, Result, TraditionalPID, run_order
@@ -323,7 +324,7 @@ class SensedResult(Result):
 
 
 # ---- sensor noise ---------------------------------------------------------------------
-def noise_floor_std(xy: np.ndarray, ts: float, band: float = 0.8) -> np.ndarray:
+def noise_floor_std(xy: np.ndarray, ts: float, band: float = schema_default("control.noise.floor_band")) -> np.ndarray:
     """White-noise std per axis from the flat top of the spectrum: median Welch PSD above ``band`` x Nyquist.
 
     One-sided density ``P = 2 sigma^2 / fs`` for white noise, so ``sigma = sqrt(P fs / 2)``.
@@ -664,9 +665,15 @@ def configure_loop(loop, cfg: dict, info: Mapping, segment_id: str, n: int):
                        servo_gains=ctl["servo_gains"])
 
 
-def sensed_loop(loop, info: Mapping, segment_id: str, n: int, sensing: str, level: float = 0.0,
-                floor: bool = False, seed: int = 0, f_pct: float = 0.0, zeta_pct: float = 0.0,
-                tol: float = 1e-5, max_iter: int = 30, servo_gains: str = "sensing"):
+def sensed_loop(loop, info: Mapping, segment_id: str, n: int, sensing: str,
+                level: float = schema_default("control.noise.level"),
+                floor: bool = schema_default("control.noise.floor"),
+                seed: int = schema_default("control.noise.seed"),
+                f_pct: float = schema_default("control.mirror_error.f_pct"),
+                zeta_pct: float = schema_default("control.mirror_error.zeta_pct"),
+                tol: float = schema_default("control.relaxation.tol"),
+                max_iter: int = schema_default("control.relaxation.max_iter"),
+                servo_gains: str = schema_default("control.servo_gains")):
     """A copy of ``loop`` for one realism condition (see :func:`configure_loop`)."""
     from .mirror import mirror_tf
     from .pid import PIDGains

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..config import schema_default
 from ..errors import CheckpointError, ConfigError
 from ..io import write_npz
 from .closed_loop import _filter, tf_coefficients
@@ -145,8 +146,8 @@ def fit_feedforward(
     train_xy: np.ndarray,
     mirror_tf,
     L: int,
-    taps: int = 64,
-    ridge: float = 1e-6,
+    taps: int = schema_default("control.feedforward.taps"),
+    ridge: float = schema_default("control.feedforward.ridge"),
     skip: int | None = None,
 ) -> FeedforwardFIR:
     """Fit the FIR per axis by ridge least squares of ``d - Phi h`` on ``train_xy (2, n)``.
@@ -185,9 +186,9 @@ def feedforward_sensitivity(
     zeta: float,
     ts: float,
     L: int,
-    taps: int = 64,
-    ridge: float = 1e-6,
-    mismatch_pct=(-10, -5, 5, 10),
+    taps: int = schema_default("control.feedforward.taps"),
+    ridge: float = schema_default("control.feedforward.ridge"),
+    mismatch_pct=tuple(schema_default("control.feedforward.mismatch_pct")),
 ):
     """Sensitivity of the feedforward to an error in the mirror model.
 

@@ -23,11 +23,13 @@ from typing import Mapping
 
 import numpy as np
 
+from ..config import schema_default
 from ..errors import ConfigError
 from .feedforward import FeedforwardFIR, _regressors, mirror_filter
 
 
-def draw_mirrors(f_hz: float, zeta: float, spread_pct: float, n_draws: int, seed: int = 0) -> list[tuple[float, float]]:
+def draw_mirrors(f_hz: float, zeta: float, spread_pct: float, n_draws: int,
+                 seed: int = schema_default("control_learning.robust.seed")) -> list[tuple[float, float]]:
     """``n_draws`` pairs ``(f, zeta)``, each uniform in ``(1 +- spread_pct / 100)`` times the nominal, independent."""
     if not 0 <= spread_pct < 100:
         raise ConfigError(f"control_learning.robust.spread_pct: expected in [0, 100), got {spread_pct}")
@@ -73,7 +75,9 @@ def _ridge_solve_stacked(phis, y: np.ndarray, ridge: float) -> np.ndarray:
     return p_ + q * (n * (ybar - mu @ p_) / (1.0 + n * (mu @ q)))
 
 
-def fit_robust_feedforward(train_xy: np.ndarray, mirrors, L: int, taps: int = 64, ridge: float = 1e-6,
+def fit_robust_feedforward(train_xy: np.ndarray, mirrors, L: int,
+                           taps: int = schema_default("control.feedforward.taps"),
+                           ridge: float = schema_default("control.feedforward.ridge"),
                            skip: int | None = None) -> FeedforwardFIR:
     """Fit the FIR per axis on the regressors of every mirror in ``mirrors`` (TFs at the data's ts), stacked.
 

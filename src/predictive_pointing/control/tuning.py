@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..config import schema_default
 from ..errors import ConfigError
 from .closed_loop import ServoLoop, tf_coefficients
 from .downstream import SENSING, LoopDivergence, ResidualLoop, delay_fir, loop_margins
@@ -43,6 +44,11 @@ MARGIN_PENALTY = 5.0
 LOG_GAIN_BOUNDS = (-30.0, 10.0)
 #: Nelder-Mead tolerances on the log gains and on the objective (RMS ratio)
 XATOL, FATOL = 1e-3, 1e-6
+
+
+def schema_gains() -> PIDGains:
+    """The fixed gains of the schema (``control.pid.kp/ki/kd`` defaults): the tuner's start when no ``x0`` is given."""
+    return PIDGains(*(schema_default(f"control.pid.{k}") for k in ("kp", "ki", "kd")))
 
 
 def _check_sensing(sensing: str) -> None:
@@ -106,7 +112,7 @@ class _Plant:
 
 
 def residual_rms(train_xy, ts, mirror_tf, timing, gains: PIDGains, valid_from: int = 0,
-                 sensing: str = "upstream") -> np.ndarray:
+                 sensing: str = schema_default("control.sensing")) -> np.ndarray:
     """Per-axis RMS (about the mean) of the traditional PID's residual from ``valid_from`` on (inf if unstable)."""
     plant = _Plant(train_xy, ts, mirror_tf, timing, sensing)
     loop = plant.loop(gains)
@@ -130,7 +136,7 @@ class PIDResult:
     tuned: bool
     raw_rms: list = field(default_factory=list)
     optimiser: dict = field(default_factory=dict)
-    sensing: str = "upstream"
+    sensing: str = schema_default("control.sensing")
 
     @property
     def stable(self) -> bool:
@@ -161,12 +167,12 @@ class PIDResult:
             tuned=bool(d.get("tuned", False)),
             raw_rms=list(d.get("raw_rms", [])),
             optimiser=dict(d.get("optimiser", {})),
-            sensing=str(d.get("sensing", "upstream")),
+            sensing=str(d.get("sensing", "upstream")),  # files from before downstream sensing (not a config default)
         )
 
 
 def evaluate_pid(train_xy, ts, mirror_tf, timing, gains: PIDGains, valid_from: int = 0, tuned=False, optimiser=None,
-                 sensing: str = "upstream", check: bool = True) -> PIDResult:
+                 sensing: str = schema_default("control.sensing"), check: bool = True) -> PIDResult:
     """A :class:`PIDResult` for given gains (margins, training RMS); used for fixed gains too.
 
     ``check``: raise :class:`~predictive_pointing.control.downstream.LoopDivergence` (a
@@ -202,11 +208,11 @@ def tune_pid(
     timing,
     x0: PIDGains | None = None,
     valid_from: int = 0,
-    starts: int = 3,
-    maxiter: int = 200,
-    max_pole_radius: float = 0.9999,
-    min_stability_margin: float = 0.5,
-    sensing: str = "upstream",
+    starts: int = schema_default("control.pid.starts"),
+    maxiter: int = schema_default("control.pid.maxiter"),
+    max_pole_radius: float = schema_default("control.pid.max_pole_radius"),
+    min_stability_margin: float = schema_default("control.pid.min_stability_margin"),
+    sensing: str = schema_default("control.sensing"),
 ) -> PIDResult:
     """Gains minimising the traditional PID's residual RMS (both axes) on ``train_xy (2, n)``.
 
@@ -216,14 +222,14 @@ def tune_pid(
     Ms = 2, guarantees a gain margin >= 2 (6 dB) and a phase margin >= 29 deg) with
     ``L = C G`` upstream and ``C D G`` downstream. ``0`` means stability only (the RMS
     optimum then sits at GM ~ 3 dB, PM ~ 19 deg on PHELIX-like signals, a loop no one would
-    run). The start grid ranks starts; Nelder-Mead runs from ``x0`` and the
-    ``starts - 1`` best grid points; the best wins.
+    run). The start grid ranks starts; Nelder-Mead runs from ``x0`` (default: the schema's
+    fixed gains, :func:`schema_gains`) and the ``starts - 1`` best grid points; the best wins.
     """
     from scipy.optimize import minimize
 
     plant = _Plant(train_xy, ts, mirror_tf, timing, sensing)
     xy = plant.xy
-    x0 = x0 or PIDGains(0.5, 0.05, 0.0)
+    x0 = x0 or schema_gains()
     target = xy[:, valid_from:]
     raw = float(np.sqrt(np.mean(_rms_axes(target) ** 2)))
     scale = raw if raw > 0 else 1.0

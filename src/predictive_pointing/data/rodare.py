@@ -27,6 +27,7 @@ from urllib.parse import urljoin
 
 import requests
 
+from ..config import schema_default
 from ..errors import ChecksumError, FetchError
 from ..io import atomic_path, write_json
 
@@ -58,7 +59,8 @@ class _Transient(FetchError):
 # ---------------------------------------------------------------- listing
 
 
-def record_files(base_url: str, record, *, timeout: float = 60, session=None) -> list[RemoteFile]:
+def record_files(base_url: str, record, *, timeout: float = schema_default("data.rodare.timeout_s"),
+                 session=None) -> list[RemoteFile]:
     """The files of record ``record`` on the Invenio site ``base_url`` (one GET, no retry)."""
     if not re.fullmatch(r"[A-Za-z0-9_-]+", str(record)):
         raise FetchError(f"record id {record!r} is not a plain identifier")
@@ -132,8 +134,8 @@ def fetch_record(
     record,
     dest,
     *,
-    timeout: float = 60,
-    retries: int = 4,
+    timeout: float = schema_default("data.rodare.timeout_s"),
+    retries: int = schema_default("data.rodare.retries"),
     backoff_s: float = 1.0,
     progress: bool = True,
 ) -> list[Path]:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import schema_default
 from ..errors import CheckpointError, ConfigError, DataError
 from ..io import write_npz
 from ..model.patch_mlp import MinMaxScaler
@@ -35,10 +36,10 @@ class LinearForecaster(Forecaster):
     def __init__(
         self,
         horizon: int,
-        orders=(8, 16, 32, 64, 128, 256),
-        ridge: float = 1e-6,
-        window: int = 2000,
-        val_fraction: float = 0.2,
+        orders=tuple(schema_default("linear.orders")),
+        ridge: float = schema_default("linear.ridge"),
+        window: int = schema_default("model.window"),
+        val_fraction: float = schema_default("model.val_fraction"),
     ):
         super().__init__(horizon)
         if self.horizon < 1:

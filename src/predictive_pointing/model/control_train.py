@@ -140,7 +140,7 @@ def train_through(
     tcfg: ControlTrainConfig,
     *,
     name: str,
-    threads: int = 2,
+    threads: int = schema_default("model.threads"),
     progress: bool = False,
     provenance: dict | None = None,
 ) -> ControlTrainResult:
@@ -275,11 +275,11 @@ def train_feedforward_neural(
     L: int,
     tcfg: ControlTrainConfig,
     *,
-    taps: int = 64,
-    ridge: float = 1e-6,
-    response_tol: float = 1e-6,
+    taps: int = 64,  # the warm start FIR's taps (stage train-control passes control_learning.warm_taps)
+    ridge: float = schema_default("control.feedforward.ridge"),
+    response_tol: float = schema_default("control_learning.response_tol"),
     name: str = "feedforward_neural",
-    threads: int = 2,
+    threads: int = schema_default("model.threads"),
     progress: bool = False,
     provenance: dict | None = None,
 ):
@@ -322,9 +322,9 @@ def train_control_forecaster(
     lead: int,
     tcfg: ControlTrainConfig,
     *,
-    response_tol: float = 1e-6,
+    response_tol: float = schema_default("control_learning.response_tol"),
     name: str = "patchmlp_control",
-    threads: int = 2,
+    threads: int = schema_default("model.threads"),
     progress: bool = False,
     provenance: dict | None = None,
 ) -> ControlTrainResult:

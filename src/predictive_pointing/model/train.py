@@ -44,6 +44,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from ..config import schema_default
 from ..errors import ConfigError, DataError
 from . import fir
 from .patch_mlp import MinMaxScaler, PatchMLP, PatchMLPConfig, init_linear_forecast
@@ -203,7 +204,7 @@ def train_patchmlp(
     ts: float,
     cfg: PatchMLPConfig,
     *,
-    threads: int = 2,
+    threads: int = schema_default("model.threads"),
     device: str = "cpu",
     progress: bool = True,
     provenance: dict | None = None,
