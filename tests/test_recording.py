@@ -106,3 +106,11 @@ def test_record_segment_logs_controller_state_and_switches(tmp_path):
     got = _rows(path)
     assert got["/x/extra/supervised_active"] == 200 and got["/events"] == 2 == rows["/events"]
     _verify(path)
+
+
+def test_keyword_defaults_are_the_schemas():
+    from schema_defaults import assert_signature_defaults  # tests/helpers
+
+    assert_signature_defaults(recording.record_segment, {"decimate": "record.decimate"},
+                              not_config={"synthetic", "truth", "role", "title", "dataset", "run_id", "extras",
+                                          "events"})

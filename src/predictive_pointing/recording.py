@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .config import schema_default
 from .figures.style import COLORS, LABELS
 from .io import atomic_path
 
@@ -111,7 +112,8 @@ def effective_decimation(n: int, n_series: int, decimate: int, max_bytes: float 
 
 
 def record_segment(path: str | os.PathLike, segment_id: str, ts: float, raw, residuals: dict,
-                   mirrors: dict, forecasts: dict, decimate: int = 4, synthetic: bool = True,
+                   mirrors: dict, forecasts: dict, decimate: int = schema_default("record.decimate"),
+                   synthetic: bool = True,
                    truth=None, role: str = "", title: str = "", dataset: str = "",
                    run_id: str | None = None, extras: dict | None = None, events=None) -> dict:
     """Write one segment's recording to ``path``; return ``{entity: rows}`` logged.

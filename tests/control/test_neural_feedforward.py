@@ -122,3 +122,12 @@ def test_registry_builds_every_control_learning_controller(tmp_path, loop):
     other = Loop(ts=TS, timing=TimingModel(TS, model_latency_ms=0.6), mirror=loop.mirror, gains=loop.gains)
     with pytest.raises(ConfigError):
         build_controllers({**cfg, "controllers": ["feedforward_neural"]}, Artefacts(control_dir=tmp_path, models_dir=models), other)
+
+
+def test_keyword_defaults_are_the_schemas():
+    from schema_defaults import assert_signature_defaults  # tests/helpers
+
+    method = {"method": "control_learning.inference"}
+    assert_signature_defaults(NeuralFeedforwardModel, method)
+    assert_signature_defaults(NeuralFeedforwardModel.load, method)
+    assert_signature_defaults(NeuralFeedforward, {}, not_config={"name"})

@@ -6,11 +6,11 @@ import pytest
 from predictive_pointing.control.feedforward import _regressors, fit_feedforward, mirror_filter
 from predictive_pointing.control.mirror import mirror_tf
 from predictive_pointing.control.robust_feedforward import (
-    draw_mirrors, fit_robust_feedforward, half_loss_check, sensitivity_cases, sensitivity_table,
+    HALF_LOSS_ERROR_PCT, draw_mirrors, fit_robust_feedforward, half_loss_check, sensitivity_cases, sensitivity_table,
 )
 from predictive_pointing.errors import ConfigError
 
-from schema_defaults import assert_signature_defaults  # noqa: E402 (tests/helpers)
+from schema_defaults import assert_signature_defaults, keyword_defaults  # noqa: E402 (tests/helpers)
 
 TS = 0.2e-3  # not the default twin's Ts
 L = 5
@@ -127,3 +127,6 @@ def test_keyword_defaults_are_the_schemas():
     ff = {"taps": "control.feedforward.taps", "ridge": "control.feedforward.ridge"}
     assert_signature_defaults(fit_robust_feedforward, ff, not_config={"skip"})
     assert_signature_defaults(draw_mirrors, {"seed": "control_learning.robust.seed"})
+    # no config key: a fixed acceptance criterion, one named constant (also what stage train-control passes)
+    assert_signature_defaults(half_loss_check, {}, not_config={"f_error_pct"})
+    assert keyword_defaults(half_loss_check)["f_error_pct"] == HALF_LOSS_ERROR_PCT == 10.0

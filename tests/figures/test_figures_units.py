@@ -474,3 +474,19 @@ def test_loss_curve_draws_the_history(tmp_path, saved_figures):
     (ax,) = saved_figures["nobest"].axes
     assert list(xy(line(ax, "training"))[0]) == [10, 20, 30, 40] and not vlines_at(ax)
     assert legend_labels(ax.get_legend()) == ["training", "validation"]
+
+
+def test_keyword_defaults_are_the_schemas():
+    from schema_defaults import assert_signature_defaults  # tests/helpers
+
+    from predictive_pointing.figures import failures, prediction_error, spectra_figs
+
+    fmax = {"fmax": "diagnostics.fmax_hz"}
+    assert_signature_defaults(spectra_figs.compute_psds, {**fmax, "nperseg": "diagnostics.nperseg"})
+    assert_signature_defaults(spectra_figs.plot_psd, fmax, not_config={"log", "units", "title", "synthetic"})
+    assert_signature_defaults(spectra_figs.plot_cumulative_rms, fmax, not_config={"units", "synthetic"})
+    assert_signature_defaults(failures.plot_failure_spectra, fmax,
+                              not_config={"peaks_hz", "ylabel", "log", "synthetic"})
+    assert_signature_defaults(prediction_error.plot_prediction_error,
+                              {"delay_ms": "control.delay_ms", "name": "metrics.paper_controller"},
+                              not_config={"valid_from", "window_s", "units", "synthetic"})

@@ -57,3 +57,10 @@ def test_validation_table_matches_training_loss(tmp_path):
     assert row.loc["linear", "mse_scaled"] < row.loc["persistence", "mse_scaled"]
     # outside the test segments (no plan entry) the retrained predictor is the original model
     assert row.loc["patchmlp_retrained", "mse_scaled"] == row.loc["patchmlp", "mse_scaled"]
+
+
+def test_keyword_defaults_are_the_schemas():
+    from schema_defaults import assert_signature_defaults  # tests/helpers
+
+    # method: the forecast stage's --method option (no config key); segment_id: per call
+    assert_signature_defaults(load_forecaster, {"device": "model.device"}, not_config={"method", "segment_id"})

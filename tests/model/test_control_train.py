@@ -159,6 +159,7 @@ def test_keyword_defaults_are_the_schemas():
     assert_signature_defaults(train_through, {"threads": "model.threads"}, not_config={"progress", "provenance"})
     assert_signature_defaults(train_control_forecaster, {"threads": "model.threads",
                               "response_tol": "control_learning.response_tol"}, not_config=run)
-    # taps: 64 (control.feedforward.taps' value) while the stage passes control_learning.warm_taps
+    # taps: what stage train-control passes (control_learning.warm_taps)
     assert_signature_defaults(train_feedforward_neural, {"threads": "model.threads", "ridge": "control.feedforward.ridge",
-                              "response_tol": "control_learning.response_tol"}, not_config=run | {"taps"})
+                              "response_tol": "control_learning.response_tol", "taps": "control_learning.warm_taps"},
+                              not_config=run)

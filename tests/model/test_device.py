@@ -98,3 +98,9 @@ def test_forecast_stage_passes_model_device(monkeypatch, tmp_path):
     cfg = {**CFG, "predictors": ["persistence"], "model": {**CFG["model"], "device": "cpu"}}
     forecast_stage.main(cfg, index, tmp_path / "models", segment="seg001", out=tmp_path / "f.npz", threads=1)
     assert seen and all(d == "cpu" for _, d in seen)
+
+
+def test_keyword_defaults_are_the_schemas():
+    from schema_defaults import assert_signature_defaults  # tests/helpers
+
+    assert_signature_defaults(resolve_device, {"device": "model.device"})

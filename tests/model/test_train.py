@@ -193,6 +193,5 @@ def test_init_from_a_trained_model_continues_from_its_weights():
 
 
 def test_keyword_defaults_are_the_schemas():
-    # device: "cpu" here, model.device (auto) in the config: the stage always passes it
-    assert_signature_defaults(train_patchmlp, {"threads": "model.threads"},
-                              not_config={"device", "progress", "provenance", "init"})
+    assert_signature_defaults(train_patchmlp, {"threads": "model.threads", "device": "model.device"},
+                              not_config={"progress", "provenance", "init"})

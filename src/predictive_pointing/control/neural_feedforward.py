@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import schema_default
 from ..errors import CheckpointError, ConfigError
 from .controllers import Controller, Feedforward, Loop, PredictivePID, Result
 from .registry import register
@@ -36,7 +37,8 @@ METHODS = ("fast", "plain")
 class NeuralFeedforwardModel:
     """A trained neural feedforward: Patch-MLP, scaler, dead time ``L`` and its linear warm start."""
 
-    def __init__(self, model, scaler, L: int, warm_h: np.ndarray, ts: float, method: str = "fast"):
+    def __init__(self, model, scaler, L: int, warm_h: np.ndarray, ts: float,
+                 method: str = schema_default("control_learning.inference")):
         if method not in METHODS:
             raise ConfigError(f"neural feedforward: method must be one of {', '.join(METHODS)}, got {method!r}")
         if int(model.cfg.horizon) != int(L):
@@ -45,7 +47,8 @@ class NeuralFeedforwardModel:
         self.warm_h = np.asarray(warm_h, dtype=float)
 
     @classmethod
-    def load(cls, path: str | os.PathLike, method: str = "fast") -> "NeuralFeedforwardModel":
+    def load(cls, path: str | os.PathLike,
+             method: str = schema_default("control_learning.inference")) -> "NeuralFeedforwardModel":
         from ..model.checkpoint import load_checkpoint
 
         model, scaler, meta = load_checkpoint(path)

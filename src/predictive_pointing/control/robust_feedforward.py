@@ -27,6 +27,11 @@ from ..config import schema_default
 from ..errors import ConfigError
 from .feedforward import FeedforwardFIR, _regressors, mirror_filter
 
+#: the ``f`` error (%) of :func:`half_loss_check`, the issue's criterion: the mirror model off by
+#: 10 % in ``f``, the robust variant should lose at most half of what its nominal counterpart loses
+#: (a fixed acceptance criterion, not a config key)
+HALF_LOSS_ERROR_PCT = 10.0
+
 
 def draw_mirrors(f_hz: float, zeta: float, spread_pct: float, n_draws: int,
                  seed: int = schema_default("control_learning.robust.seed")) -> list[tuple[float, float]]:
@@ -146,7 +151,7 @@ def sensitivity_table(commands: Mapping[str, np.ndarray], test_xy: np.ndarray, f
     return frame
 
 
-def half_loss_check(table, robust_of: Mapping[str, str], f_error_pct: float = 10.0) -> dict:
+def half_loss_check(table, robust_of: Mapping[str, str], f_error_pct: float = HALF_LOSS_ERROR_PCT) -> dict:
     """Per robust variant and sign of the ``f`` error: its RMS loss / its nominal counterpart's loss (done when <= 0.5).
 
     ``robust_of``: robust variant -> non-robust variant. Losses are vs each variant's own

@@ -7,12 +7,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import schema_default
 from . import style
 from ._common import AXES
 
 
 def plot_failure_spectra(f, train, segments: dict, stem: str | os.PathLike,
-                         peaks_hz: tuple[float, ...] = (67.7,), fmax: float = 300.0,
+                         peaks_hz: tuple[float, ...] = (67.7,),
+                         fmax: float = schema_default("diagnostics.fmax_hz"),
                          ylabel: str = "FFT amplitude (px)", log: bool = True,
                          synthetic: bool = False) -> list[Path]:
     """Spectrum of the training segment (black) and of each failure segment, per axis.

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import schema_default
 from . import style
 from ._common import AXES, as_2d, color, unit_label
 
@@ -20,7 +21,8 @@ def delayed(d, ts: float, delay_s: float) -> np.ndarray:
 
 def plot_prediction_error(ts: float, truth, forecast, delayed_sig, stem: str | os.PathLike,
                           valid_from: int = 0, window_s: float = 0.1, units: str = "px",
-                          delay_ms: float = 0.6, name: str = "patchmlp",
+                          delay_ms: float = schema_default("control.delay_ms"),
+                          name: str = schema_default("metrics.paper_controller"),
                           synthetic: bool = False) -> list[Path]:
     """Forecast − truth against delayed − truth: a ``window_s`` excerpt and histograms.
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import schema_default
 from . import style
 from ._common import AXES, color, label
 
@@ -29,7 +30,8 @@ def _finish(fig, axs, ylabel, xlabel, title, synthetic, legend=True, legend_loc=
     style.mark_synthetic(fig, synthetic)
 
 
-def plot_psd(f, psds: dict, stem: str | os.PathLike, log: bool = False, fmax: float = 300.0,
+def plot_psd(f, psds: dict, stem: str | os.PathLike, log: bool = False,
+             fmax: float = schema_default("diagnostics.fmax_hz"),
              units: str = "px", title: str | None = None, synthetic: bool = False) -> list[Path]:
     """Welch PSD of each series (``psds[name]`` is (2, len(f))), 0-``fmax`` Hz, per axis."""
     style.apply_style()
@@ -77,7 +79,8 @@ def plot_allan(taus, adevs: dict, stem: str | os.PathLike, units: str = "px",
     return style.save(fig, stem)
 
 
-def plot_cumulative_rms(f, crms: dict, stem: str | os.PathLike, fmax: float = 300.0,
+def plot_cumulative_rms(f, crms: dict, stem: str | os.PathLike,
+                        fmax: float = schema_default("diagnostics.fmax_hz"),
                         units: str = "px", synthetic: bool = False) -> list[Path]:
     """Cumulative RMS of the residual over frequency (``crms[name]`` is (2, len(f)))."""
     style.apply_style()
@@ -102,7 +105,8 @@ def plot_cumulative_rms(f, crms: dict, stem: str | os.PathLike, fmax: float = 30
     return style.save(fig, stem)
 
 
-def compute_psds(series: dict, ts: float, nperseg: int = 8192, fmax: float = 300.0):
+def compute_psds(series: dict, ts: float, nperseg: int = schema_default("diagnostics.nperseg"),
+                 fmax: float = schema_default("diagnostics.fmax_hz")):
     """Welch PSD of each (2, n) series via :mod:`predictive_pointing.spectra`; NaNs dropped.
 
     Returns ``f`` and ``{name: (2, len(f))}``.

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..config import schema_default
 from ..errors import ConfigError
 from .base import Forecaster
 
@@ -25,7 +26,7 @@ def _horizon(cfg: dict) -> int:
 
 
 def load_forecaster(name: str, cfg: dict, models_dir: str | os.PathLike, method: str = "fast",
-                    device: str = "auto", segment_id: str | None = None) -> Forecaster:
+                    device: str = schema_default("model.device"), segment_id: str | None = None) -> Forecaster:
     """The forecaster ``name``: persistence/oracle from the config, linear/patchmlp from ``models_dir``.
 
     ``device`` (the config's ``model.device``) is where the Patch-MLP runs.

@@ -275,7 +275,7 @@ def train_feedforward_neural(
     L: int,
     tcfg: ControlTrainConfig,
     *,
-    taps: int = 64,  # the warm start FIR's taps (stage train-control passes control_learning.warm_taps)
+    taps: int = schema_default("control_learning.warm_taps"),  # the warm start FIR's taps
     ridge: float = schema_default("control.feedforward.ridge"),
     response_tol: float = schema_default("control_learning.response_tol"),
     name: str = "feedforward_neural",

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import re
 
+from ..config import schema_default
 from ..errors import ConfigError
 
 #: values ``model.device`` may take (the schema's enum; ``cuda:<n>`` is accepted too)
 CHOICES = ("auto", "cpu", "cuda")
 
 
-def resolve_device(device: str = "auto"):
+def resolve_device(device: str = schema_default("model.device")):
     """The :class:`torch.device` that ``model.device`` = ``device`` names (see module doc)."""
     import torch
 

@@ -205,7 +205,7 @@ def train_patchmlp(
     cfg: PatchMLPConfig,
     *,
     threads: int = schema_default("model.threads"),
-    device: str = "cpu",
+    device: str = schema_default("model.device"),
     progress: bool = True,
     provenance: dict | None = None,
     init: tuple[PatchMLP, MinMaxScaler] | None = None,

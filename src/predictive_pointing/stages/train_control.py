@@ -191,7 +191,9 @@ def _sensitivity(cfg, mcfg, seg, loop, fz, models_dir: Path, out) -> list[Path]:
     from ..control.feedforward import fit_feedforward
     from ..control.mirror_id import adaptive_sensitivity_commands
     from ..control.neural_feedforward import NeuralFeedforwardModel
-    from ..control.robust_feedforward import fit_robust_feedforward, half_loss_check, sensitivity_table
+    from ..control.robust_feedforward import (
+        HALF_LOSS_ERROR_PCT, fit_robust_feedforward, half_loss_check, sensitivity_table,
+    )
     from ..io import write_csv, write_json
     from ..model.mirror_loss import impulse_response
 
@@ -219,7 +221,7 @@ def _sensitivity(cfg, mcfg, seg, loop, fz, models_dir: Path, out) -> list[Path]:
     pairs = {r: n for r, n in (("feedforward_robust", "feedforward"),
                                 ("feedforward_neural_robust", "feedforward_neural"),
                                 ("feedforward_identified", "feedforward_adaptive")) if r in commands and n in commands}
-    summary = {"half_loss_check": half_loss_check(table, pairs, 10.0), "valid_from": int(valid_from),
+    summary = {"half_loss_check": half_loss_check(table, pairs, HALF_LOSS_ERROR_PCT), "valid_from": int(valid_from),
                "n_samples": int(xy.shape[1] - valid_from), "variants": list(commands), "convention":
                "each variant trained once with the model mirror; true mirror = model * (1 + error)"}
     out = Path(out) if out else models_dir / "feedforward_sensitivity.csv"
