@@ -28,11 +28,11 @@ def test_arrays_and_events_of_a_segment():
     ev = pd.DataFrame({"sample": [2], "time_s": [0.5], "event": ["switch"], "to": ["traditional"]})
     sim = SegmentSimulation(results={
         "traditional": Result(command=xy, mirror=xy - 1.0),
-        "sup": Result(command=xy, mirror=xy, events=ev, extra={"active": np.array([0, 1, 1, 0.5])}),
+        "sup": Result(command=xy, mirror=xy, events=ev, extra={"active": np.array([[0, 1, 1, 0.5], [1, 1, 0, 0]])}),
     }, valid_from=1, settle=1)
     arrays = segment_arrays(xy, sim, 0.25)
     np.testing.assert_array_equal(arrays["residual_traditional"], np.ones((2, 4), np.float32))
-    np.testing.assert_array_equal(arrays["extra_sup_active"], [0, 1, 1, 0.5])
+    np.testing.assert_array_equal(arrays["extra_sup_active"], [[0, 1, 1, 0.5], [1, 1, 0, 0]])
     assert list(arrays["controllers"]) == ["traditional", "sup"] and int(arrays["valid_from"]) == 1
     table = segment_events(sim, "s7")
     assert table.to_dict("records") == [{"segment_id": "s7", "controller": "sup", "sample": 2, "time_s": 0.5,

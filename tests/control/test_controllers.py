@@ -126,3 +126,11 @@ def test_loop_defaults_are_the_schemas():
     assert_schema_defaults(Loop, {"sensing": "control.sensing", "relax_tol": "control.relaxation.tol",
                                   "relax_max_iter": "control.relaxation.max_iter"},
                            not_config={"mirror_model", "noise", "residual_gains"})
+
+
+def test_result_refuses_an_extra_that_is_not_per_axis():
+    """Extras are saved and plotted per axis: a (n,) array is refused where it is made, naming it."""
+    u = np.zeros((2, 5))
+    Result(command=u, mirror=u, extra={"ok": np.ones((2, 5))})
+    with pytest.raises(ValueError, match=r"extra\['f_hz'\].*\(2, 5\).*\(5,\)"):
+        Result(command=u, mirror=u, extra={"f_hz": np.ones(5)})

@@ -86,6 +86,9 @@ def test_exact_model_changes_nothing_but_the_noise(adaptive):
     np.testing.assert_array_equal(b.command[:, :n_id], a.command[:, :n_id])
     assert np.max(np.abs(b.command - a.command)) < 1e-6 * np.abs(a.command).max()
     assert b.events.iloc[0]["sample"] == n_id and "f 200.00 Hz" in b.events.iloc[0]["to"]
+    # extras are per axis, like every controller's (the recordings plot them per axis)
+    assert {k: v.shape for k, v in b.extra.items()} == {"filter_change": xy.shape, "identified_f_hz": xy.shape}
+    np.testing.assert_allclose(b.extra["identified_f_hz"], 200.0, rtol=1e-6)
 
 
 def test_mirror_off_by_ten_percent_loses_less_than_half(adaptive):

@@ -78,7 +78,13 @@ class Result:
     mirror: np.ndarray  # (2, n) mirror position m = G u
     reference: np.ndarray | None = None  # PID reference where there is one
     events: object | None = None  # pandas.DataFrame of switches / updates, or None
-    extra: dict = field(default_factory=dict)  # named arrays worth saving or plotting
+    extra: dict = field(default_factory=dict)  # named (2, n) arrays worth saving or plotting, per axis
+
+    def __post_init__(self):
+        shape = np.shape(self.command)
+        for key, arr in self.extra.items():
+            if np.shape(arr) != shape:
+                raise ValueError(f"Result.extra[{key!r}]: expected one row per axis, shape {shape}, got {np.shape(arr)}")
 
     def residual(self, xy: np.ndarray) -> np.ndarray:
         """Residual on the beam, ``d - m``."""

@@ -160,7 +160,7 @@ class IdentifiedFeedforward(Controller):
             "to": f"f {fit.f_hz:.2f} Hz, zeta {fit.zeta:.4f}, gain {fit.gain:.4f} (fit error {fit.rel_rms_error:.2e})",
         }])
         return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events,
-                      extra={**extra, "identified_f_hz": np.full(n, fit.f_hz)})
+                      extra={**extra, "identified_f_hz": np.full(xy.shape, fit.f_hz)})  # (2, n), as every extra
 
 
 def adaptive_sensitivity_commands(cfg: dict, fir, xy: np.ndarray, loop: Loop, f0_hz: float, zeta0: float) -> dict:
