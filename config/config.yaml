@@ -66,7 +66,8 @@ retrain:                   # predictor patchmlp_retrained: the paper's "retrain 
 # further controllers (control/registry.py), beside the traditional PID and one predictive PID per predictor:
 #   feedforward (control-aware FIR), feedforward_adaptive and linear_adaptive (adapted online, section
 #   adaptive), supervised (PID in shadow vs a learned one, section supervisor); control-aware learning:
-#   feedforward_robust, feedforward_neural, feedforward_neural_robust, patchmlp_control (section control_learning)
+#   feedforward_robust, feedforward_neural, feedforward_neural_robust, patchmlp_control (section control_learning);
+#   feedforward_identified (the mirror fitted from its position readback, section identification)
 controllers: [feedforward, feedforward_adaptive, linear_adaptive, supervised]   # see above
 
 linear:                    # least-squares (Wiener) predictor on the same window
