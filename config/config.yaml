@@ -90,6 +90,9 @@ control:
   mirror_error:            # the true mirror vs control.mirror (the model every controller is designed with)
     f_pct: 0.0             # natural frequency off by this many per cent
     zeta_pct: 0.0          # damping ratio off by this many per cent
+  mirror_readback: false   # the mirror reports its position (strain gauge / capacitive sensor): downstream,
+                           # d_hat = y + the measured m for every controller (exact whatever the model);
+                           # feedforward_identified needs it (it fits the mirror to it)
   relaxation:              # downstream loop through d_hat, closed by waveform relaxation (control/downstream.py)
     tol: 1.0e-5            # stop when max |F(d_hat) - d_hat| <= tol x std(d + noise) (fixed-point residual)
     max_iter: 30           # controller runs before the loop is reported as diverging
@@ -121,6 +124,7 @@ realism:                   # robustness table tables/realism.csv (snakemake real
   duration_s: 5.0          # first seconds of each (null: the whole segment); keeps the job near a minute
   controllers: [feedforward]   # beyond the PIDs (null: the top-level list; the adaptive ones and the supervisor
                                #   add ~85 s CPU per segment: each relaxation run reruns their adaptation)
+  readback: [false]        # mirror position readback in the grid (control.mirror_readback); [false, true] adds its columns
 
 metrics:
   fwhm_bins: 200           # histogram bins over [min, max] for FWHM (half-max crossings interpolated)

@@ -106,7 +106,7 @@ def condition_loop(base, info: dict, cond: Condition, segment_id: str, n: int, c
     return sensed_loop(base, info, segment_id, n, sensing=cond.sensing, level=level, floor=floor,
                        seed=cfg["control"]["noise"]["seed"], f_pct=cond.mirror_error_pct,
                        zeta_pct=cond.mirror_error_pct, tol=rel["tol"], max_iter=rel["max_iter"],
-                       servo_gains=cfg["control"]["servo_gains"])
+                       servo_gains=cfg["control"]["servo_gains"], readback=cfg["control"]["mirror_readback"])
 
 
 def simulate_condition(xy: np.ndarray, loop, controllers) -> tuple[dict, dict]:

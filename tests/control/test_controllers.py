@@ -124,7 +124,7 @@ def test_loop_refuses_a_mirror_at_another_sample_time():
 def test_loop_defaults_are_the_schemas():
     """sensing and the relaxation settings default to the schema's; the other defaults are no config keys."""
     assert_schema_defaults(Loop, {"sensing": "control.sensing", "relax_tol": "control.relaxation.tol",
-                                  "relax_max_iter": "control.relaxation.max_iter"},
+                                  "relax_max_iter": "control.relaxation.max_iter", "mirror_readback": "control.mirror_readback"},
                            not_config={"mirror_model", "noise", "residual_gains"})
 
 

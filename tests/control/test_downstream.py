@@ -227,6 +227,31 @@ def test_noise_enters_every_controller_and_is_deterministic(fir):
     np.testing.assert_allclose(dn.results["feedforward"].command, fir.command(d + noise), rtol=0, atol=1e-12)
 
 
+def test_position_readback_makes_d_hat_exact_whatever_the_model(fir):
+    """With the mirror's position read back, d_hat = y + m_measured = d + n: the loop that was
+    unstable with a wrong model (3x feedforward, OFF mirror) is the upstream one on d + n."""
+    from dataclasses import replace
+
+    d = signal(2000)
+    noise = 0.05 * np.random.default_rng(4).standard_normal(d.shape)
+    big = FeedforwardFIR(h=fir.h * 3.0, L=fir.L, ts=TS)
+    lp = replace(loop(true=OFF, noise=noise), mirror_readback=True)
+    assert ds.reconstruction_exact(lp) and not ds.reconstruction_exact(loop(true=OFF))
+    sim = simulate_controllers(d, lp, [Feedforward(big)])
+    np.testing.assert_allclose(sim.results["feedforward"].command, big.command(d + noise), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.results["feedforward"].mirror, mirror_filter(big.command(d + noise), OFF), atol=1e-12)
+    # the per-sample reference loop and the LTI form agree with it
+    m, u = ds.simulate_per_sample(Feedforward(fir), d[:, :150], noise[:, :150], lp)
+    np.testing.assert_allclose(u, fir.command(d[:, :150] + noise[:, :150]), rtol=0, atol=1e-9)
+    b, a = ds.lti_closed_loop([1.0, 0.5], [1.0, -0.2], lp)
+    np.testing.assert_array_equal(b, [1.0, 0.5])
+    np.testing.assert_array_equal(a, [1.0, -0.2])
+    # the controllers' view keeps the true mirror (what the readback shows), without the noise
+    view = ds.view_loop(lp)
+    assert view.mirror is lp.mirror and view.noise is None
+    assert ds.view_loop(loop(true=OFF)).mirror is MODEL
+
+
 def test_noise_floor_estimate_recovers_white_noise():
     rng = np.random.default_rng(0)
     n = 60000
@@ -275,5 +300,5 @@ def test_keyword_defaults_are_the_schemas():
     keys = {"level": "control.noise.level", "floor": "control.noise.floor", "seed": "control.noise.seed",
             "f_pct": "control.mirror_error.f_pct", "zeta_pct": "control.mirror_error.zeta_pct",
             "tol": "control.relaxation.tol", "max_iter": "control.relaxation.max_iter",
-            "servo_gains": "control.servo_gains"}
+            "servo_gains": "control.servo_gains", "readback": "control.mirror_readback"}
     assert_signature_defaults(ds.sensed_loop, keys)

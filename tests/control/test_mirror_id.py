@@ -60,9 +60,9 @@ def test_too_short_or_still_readback_refused():
         identify_mirror(still, still, TS, 200.0, 0.35)
 
 
-def _loop(f_true):
+def _loop(f_true, readback=True):
     return Loop(ts=TS, timing=TimingModel(TS), mirror=mirror_tf(f_true, 0.35, TS), mirror_model=mirror_tf(200.0, 0.35, TS),
-                gains=PIDGains(0.5, 0.23, 2.4e-4))
+                gains=PIDGains(0.5, 0.23, 2.4e-4), mirror_readback=readback)
 
 
 @pytest.fixture(scope="module")
@@ -117,10 +117,25 @@ def test_registry_builds_it_from_the_config(adaptive, tmp_path):
 
     _load_plugins()
     adaptive.fir.save(tmp_path / "feedforward.npz")
-    cfg = load_config({"controllers": ["feedforward_identified"], "identification": {"identify_s": 0.25}})
+    cfg = load_config({"controllers": ["feedforward_identified"], "identification": {"identify_s": 0.25},
+                       "control": {"mirror_readback": True}})
     c = FACTORIES["feedforward_identified"](cfg, Artefacts(control_dir=tmp_path), _loop(200.0))
     assert isinstance(c, IdentifiedFeedforward) and c.identify_s == 0.25 and c.readback_noise == 0.01
     assert c.f0_hz == 200.0 and c.zeta0 == 0.35
+
+
+def test_refused_without_a_position_readback(adaptive, tmp_path):
+    """No readback, nothing to fit: a clear error naming the key, from the config and from the loop."""
+    from predictive_pointing.control.registry import FACTORIES, Artefacts, _load_plugins
+
+    _load_plugins()
+    adaptive.fir.save(tmp_path / "feedforward.npz")
+    cfg = load_config({"controllers": ["feedforward_identified"]})
+    with pytest.raises(ConfigError, match="control.mirror_readback"):
+        FACTORIES["feedforward_identified"](cfg, Artefacts(control_dir=tmp_path), _loop(200.0))
+    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.3)
+    with pytest.raises(ConfigError, match="control.mirror_readback"):
+        ident.run(modes(3000, 8), _loop(200.0, readback=False), {})
 
 
 def test_bad_settings_refused(adaptive):

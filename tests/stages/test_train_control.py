@@ -60,7 +60,7 @@ def test_every_variant_and_the_sensitivity_table(tiny):
     assert net.L == 5 and net.model.cfg.window == 200
 
     cfg = load_config({**cfg, "controllers": ["feedforward", "feedforward_adaptive", "feedforward_identified"],
-                       "identification": {"identify_s": 0.2}})
+                       "identification": {"identify_s": 0.2}, "control": {**cfg["control"], "mirror_readback": True}})
     out = train_control.main(cfg, index, root / "control", models, "sensitivity")
     table = pd.read_csv(out[0])
     assert set(table.variant) == {"feedforward", "feedforward_robust", "feedforward_neural", "feedforward_neural_robust",

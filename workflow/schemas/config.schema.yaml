@@ -129,6 +129,7 @@ properties:
         properties:
           f_pct: {type: number, exclusiveMinimum: -100, default: 0.0}
           zeta_pct: {type: number, exclusiveMinimum: -100, default: 0.0}
+      mirror_readback: {type: boolean, default: false}
       relaxation:
         type: object
         additionalProperties: false
@@ -178,6 +179,7 @@ properties:
       segments: {type: integer, minimum: 1, default: 3}
       duration_s: {type: ["number", "null"], exclusiveMinimum: 0, default: 5.0}
       controllers: {type: ["array", "null"], items: {type: string, pattern: "^[a-z][a-z0-9_]*$"}, uniqueItems: true, default: [feedforward]}
+      readback: {type: array, items: {type: boolean}, minItems: 1, uniqueItems: true, default: [false]}
   metrics:
     type: object
     additionalProperties: false

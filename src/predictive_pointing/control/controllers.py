@@ -54,6 +54,7 @@ class Loop:
     relax_tol: float = schema_default("control.relaxation.tol")  # downstream relaxation: stop at max |F(d_hat) - d_hat| <= tol x std(d + n)
     relax_max_iter: int = schema_default("control.relaxation.max_iter")  # downstream relaxation: controller runs before LoopDivergence
     residual_gains: PIDGains | None = None  # downstream traditional PID (delay inside its loop); None -> gains
+    mirror_readback: bool = schema_default("control.mirror_readback")  # the mirror reports its position m = G u
 
     def __post_init__(self):
         if self.mirror_model is None:

@@ -375,8 +375,21 @@ def mirrors_equal(a, b) -> bool:
 
 
 def view_loop(loop):
-    """The controllers' view of a downstream loop: the mirror they know is the model, no noise."""
+    """The controllers' view of a downstream loop: the mirror they know is the model, no noise.
+
+    With a position readback (``loop.mirror_readback``) they also see what the true mirror
+    does with their commands, so the view keeps the true mirror (``feedforward_identified``
+    fits it from that readback).
+    """
+    if loop.mirror_readback:
+        return replace(loop, noise=None)
     return replace(loop, mirror=loop.mirror_model, mirror_model=loop.mirror_model, noise=None)
+
+
+def reconstruction_exact(loop) -> bool:
+    """``d_hat = d + n`` exactly: the model is the true mirror, or the mirror's position is read back
+    (``d_hat = y + m_measured``; readback noise neglected)."""
+    return bool(loop.mirror_readback) or mirrors_equal(loop.mirror, loop.mirror_model)
 
 
 def _model_error(u: np.ndarray, loop) -> np.ndarray:
@@ -431,7 +444,7 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
     d = np.atleast_2d(np.asarray(xy, dtype=float))
     s = d if noise is None else d + noise
     view = view_loop(loop)
-    exact = mirrors_equal(loop.mirror, loop.mirror_model)
+    exact = reconstruction_exact(loop)
     scale = _scale(s)
     x = s
     change, res, converged, it, history = float("inf"), None, False, 0, []
@@ -504,8 +517,8 @@ def simulate_per_sample(controller, xy: np.ndarray, noise: np.ndarray | None, lo
     for k in range(n):
         trial = u.copy()
         trial[:, k:] = u[:, [k - 1]] if k else 0.0
-        if k == 0:
-            d_hat[:, 0] = s[:, 0]  # steady start: (G - G_model) u0 = 0 (both DC gain 1)
+        if k == 0 or loop.mirror_readback:
+            d_hat[:, k] = s[:, k]  # readback: y + m measured; k = 0: steady start, (G - G_model) u0 = 0 (DC gain 1)
         else:
             d_hat[:, k] = s[:, k] - _model_error(trial[:, : k + 1], loop)[:, k]
         u[:, k] = np.asarray(_run_with(controller, requirements, d_hat[:, : k + 1], view).command)[:, k]
@@ -515,8 +528,11 @@ def simulate_per_sample(controller, xy: np.ndarray, noise: np.ndarray | None, lo
 def lti_closed_loop(b_k, a_k, loop) -> tuple[np.ndarray, np.ndarray]:
     """``s = d + n -> u`` of an LTI controller ``K = b_k / a_k`` (on ``d_hat``, powers of ``z^-1``).
 
-    ``u = K (s - (G - G_model) u)`` gives ``u = K / (1 + K (G - G_model)) s``.
+    ``u = K (s - (G - G_model) u)`` gives ``u = K / (1 + K (G - G_model)) s``; with a
+    position readback ``d_hat = s`` and ``u = K s``.
     """
+    if loop.mirror_readback:
+        return np.asarray(b_k, float), np.asarray(a_k, float)
     bg, ag = tf_coefficients(loop.mirror)
     bm, am = tf_coefficients(loop.mirror_model)
     b_k, a_k = np.asarray(b_k, float), np.asarray(a_k, float)
@@ -630,7 +646,7 @@ def sense_one(c, xy: np.ndarray, loop, by_name: Mapping) -> Result:
     """
     d = np.atleast_2d(np.asarray(xy, dtype=float))
     noise = loop.noise
-    exact = mirrors_equal(loop.mirror, loop.mirror_model)
+    exact = reconstruction_exact(loop)
     if isinstance(c, PredictivePID) and isinstance(getattr(c, "_forecast", None), np.ndarray) and (
             noise is not None or not exact):
         raise ConfigError(f"controller {c.name!r}: a precomputed forecast cannot follow the sensor's d_hat "
@@ -662,7 +678,7 @@ def configure_loop(loop, cfg: dict, info: Mapping, segment_id: str, n: int):
                        floor=ctl["noise"]["floor"], seed=ctl["noise"]["seed"],
                        f_pct=ctl["mirror_error"]["f_pct"], zeta_pct=ctl["mirror_error"]["zeta_pct"],
                        tol=ctl["relaxation"]["tol"], max_iter=ctl["relaxation"]["max_iter"],
-                       servo_gains=ctl["servo_gains"])
+                       servo_gains=ctl["servo_gains"], readback=ctl["mirror_readback"])
 
 
 def sensed_loop(loop, info: Mapping, segment_id: str, n: int, sensing: str,
@@ -673,7 +689,8 @@ def sensed_loop(loop, info: Mapping, segment_id: str, n: int, sensing: str,
                 zeta_pct: float = schema_default("control.mirror_error.zeta_pct"),
                 tol: float = schema_default("control.relaxation.tol"),
                 max_iter: int = schema_default("control.relaxation.max_iter"),
-                servo_gains: str = schema_default("control.servo_gains")):
+                servo_gains: str = schema_default("control.servo_gains"),
+                readback: bool = schema_default("control.mirror_readback")):
     """A copy of ``loop`` for one realism condition (see :func:`configure_loop`)."""
     from .mirror import mirror_tf
     from .pid import PIDGains
@@ -701,4 +718,4 @@ def sensed_loop(loop, info: Mapping, segment_id: str, n: int, sensing: str,
         std = noise_std(level, info["raw_rms"], fl)
         noise = sensor_noise((len(info["raw_rms"]), n), std, seed, segment_id)
     return replace(loop, mirror=true, mirror_model=model, gains=gains, residual_gains=residual, sensing=sensing,
-                   noise=noise, relax_tol=float(tol), relax_max_iter=int(max_iter))
+                   noise=noise, relax_tol=float(tol), relax_max_iter=int(max_iter), mirror_readback=bool(readback))

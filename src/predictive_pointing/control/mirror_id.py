@@ -9,7 +9,9 @@ over mirrors drawn from a range centred on the model (``feedforward_robust``,
 loss there and doubles it at the other. What removes it is knowing the mirror.
 
 Tip-tilt platforms report their position (strain gauges or capacitive sensors), so the
-mirror's response to the commands already sent is measured. :func:`identify_mirror` fits
+mirror's response to the commands already sent is measured (``control.mirror_readback:
+true``, which this controller requires; downstream, the readback also makes every
+controller's ``d_hat`` exact, see ``control/downstream.py``). :func:`identify_mirror` fits
 ``m = g G(f, zeta) u`` (the ZOH second-order mirror of ``control/mirror.py`` with a gain)
 to the first ``identify_s`` seconds of readback by output-error least squares (unbiased
 under white readback noise, unlike an ARX fit). :class:`IdentifiedFeedforward`
@@ -33,6 +35,9 @@ import numpy as np
 
 from ..errors import ConfigError
 from .controllers import Controller, Loop, Result
+
+NEEDS_READBACK = ("controllers: feedforward_identified fits the mirror to its position readback; set "
+                  "control.mirror_readback: true (the mirror reports its position) or leave it out")
 
 #: readback samples at the start of the fit window left out of the cost: the mirror's
 #: transient from an unknown initial state (its impulse response decays by 1e-3 within
@@ -141,6 +146,8 @@ class IdentifiedFeedforward(Controller):
 
         from .feedforward import mirror_filter
 
+        if not loop.mirror_readback:
+            raise ConfigError(NEEDS_READBACK)
         xy = np.asarray(xy, dtype=float)
         first = self.adaptive.run(xy, loop, done)
         n = xy.shape[1]
@@ -175,13 +182,16 @@ def adaptive_sensitivity_commands(cfg: dict, fir, xy: np.ndarray, loop: Loop, f0
     wanted = set(cfg["controllers"])
     if not wanted & {"feedforward_adaptive", "feedforward_identified"}:
         return {}
+    if "feedforward_identified" in wanted and not cfg["control"]["mirror_readback"]:
+        raise ConfigError(NEEDS_READBACK)
     adaptive = AdaptiveFeedforward(fir, settings_from_config(cfg, "feedforward"),
                                    bool(cfg["adaptive"]["feedforward"]["intercept"]))
     out = {"feedforward_adaptive": adaptive.run(xy, loop, {}).command}
     if "feedforward_identified" in wanted:
         s = cfg["identification"]
         ident = IdentifiedFeedforward(adaptive, f0_hz, zeta0, s["identify_s"], s["readback_noise"], s["seed"])
-        out["feedforward_identified"] = lambda true_g: ident.run(xy, dataclasses.replace(loop, mirror=true_g), {}).command
+        out["feedforward_identified"] = lambda true_g: ident.run(
+            xy, dataclasses.replace(loop, mirror=true_g, mirror_readback=True), {}).command
     return out
 
 
@@ -192,6 +202,8 @@ def _register():
     def _feedforward_identified(cfg, art, loop):
         from .registry import FACTORIES
 
+        if not cfg["control"]["mirror_readback"]:
+            raise ConfigError(NEEDS_READBACK)
         section = cfg["identification"]
         mirror = cfg["control"]["mirror"]
         return IdentifiedFeedforward(FACTORIES["feedforward_adaptive"](cfg, art, loop), mirror["f_hz"], mirror["zeta"],
