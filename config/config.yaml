@@ -124,7 +124,6 @@ realism:                   # robustness table tables/realism.csv (snakemake real
   duration_s: 5.0          # first seconds of each (null: the whole segment); keeps the job near a minute
   controllers: [feedforward]   # beyond the PIDs (null: the top-level list; the adaptive ones and the supervisor
                                #   add ~85 s CPU per segment: each relaxation run reruns their adaptation)
-  readback: [false]        # mirror position readback in the grid (control.mirror_readback); [false, true] adds its columns
 
 metrics:
   fwhm_bins: 200           # histogram bins over [min, max] for FWHM (half-max crossings interpolated)

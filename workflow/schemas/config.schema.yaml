@@ -179,7 +179,6 @@ properties:
       segments: {type: integer, minimum: 1, default: 3}
       duration_s: {type: ["number", "null"], exclusiveMinimum: 0, default: 5.0}
       controllers: {type: ["array", "null"], items: {type: string, pattern: "^[a-z][a-z0-9_]*$"}, uniqueItems: true, default: [feedforward]}
-      readback: {type: array, items: {type: boolean}, minItems: 1, uniqueItems: true, default: [false]}
   metrics:
     type: object
     additionalProperties: false
