@@ -5,8 +5,9 @@ with a mirror model off by ``e`` in natural frequency leaves the extra residual
 ``(G_true - G_model) u``, the same for every command that cancels the disturbance. Training
 over mirrors drawn from a range centred on the model (``feedforward_robust``,
 ``feedforward_neural_robust``) therefore leaves the loss at ``+-10 %`` where it was (ratio
-1.02-1.03 of the nominal variants' loss); a design skewed toward one sign halves the
-loss there and doubles it at the other. What removes it is knowing the mirror.
+1.02-1.03 of the nominal variants' loss); a design skewed toward one sign cuts the loss
+on that side and raises it on the other (-5 % skew: 1.3 instead of 6.3 % at -10 %, 8.3
+instead of 3.2 % at +10 %). What removes it is knowing the mirror.
 
 Tip-tilt platforms report their position (strain gauges or capacitive sensors), so the
 mirror's response to the commands already sent is measured (``control.mirror_readback:
