@@ -21,6 +21,7 @@ from predictive_pointing.control.controllers import Feedforward, Loop, Predictiv
 from late_line import rms, twin_with_late_line
 from predictive_pointing.errors import ConfigError
 from predictive_pointing.forecast.linear import LinearForecaster
+from damped_modes import modes  # noqa: E402 (tests/helpers)
 
 TS = 0.244e-3
 
@@ -29,20 +30,6 @@ def settings(**kw):
     base = dict(enabled=True, mode="block", memory_ms=500.0, block=128, blend=1.0, prior_samples=512.0, anchor=0.0)
     base.update(kw)
     return AdaptSettings(**base)
-
-
-def modes(n, seed, freqs=(23.0, 41.0, 88.0), offset=(3.0, -1.0)):
-    """Sum of noise-driven damped modes per axis, plus sensor noise and an offset."""
-    from scipy.signal import lfilter
-
-    rng = np.random.default_rng(seed)
-    out = np.zeros((2, n))
-    for f in freqs:
-        r, th = np.exp(-2 * np.pi * f * 0.02 * TS), 2 * np.pi * f * TS
-        a = [1.0, -2 * r * np.cos(th), r * r]
-        y = lfilter([1.0], a, rng.normal(size=(2, n)), axis=1)
-        out += y / y.std(axis=1, keepdims=True)
-    return out + 0.02 * rng.normal(size=(2, n)) + np.asarray(offset)[:, None]
 
 
 @pytest.fixture(scope="module")

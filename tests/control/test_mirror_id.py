@@ -3,7 +3,6 @@ feedforward keeps its performance when the configured mirror model is off."""
 
 import numpy as np
 import pytest
-from scipy.signal import lfilter
 
 from predictive_pointing.config import load_config
 from predictive_pointing.control import PIDGains, TimingModel, fit_feedforward, mirror_tf
@@ -12,18 +11,9 @@ from predictive_pointing.control.controllers import Loop, causality_violation
 from predictive_pointing.control.feedforward import mirror_filter
 from predictive_pointing.control.mirror_id import IdentifiedFeedforward, identify_mirror
 from predictive_pointing.errors import ConfigError
+from damped_modes import modes  # noqa: E402 (tests/helpers)
 
 TS = 0.244e-3
-
-
-def modes(n, seed, freqs=(23.0, 41.0, 88.0)):
-    rng = np.random.default_rng(seed)
-    out = np.zeros((2, n))
-    for f in freqs:
-        r, th = np.exp(-2 * np.pi * f * 0.02 * TS), 2 * np.pi * f * TS
-        y = lfilter([1.0], [1.0, -2 * r * np.cos(th), r * r], rng.normal(size=(2, n)), axis=1)
-        out += y / y.std(axis=1, keepdims=True)
-    return out + 0.02 * rng.normal(size=(2, n)) + np.array([[3.0], [-1.0]])
 
 
 def settings():

@@ -19,21 +19,9 @@ from predictive_pointing.control.feedforward import mirror_filter
 from predictive_pointing.control.supervisor import Supervisor
 from late_line import rms, twin_with_late_line
 from predictive_pointing.errors import ConfigError
+from damped_modes import modes  # noqa: E402 (tests/helpers)
 
 TS = 0.244e-3
-
-
-def modes(n, seed, freqs=(23.0, 41.0, 88.0)):
-    """Sum of noise-driven damped modes per axis, plus sensor noise and an offset."""
-    from scipy.signal import lfilter
-
-    rng = np.random.default_rng(seed)
-    out = np.zeros((2, n))
-    for f in freqs:
-        r, th = np.exp(-2 * np.pi * f * 0.02 * TS), 2 * np.pi * f * TS
-        y = lfilter([1.0], [1.0, -2 * r * np.cos(th), r * r], rng.normal(size=(2, n)), axis=1)
-        out += y / y.std(axis=1, keepdims=True)
-    return out + 0.02 * rng.normal(size=(2, n)) + np.array([[3.0], [-1.0]])
 
 
 @pytest.fixture(scope="module")
