@@ -421,7 +421,7 @@ def bench_adaptation(cfg: dict, n: int, seed: int = TWIN_SEED) -> dict:
     twin segment 0. Process CPU time of each controller's own work
     (:func:`predictive_pointing.control.adaptive.cost_per_sample`), one BLAS thread expected.
     """
-    from .control.adaptive import AdaptiveFeedforward, cost_per_sample, settings_from_config
+    from .control.adaptive import AdaptiveFeedforward, cost_per_sample
     from .control.controllers import Feedforward, Loop, TraditionalPID
     from .control.feedforward import fit_feedforward
     from .control.mirror import mirror_tf
@@ -441,7 +441,7 @@ def bench_adaptation(cfg: dict, n: int, seed: int = TWIN_SEED) -> dict:
     mirror = mirror_tf(ctl["mirror"]["f_hz"], ctl["mirror"]["zeta"], ts)
     loop = Loop(ts=ts, timing=timing, mirror=mirror, gains=PIDGains(ctl["pid"]["kp"], ctl["pid"]["ki"], ctl["pid"]["kd"]))
     fir = fit_feedforward(train.xy, mirror, timing.latency_samples, ctl["feedforward"]["taps"], ctl["feedforward"]["ridge"])
-    adaptive = AdaptiveFeedforward(fir, settings_from_config(cfg, "feedforward"), bool(cfg["adaptive"]["feedforward"]["intercept"]))
+    adaptive = AdaptiveFeedforward.from_config(fir, cfg)
     supervisor = Supervisor("feedforward_adaptive", float(sup["window_ms"]), float(sup["ratio"]), float(sup["dwell_ms"]),
                             float(sup["blend_ms"]), float(sup["fallback_hold_ms"]))
     per = cost_per_sample(test.xy, loop, [TraditionalPID(), Feedforward(fir), adaptive, supervisor], repeats=2)

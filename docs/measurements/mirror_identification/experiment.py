@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from predictive_pointing.config import load_config
-from predictive_pointing.control.adaptive import AdaptiveFeedforward, settings_from_config
+from predictive_pointing.control.adaptive import AdaptiveFeedforward
 from predictive_pointing.control.controllers import Feedforward, Loop
 from predictive_pointing.control.feedforward import fit_feedforward
 from predictive_pointing.control.mirror import mirror_tf
@@ -46,7 +46,7 @@ skewed = fit_feedforward(train.xy, mirror_tf(0.95 * f0, z0, ts), L, taps, ridge)
 rob = cfg["control_learning"]["robust"]
 drawn = [mirror_tf(f, z, ts) for f, z in draw_mirrors(f0, z0, rob["spread_pct"], rob["n_draws"], rob["seed"])]
 robust = fit_robust_feedforward(train.xy, drawn, L, taps, ridge)
-adaptive = AdaptiveFeedforward(fir, settings_from_config(cfg, "feedforward"), bool(cfg["adaptive"]["feedforward"]["intercept"]))
+adaptive = AdaptiveFeedforward.from_config(fir, cfg)
 ident = cfg["identification"]
 identified = IdentifiedFeedforward(adaptive, f0, z0, ident["identify_s"], ident["readback_noise"], ident["seed"])
 controllers = {"feedforward": Feedforward(fir), "feedforward_robust": Feedforward(robust, name="feedforward_robust"),

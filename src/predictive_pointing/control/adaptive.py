@@ -337,6 +337,11 @@ class AdaptiveFeedforward(Controller):
         self.intercept = bool(intercept)
         self.name = name
 
+    @classmethod
+    def from_config(cls, fir, cfg: dict) -> "AdaptiveFeedforward":
+        """``fir`` adapted with the loaded config's ``adaptive.feedforward`` section."""
+        return cls(fir, settings_from_config(cfg, "feedforward"), bool(cfg["adaptive"]["feedforward"]["intercept"]))
+
     def update_lag(self, loop: Loop) -> int:
         """The solution used at ``k`` uses targets up to ``k - update_lag`` (effect one sample later)."""
         return target_lag(loop) + 1
@@ -598,9 +603,7 @@ def _register():
     def _feedforward_adaptive(cfg, art, loop):
         from .registry import FACTORIES
 
-        static = FACTORIES["feedforward"](cfg, art, loop)
-        section = cfg["adaptive"]["feedforward"]
-        return AdaptiveFeedforward(static.fir, settings_from_config(cfg, "feedforward"), bool(section["intercept"]))
+        return AdaptiveFeedforward.from_config(FACTORIES["feedforward"](cfg, art, loop).fir, cfg)
 
     @register("linear_adaptive")
     def _linear_adaptive(cfg, art, loop):

@@ -178,15 +178,14 @@ def adaptive_sensitivity_commands(cfg: dict, fir, xy: np.ndarray, loop: Loop, f0
     command is the same for every true mirror: an array. ``feedforward_identified`` measures
     the true mirror: a function of it (``robust_feedforward.sensitivity_table`` runs it per row).
     """
-    from .adaptive import AdaptiveFeedforward, settings_from_config
+    from .adaptive import AdaptiveFeedforward
 
     wanted = set(cfg["controllers"])
     if not wanted & {"feedforward_adaptive", "feedforward_identified"}:
         return {}
     if "feedforward_identified" in wanted and not cfg["control"]["mirror_readback"]:
         raise ConfigError(NEEDS_READBACK)
-    adaptive = AdaptiveFeedforward(fir, settings_from_config(cfg, "feedforward"),
-                                   bool(cfg["adaptive"]["feedforward"]["intercept"]))
+    adaptive = AdaptiveFeedforward.from_config(fir, cfg)
     out = {"feedforward_adaptive": adaptive.run(xy, loop, {}).command}
     if "feedforward_identified" in wanted:
         s = cfg["identification"]
