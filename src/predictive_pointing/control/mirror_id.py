@@ -124,6 +124,14 @@ class IdentifiedFeedforward(Controller):
         self.seed = int(seed)
         self.name = name
 
+    @classmethod
+    def from_config(cls, adaptive, cfg: dict, f0_hz: float, zeta0: float) -> "IdentifiedFeedforward":
+        """From the loaded config's ``identification`` section; refused without ``control.mirror_readback``."""
+        if not cfg["control"]["mirror_readback"]:
+            raise ConfigError(NEEDS_READBACK)
+        s = cfg["identification"]
+        return cls(adaptive, f0_hz, zeta0, s["identify_s"], s["readback_noise"], s["seed"])
+
     @property
     def warmup(self) -> int:
         return self.adaptive.warmup
@@ -183,13 +191,10 @@ def adaptive_sensitivity_commands(cfg: dict, fir, xy: np.ndarray, loop: Loop, f0
     wanted = set(cfg["controllers"])
     if not wanted & {"feedforward_adaptive", "feedforward_identified"}:
         return {}
-    if "feedforward_identified" in wanted and not cfg["control"]["mirror_readback"]:
-        raise ConfigError(NEEDS_READBACK)
     adaptive = AdaptiveFeedforward.from_config(fir, cfg)
+    ident = IdentifiedFeedforward.from_config(adaptive, cfg, f0_hz, zeta0) if "feedforward_identified" in wanted else None
     out = {"feedforward_adaptive": adaptive.run(xy, loop, {}).command}
-    if "feedforward_identified" in wanted:
-        s = cfg["identification"]
-        ident = IdentifiedFeedforward(adaptive, f0_hz, zeta0, s["identify_s"], s["readback_noise"], s["seed"])
+    if ident is not None:
         out["feedforward_identified"] = lambda true_g: ident.run(
             xy, dataclasses.replace(loop, mirror=true_g, mirror_readback=True), {}).command
     return out
@@ -202,12 +207,9 @@ def _register():
     def _feedforward_identified(cfg, art, loop):
         from .registry import FACTORIES
 
-        if not cfg["control"]["mirror_readback"]:
-            raise ConfigError(NEEDS_READBACK)
-        section = cfg["identification"]
         mirror = cfg["control"]["mirror"]
-        return IdentifiedFeedforward(FACTORIES["feedforward_adaptive"](cfg, art, loop), mirror["f_hz"], mirror["zeta"],
-                                     section["identify_s"], section["readback_noise"], section["seed"])
+        return IdentifiedFeedforward.from_config(FACTORIES["feedforward_adaptive"](cfg, art, loop), cfg,
+                                                 mirror["f_hz"], mirror["zeta"])
 
 
 _register()
