@@ -165,3 +165,55 @@ def test_downstream_sensing_through_the_stage(dataset, tmp_path):
     with np.load(up["npz"]) as a, np.load(down["npz"]) as b:
         np.testing.assert_allclose(b["residual_feedforward"], a["residual_feedforward"], atol=1e-5)
         assert not np.allclose(b["residual_traditional"], a["residual_traditional"], atol=1e-3)
+
+
+@pytest.fixture(scope="module")
+def three_segments(tmp_path_factory):
+    root = tmp_path_factory.mktemp("batch")
+    rows = []
+    for i in range(3):
+        seg = Segment(f"s{i:03d}", series(10 + i), TS, f"2024-01-01T1{i}:00:00",
+                      role="train" if i == 0 else "test", source="synthetic", units="px")
+        rows.append(seg.index_row(write_segment(root / "data", seg)))
+    index = write_index(root / "data", rows)
+    cfg = {"model": {"horizon": H}, "predictors": ["persistence"],
+           "controllers": ["feedforward", "feedforward_adaptive", "supervised"],
+           "control": {"pid": {"tune": False, "kp": 0.3, "ki": 0.5, "kd": 5e-4}, "feedforward": {"taps": 16}}}
+    tune.main(cfg, index, root / "control")
+    return root, index, cfg
+
+
+def test_batch_writes_the_files_of_one_job_per_segment(three_segments, tmp_path):
+    """A batch of segments in one process gives identical arrays and tables to one job per segment."""
+    from predictive_pointing.stages import forecast
+
+    root, index, cfg = three_segments
+    ids = ["s000", "s001", "s002"]
+    one = tmp_path / "one"
+    for seg in ids:
+        forecast.main(cfg, index, tmp_path, segment=seg, out=one / "forecasts" / f"{seg}.npz")
+        simulate.main(cfg, index, one / "forecasts" / f"{seg}.npz", root / "control", seg, one / "simulate" / f"{seg}.npz")
+    batch = tmp_path / "batch"
+    manifest = batch / "simulate" / "batches" / "000.json"
+    rc = cli.main(["simulate", "--config", json.dumps(cfg), "--index", str(index), "--forecast", "--models-dir",
+                   str(tmp_path), "--control-dir", str(root / "control"), "--segments", *ids,
+                   "--sim-dir", str(batch / "simulate"), "--forecasts-dir", str(batch / "forecasts"),
+                   "--manifest", str(manifest)])
+    assert rc == 0
+    listed = json.loads(manifest.read_text())
+    assert listed["segments"] == ids and set(listed["files"]["s001"]) == {"forecasts", "npz", "csv", "events"}
+    for seg in ids:
+        for rel in (f"forecasts/{seg}.npz", f"simulate/{seg}.npz"):
+            with np.load(one / rel) as a, np.load(batch / rel) as b:
+                assert sorted(a.files) == sorted(b.files)
+                for key in a.files:
+                    np.testing.assert_array_equal(a[key], b[key], err_msg=f"{rel}: {key}")
+        for rel in (f"simulate/{seg}.csv", f"simulate/events/{seg}.csv"):
+            assert (one / rel).read_bytes() == (batch / rel).read_bytes(), rel
+
+
+def test_batch_needs_its_folders(three_segments, capsys):
+    root, index, cfg = three_segments
+    rc = cli.main(["simulate", "--config", json.dumps(cfg), "--index", str(index), "--control-dir",
+                   str(root / "control"), "--segments", "s001"])
+    assert rc != 0 and "--sim-dir" in capsys.readouterr().err

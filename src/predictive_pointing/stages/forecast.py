@@ -57,31 +57,38 @@ def main(
     validation_table: str | os.PathLike | None = None,
 ) -> Path:
     """Write the forecasts of ``segment`` to ``out`` (or the validation table); return the path."""
-    import numpy as np
-
-    from ..data.segments import read_index, read_segment, train_segment
-    from ..errors import ConfigError, DataError
-    from ..forecast.registry import load_forecaster, validation_table as make_table
-    from ..io import write_csv, write_npz
+    from ..data.segments import read_index, train_segment
+    from ..errors import ConfigError
+    from ..forecast.registry import validation_table as make_table
+    from ..io import write_csv
 
     if (validation_table is None) == (segment is None or out is None):
         raise ConfigError("forecast: give either --segment and --out, or --validation-table")
-    names = predictor_names(cfg)
     cfg = config_mod.load_config(cfg)
     section = cfg["model"]
-    if any(n.startswith("patchmlp") for n in names):
-        import torch
-
-        torch.set_num_threads(int(threads or section["threads"]))
     frame = read_index(index)
-    forecasters = {n: load_forecaster(n, cfg, models_dir, method=method, device=section["device"], segment_id=segment)
-                   for n in names}
+    forecasters = load_forecasters(cfg, models_dir, segment=segment, method=method, threads=threads)
     if validation_table is not None:
         seg = train_segment(frame)
         table = make_table(seg.xy, seg.ts, forecasters, float(section["val_fraction"]))
         write_csv(validation_table, table)
         log.info("validation table of %d predictors -> %s", len(table), validation_table)
         return Path(validation_table)
+    return forecast_segment(frame, segment, forecasters, out, index=index)
+
+
+def forecast_segment(frame, segment: str, forecasters: dict, out: str | os.PathLike, index="index") -> Path:
+    """Forecast ``segment`` of the index ``frame`` with the loaded ``forecasters``; write ``out``.
+
+    ``out`` holds one float32 ``(2, n)`` array per forecaster and ``warmup`` (the largest).
+    Loading the forecasters once and calling this per segment is what a batched job does.
+    """
+    import numpy as np
+
+    from ..data.segments import read_segment
+    from ..errors import DataError
+    from ..io import write_npz
+
     rows = frame[frame["segment_id"] == str(segment)]
     if rows.empty:
         raise DataError(f"{index}: no segment with id {segment!r}")
@@ -90,5 +97,32 @@ def main(
     arrays = {n: f.predict(seg.xy).astype(np.float32) for n, f in forecasters.items()}
     warmup = max(f.warmup for f in forecasters.values())
     write_npz(out, warmup=np.int64(warmup), **arrays)
-    log.info("forecasts of %s (%s) -> %s", segment, ", ".join(names), out)
+    log.info("forecasts of %s (%s) -> %s", segment, ", ".join(forecasters), out)
     return Path(out)
+
+
+def load_forecasters(cfg: dict, models_dir: str | os.PathLike, segment: str | None = None, method: str = "fast",
+                     threads: int | None = None, cache: dict | None = None) -> dict:
+    """Every predictor of ``cfg`` (plus the oracle) for ``segment``, name -> Forecaster.
+
+    ``cache`` (a dict kept across the segments of one batch) keeps the forecasters that do not
+    depend on the segment, so a batch loads each model file once; ``patchmlp_retrained``
+    (the model the retrain plan puts in force for the segment) is loaded per segment.
+    """
+    from ..forecast.registry import load_forecaster
+
+    names = predictor_names(cfg)
+    section = cfg["model"]
+    if any(n.startswith("patchmlp") for n in names):
+        import torch
+
+        torch.set_num_threads(int(threads or section["threads"]))
+    out = {}
+    for n in names:
+        if cache is not None and n in cache:
+            out[n] = cache[n]
+            continue
+        out[n] = load_forecaster(n, cfg, models_dir, method=method, device=section["device"], segment_id=segment)
+        if cache is not None and n != "patchmlp_retrained":
+            cache[n] = out[n]
+    return out
