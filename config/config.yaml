@@ -30,6 +30,9 @@ data:
     scale: 1.0               # variants: output units per micrometre
     offset: [0.0, 0.0]       # variants: constant beam position added (output units)
     units: um                # unit label of the output
+    bandlimit: null          # null: the twin as is; a fraction f of Nyquist: low-passed to f x Nyquist (zero phase, after
+                             #   everything else), like a camera sampling a slow jitter (docs/adaptation_safety.md)
+    sensor_noise: 1.0        # white sensor noise x the twin's 0.06 um per axis; 0: noise-free (with bandlimit: real-data-like)
 
 model:                     # the paper's Patch-MLP (section "Patch MLP")
   window: 2000             # N samples per axis
@@ -144,6 +147,9 @@ record:
   segments: [train, showcase, degraded]   # which segments get a Rerun recording
   decimate: 4              # keep every n-th sample in recordings
 
+workflow:                  # how the workflow cuts the work into jobs (never changes a result)
+  segments_per_job: 8      # segments forecast and simulated in one process (one simulate job per batch)
+
 sweep:                     # design-space sweep (snakemake sweep; not part of `all`)
   table: config/sweep.tsv  # one row per point, columns are dotted config keys (control.*, model.horizon)
   metric: rms              # rms | p2v | fwhm: the metric of the heat maps (summary.csv has all three)
@@ -175,6 +181,10 @@ adaptive:                  # online adaptation (control/adaptive.py): exponentia
     blend: 1.0             # CACAO gain g: h <- (1-g) h + g h_ls per refit (g < 1 only slowed recovery)
     prior_samples: 4096    # the offline fit counts as this many samples of the segment's first block (forgotten); .inf freezes
     anchor: 0.0            # persistent pull to the offline fit, x trace(R)/taps (1e-6 and more cost 5-10 % RMS in tests)
+    max_condition: 1.0e+8    # safe refits (control/safe_refit.py): ridge to the offline fit capping the covariance's condition
+    holdout: 64              # newest targets of each block held out: a refit acts only if it leaves less error on them
+    trust: 3.0               # a refit may change the predicted output on them by at most this x their RMS (scaled down)
+    crossfade: 32            # output samples (7.8 ms) over which a new filter's command fades in (bumpless)
     intercept: true        # adapt a constant command offset too (robust to the beam's absolute offset)
   linear:                  # linear_adaptive: the linear predictor's leading lags adapted, feeding the predictive PID
     enabled: true          # false: the offline predictor (equals linear)
@@ -184,6 +194,10 @@ adaptive:                  # online adaptation (control/adaptive.py): exponentia
     blend: 1.0             # CACAO gain
     prior_samples: 4096    # weight of the offline coefficients (forgotten); .inf freezes
     anchor: 0.0            # persistent pull to the offline coefficients
+    max_condition: 1.0e+8    # safe refits (control/safe_refit.py): ridge to the offline fit capping the covariance's condition
+    holdout: 64              # newest targets of each block held out: a refit acts only if it leaves less error on them
+    trust: 3.0               # a refit may change the predicted output on them by at most this x their RMS (scaled down)
+    crossfade: 32            # output samples (7.8 ms) over which a new filter's command fades in (bumpless)
     max_order: 32          # lags per axis adapted (the rest stay offline): cost ~ (1 + 2 max_order)^2 per sample
     objective: residual    # residual (of the PID loop it feeds: d - T f, filtered-x) | forecast (forecast error, as offline)
 
@@ -194,8 +208,68 @@ supervisor:                # supervised (control/supervisor.py): traditional PID
   dwell_ms: 100.0          # minimum time between two switches of one axis
   blend_ms: 10.0           # bumpless transfer: the command crossfades over this time
   fallback_hold_ms: 0.0    # after a fallback to the PID stay at least this long (1000: failing static FF loses 5 % not 10 % after a line's onset, but the adaptive FF loses 7-20 %)
+  guard: 4.0              # per-sample guard: |u_learned - u_pid| above this x the signal's recent std hands the mirror to the PID on that sample
+  guard_window_ms: 250.0   # the guard's recent std: over this window, causal
+  guard_hold_ms: 250.0     # after a guard trip stay on the PID at least this long
+  peaks: true              # switch to the learned controller only if its window peak |residual| is lower too (P2V, not only power)
 
 identification:            # feedforward_identified (control/mirror_id.py): the mirror fitted from its position readback
   identify_s: 1.0          # readback seconds of each run fitted (output-error LS of g G(f, zeta)); the model before that
   readback_noise: 0.01     # white noise of the position sensor, x the command's std per axis
   seed: 0                  # seed of that noise
+
+lqg:                       # lqg / lqg_adaptive (control/lqg.py, docs/lqg_and_bound.md): Kalman + LQR on identified lines
+  max_modes: 8             # cap on the lines modelled per axis (strongest first)
+  peak_db: 10.0            # a line: a spectral peak this many dB above the running-median background
+  nperseg: 16384           # Welch segment length of the identification (0.25 Hz at 0.244 ms)
+  median_hz: 20.0          # width of the running median that is the background under the lines
+  background_order: 8      # AR order of the background
+  measurement_noise: 1.0e-6   # Kalman measurement noise, x the axis variance (regularises the filter)
+  control_weight: 1.0e-6   # rho of the LQR cost (d - m)^2 + rho u^2
+  adaptive:                # lqg_adaptive: causal re-identification
+    period_s: 10.0         # re-identify this often
+    window_s: 20.0         # on this much of the newest data (before the hold-out)
+    check_s: 1.0           # look for a line the model lacks this often (on the newest check_s); one found: refit now
+    holdout_s: 1.0         # newest data kept out of the fit; the candidate must beat the model in use there
+    crossfade_ms: 20.0     # bumpless switch: the commands crossfade over this time
+    line_tol_hz: 2.0       # a line farther than this from every modelled one is new
+
+bound:                     # the minimum-variance h-step bound per test minute and axis (bound.py, tables/bound.csv)
+  enabled: true            # false: no bound table, no attainable-reduction columns
+  order: 128               # lags of the least-squares h-step predictor (covariance method, on the minute itself)
+  tolerance: 0.01          # a controller's RMS below bound x (1 - tolerance) is flagged
+
+actuator:                  # the mirror's limits (control/actuator.py, docs/faults.md); off: an ideal mirror, as in the paper
+  enabled: false           # true: every controller's command passes through the limits below
+  stroke: 100.0            # full range, peak to peak, in the signal's units (the twin: um; its minutes span ~20 um P2V)
+  slew_per_ms: 50.0        # fastest command change, units per ms (the twin moves at most ~3 um/ms)
+  dac_bits: 16             # driver resolution over the stroke (0: continuous); 16 bits of 100 um: 1.5 nm steps
+  anti_windup: true        # PID: conditional integration (clamping) while a limit acts
+  centre: mean             # the stroke is centred on the segment's mean beam position (alignment) | start (its first sample)
+
+faults:                    # sensor faults (control/faults.py, snakemake faults -> tables/faults.csv; docs/faults.md)
+  enabled: false           # true: the faults rule is part of `all` (config/quick.yaml and config/faults.yaml turn it on)
+  inject:                  # run one at a time; start_s from the segment's start; magnitude in the segment's raw P2V
+    - {kind: missing, start_s: 1.0, duration_ms: 200.0, rate: 0.2}   # dropped frames (the camera flags them)
+    - {kind: stale, start_s: 1.0, duration_ms: 200.0, rate: 0.2}     # a frame repeats the previous one (no flag)
+    - {kind: outlier, start_s: 1.0, duration_ms: 0.0, magnitude: 5.0}   # one absurd centroid (no flag)
+    - {kind: blackout, start_s: 1.0, duration_ms: 30.0}              # no frames at all (flagged)
+    - {kind: step, start_s: 1.0, duration_ms: 200.0, magnitude: 0.5}    # the beam itself steps (a bumped mount)
+    - {kind: stuck, start_s: 1.0, duration_ms: 20.0}                 # the sensor repeats one value (no flag)
+  detector:                # causal detector of the faults a camera does not flag
+    enabled: true          # false: controllers trust every frame the camera does not flag
+    stale: true            # a frame bit-identical to the previous one is stale (repeated / stuck)
+    outlier_sigma: 8.0     # a frame farther than this x the running RMS step (x frames since the last good one) is an outlier
+    memory_ms: 50.0        # memory of that running RMS step
+    max_reject_ms: 2.0     # after this long rejecting, the new level is accepted (a real step, not an outlier)
+  segments: 2              # test segments, evenly spaced in time
+  duration_s: 3.0          # first seconds of each (null: the whole segment)
+  after_ms: 100.0          # the window after each fault that the table reports
+  recovery_tol: 0.1        # recovered: the residual's deviation from its fault-free run is within this x the fault-free residual
+  recovery_window_ms: 10.0 # RMS window of that comparison
+  controllers: [feedforward]   # beyond the PIDs (null: the top-level list; the adaptive ones cost ~10 s CPU per second simulated)
+  windup:                  # the anti-windup check: stroke = stroke_p2v x the segment's P2V, a step of step_p2v x P2V
+    stroke_p2v: 1.5        # the mirror's stroke, x the segment's raw P2V
+    step_p2v: 2.0          # the beam's step, x that P2V (saturates the mirror)
+    hold_ms: 200.0         # held this long, then removed
+    start_s: 1.0           # when the step comes

@@ -48,6 +48,8 @@ properties:
           scale: {type: number, exclusiveMinimum: 0, default: 1.0}
           offset: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [0.0, 0.0]}
           units: {type: string, minLength: 1, default: um}
+          bandlimit: {type: ["number", "null"], exclusiveMinimum: 0, maximum: 1, default: null}
+          sensor_noise: {type: number, minimum: 0, default: 1.0}
   model:
     type: object
     additionalProperties: false
@@ -210,6 +212,12 @@ properties:
     properties:
       segments: {type: array, items: {type: string}, default: [train, showcase, degraded]}
       decimate: {type: integer, minimum: 1, default: 4}
+  workflow:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      segments_per_job: {type: integer, minimum: 1, default: 8}
   sweep:
     type: object
     additionalProperties: false
@@ -274,6 +282,10 @@ properties:
           blend: {type: number, exclusiveMinimum: 0, maximum: 1, default: 1.0}
           prior_samples: {type: number, minimum: 0, default: 4096}
           anchor: {type: number, minimum: 0, default: 0.0}
+          max_condition: {type: number, exclusiveMinimum: 1, default: 1.0e+8}
+          holdout: {type: integer, minimum: 0, default: 64}
+          trust: {type: number, exclusiveMinimum: 0, default: 3.0}
+          crossfade: {type: integer, minimum: 0, default: 32}
           intercept: {type: boolean, default: true}
       linear:
         type: object
@@ -287,6 +299,10 @@ properties:
           blend: {type: number, exclusiveMinimum: 0, maximum: 1, default: 1.0}
           prior_samples: {type: number, minimum: 0, default: 4096}
           anchor: {type: number, minimum: 0, default: 0.0}
+          max_condition: {type: number, exclusiveMinimum: 1, default: 1.0e+8}
+          holdout: {type: integer, minimum: 0, default: 64}
+          trust: {type: number, exclusiveMinimum: 0, default: 3.0}
+          crossfade: {type: integer, minimum: 0, default: 32}
           max_order: {type: integer, minimum: 1, default: 32}
           objective: {type: string, enum: [residual, forecast], default: residual}
   supervisor:
@@ -300,6 +316,10 @@ properties:
       dwell_ms: {type: number, minimum: 0, default: 100.0}
       blend_ms: {type: number, minimum: 0, default: 10.0}
       fallback_hold_ms: {type: number, minimum: 0, default: 0.0}
+      guard: {type: number, exclusiveMinimum: 0, default: 4.0}
+      guard_window_ms: {type: number, exclusiveMinimum: 0, default: 250.0}
+      guard_hold_ms: {type: number, minimum: 0, default: 250.0}
+      peaks: {type: boolean, default: true}
   identification:
     type: object
     additionalProperties: false
@@ -308,3 +328,96 @@ properties:
       identify_s: {type: number, exclusiveMinimum: 0, default: 1.0}
       readback_noise: {type: number, minimum: 0, default: 0.01}
       seed: {type: integer, default: 0}
+  lqg:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      max_modes: {type: integer, minimum: 0, default: 8}
+      peak_db: {type: number, exclusiveMinimum: 0, default: 10.0}
+      nperseg: {type: integer, minimum: 64, default: 16384}
+      median_hz: {type: number, exclusiveMinimum: 0, default: 20.0}
+      background_order: {type: integer, minimum: 0, default: 8}
+      measurement_noise: {type: number, exclusiveMinimum: 0, default: 1.0e-6}
+      control_weight: {type: number, exclusiveMinimum: 0, default: 1.0e-6}
+      adaptive:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          period_s: {type: number, exclusiveMinimum: 0, default: 10.0}
+          window_s: {type: number, exclusiveMinimum: 0, default: 20.0}
+          check_s: {type: number, exclusiveMinimum: 0, default: 1.0}
+          holdout_s: {type: number, exclusiveMinimum: 0, default: 1.0}
+          crossfade_ms: {type: number, minimum: 0, default: 20.0}
+          line_tol_hz: {type: number, exclusiveMinimum: 0, default: 2.0}
+  bound:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      enabled: {type: boolean, default: true}
+      order: {type: integer, minimum: 1, default: 128}
+      tolerance: {type: number, minimum: 0, default: 0.01}
+  actuator:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      enabled: {type: boolean, default: false}
+      stroke: {type: ["number", "null"], exclusiveMinimum: 0, default: 100.0}
+      slew_per_ms: {type: ["number", "null"], exclusiveMinimum: 0, default: 50.0}
+      dac_bits: {type: integer, minimum: 0, maximum: 32, default: 16}
+      anti_windup: {type: boolean, default: true}
+      centre: {type: string, enum: [mean, start], default: mean}
+  faults:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      enabled: {type: boolean, default: false}
+      inject:
+        type: array
+        default:
+          - {kind: missing, start_s: 1.0, duration_ms: 200.0, rate: 0.2}
+          - {kind: stale, start_s: 1.0, duration_ms: 200.0, rate: 0.2}
+          - {kind: outlier, start_s: 1.0, duration_ms: 0.0, magnitude: 5.0}
+          - {kind: blackout, start_s: 1.0, duration_ms: 30.0}
+          - {kind: step, start_s: 1.0, duration_ms: 200.0, magnitude: 0.5}
+          - {kind: stuck, start_s: 1.0, duration_ms: 20.0}
+        items:
+          type: object
+          additionalProperties: false
+          required: [kind, start_s, duration_ms]
+          properties:
+            kind: {type: string, enum: [missing, stale, outlier, blackout, step, stuck]}
+            start_s: {type: number, minimum: 0}
+            duration_ms: {type: number, minimum: 0}
+            magnitude: {type: number, default: 1.0}
+            rate: {type: number, exclusiveMinimum: 0, maximum: 1, default: 1.0}
+            seed: {type: integer, default: 0}
+      detector:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          enabled: {type: boolean, default: true}
+          stale: {type: boolean, default: true}
+          outlier_sigma: {type: number, exclusiveMinimum: 0, default: 8.0}
+          memory_ms: {type: number, exclusiveMinimum: 0, default: 50.0}
+          max_reject_ms: {type: number, minimum: 0, default: 2.0}
+      segments: {type: integer, minimum: 1, default: 2}
+      duration_s: {type: ["number", "null"], exclusiveMinimum: 0, default: 3.0}
+      after_ms: {type: number, minimum: 0, default: 100.0}
+      recovery_tol: {type: number, exclusiveMinimum: 0, default: 0.1}
+      recovery_window_ms: {type: number, exclusiveMinimum: 0, default: 10.0}
+      controllers: {type: ["array", "null"], items: {type: string}, default: [feedforward]}
+      windup:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          stroke_p2v: {type: number, exclusiveMinimum: 0, default: 1.5}
+          step_p2v: {type: number, default: 2.0}
+          hold_ms: {type: number, exclusiveMinimum: 0, default: 200.0}
+          start_s: {type: number, minimum: 0, default: 1.0}

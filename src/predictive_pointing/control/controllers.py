@@ -15,6 +15,17 @@ change the signal after ``k - lag`` and measure how much the command up to ``k``
 LTI controllers (``lti = True``) are simulated over the whole segment as transfer
 functions (``scipy.signal.lfilter``); time-varying ones (adaptive, supervised) bring
 their own per-sample simulation and are checked against the LTI path where both apply.
+
+Faults and the actuator (:mod:`~predictive_pointing.control.faults`,
+:mod:`~predictive_pointing.control.actuator`, docs/faults.md): a :class:`Loop` may carry what
+the sensor delivered (``measured``, NaN where no frame came), the camera's ``valid`` flag, a
+``detector`` of the faults it does not flag and an ``actuator``. :func:`simulate_controllers`
+then hands every controller the sanitised signal (each invalid frame replaced by the last valid
+one, causal) and, in its loop, ``valid`` = the frames it may trust. Controllers with
+``fault_aware = True`` handle the rest themselves: the PIDs hold (they follow the held frame)
+and run the actuator inside their loop with anti-windup; the predictive PIDs and the
+feedforward bridge invalid frames with their own forecast. Every other controller's command
+passes through the actuator afterwards (exact for open-loop commands).
 """
 
 from __future__ import annotations
@@ -55,6 +66,10 @@ class Loop:
     relax_max_iter: int = schema_default("control.relaxation.max_iter")  # downstream relaxation: controller runs before LoopDivergence
     residual_gains: PIDGains | None = None  # downstream traditional PID (delay inside its loop); None -> gains
     mirror_readback: bool = schema_default("control.mirror_readback")  # the mirror reports its position m = G u
+    measured: np.ndarray | None = None  # (2, n) what the sensor delivered (NaN: no frame); None: the signal itself
+    valid: np.ndarray | None = None  # (2, n) bool: the camera's flag (simulate_controllers: the frames to trust)
+    detector: object | None = None  # faults.Detector of the faults the camera does not flag, or None
+    actuator: object | None = None  # actuator.Actuator (stroke, slew, DAC) or None: an ideal mirror
 
     def __post_init__(self):
         if self.mirror_model is None:
@@ -64,6 +79,15 @@ class Loop:
         for name, sys in (("mirror", self.mirror), ("mirror_model", self.mirror_model)):
             if not np.isclose(float(sys.dt), self.ts, rtol=1e-9):
                 raise ConfigError(f"Loop: {name} is discrete at dt={sys.dt}, the data at ts={self.ts}")
+
+    @property
+    def faulted(self) -> bool:
+        """True where sensor faults or an actuator make the loop more than the ideal one."""
+        return self.measured is not None or self.valid is not None or self.actuator is not None
+
+    @property
+    def invalid_frames(self) -> bool:
+        return self.valid is not None and not bool(np.all(self.valid))
 
     @cached_property
     def servo(self) -> ServoLoop:
@@ -101,6 +125,8 @@ class Controller(abc.ABC):
     lti: bool = True
     #: names of the controllers whose results :meth:`run` needs (run first)
     requires: tuple[str, ...] = ()
+    #: True: :meth:`run` handles ``loop.valid`` and ``loop.actuator`` itself (module docstring)
+    fault_aware: bool = False
 
     @property
     def warmup(self) -> int:
@@ -126,21 +152,38 @@ class Controller(abc.ABC):
 
 
 class PIDController(Controller):
-    """A controller that is the shared PID-mirror loop following some reference."""
+    """A controller that is the shared PID-mirror loop following some reference.
+
+    With ``loop.actuator`` the loop runs with the actuator inside it and the PID's anti-windup
+    (:func:`~predictive_pointing.control.actuator.simulate_servo`: exact ``lfilter`` wherever
+    nothing saturates); ``anti_windup`` overrides the actuator's setting (None: keep it).
+    """
+
+    fault_aware = True
+    anti_windup: bool | None = None
 
     def reference(self, xy: np.ndarray, loop: Loop) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
 
     def run(self, xy, loop, done=None) -> Result:
         ref = self.reference(xy, loop)
-        m, u = loop.servo.simulate(ref)
-        return Result(command=u, mirror=m, reference=ref)
+        if loop.actuator is None:
+            m, u = loop.servo.simulate(ref)
+            return Result(command=u, mirror=m, reference=ref)
+        from .actuator import simulate_servo
+
+        m, u, v, sat = simulate_servo(ref, loop, loop.actuator, anti_windup=self.anti_windup)
+        return Result(command=v, mirror=m, reference=ref, extra={"saturated": sat.astype(float)})
 
 
 class TraditionalPID(PIDController):
     """The traditional PID: follows the signal seen ``delay`` late, ``d(k Ts - delay)``."""
 
     name = "traditional"
+
+    def __init__(self, name: str = "traditional", anti_windup: bool | None = None):
+        self.name = str(name)
+        self.anti_windup = anti_windup
 
     def lag(self, loop):
         return int(np.floor(loop.timing.delay_samples + 1e-9))
@@ -184,12 +227,42 @@ class PredictivePID(PIDController):
             if f.shape != np.shape(xy):
                 raise DataError(f"controller {self.name!r}: forecast has shape {f.shape}, signal {np.shape(xy)}")
             return f
-        return self._forecast.predict(xy)
+        return np.asarray(self._forecast.predict(xy), dtype=float)
+
+    def bridged(self, xy: np.ndarray, valid: np.ndarray) -> np.ndarray:
+        """``xy`` with each invalid frame replaced by this forecaster's own forecast of it (causal).
+
+        The forecast of ``d[j]`` is made from data up to ``j - horizon``; a gap longer than the
+        horizon is bridged chunk by chunk, each chunk forecast from the data and the forecasts
+        before it (forecasts on a local window of ``warmup + horizon`` samples). Frames before
+        the forecaster has a full window keep the held value.
+        """
+        xy = np.array(xy, dtype=float)
+        bad = ~np.asarray(valid, dtype=bool)
+        cols = np.nonzero(bad.any(axis=0))[0]
+        if cols.size == 0:
+            return xy
+        if isinstance(self._forecast, np.ndarray):
+            raise ConfigError(f"controller {self.name!r}: a precomputed forecast cannot bridge invalid frames "
+                              "(load the forecaster; the faults stage does)")
+        h, w = int(self._forecast.horizon), int(self._forecast.warmup)
+        i = 0
+        while i < cols.size:
+            j0 = int(cols[i])
+            j1 = min(j0 + h, xy.shape[1])
+            s0 = j0 - w
+            if s0 >= 0:
+                f = np.asarray(self._forecast.predict(xy[:, s0:j1]), dtype=float)[:, j0 - s0:]
+                sel = bad[:, j0:j1] & np.isfinite(f)
+                xy[:, j0:j1][sel] = f[sel]
+            i = int(np.searchsorted(cols, j1))
+        return xy
 
     def reference(self, xy, loop):
         timing = loop.timing
         traditional = timing.delayed(xy)
-        r = timing.predictive_reference(self.forecast(xy))
+        seen = self.bridged(xy, loop.valid) if loop.invalid_frames else xy
+        r = timing.predictive_reference(self.forecast(seen))
         switch = self.warmup + max(0, -timing.lead)
         r[:, :switch] = traditional[:, :switch]
         bad = ~np.isfinite(r)
@@ -198,7 +271,14 @@ class PredictivePID(PIDController):
 
 
 class Feedforward(Controller):
-    """The control-aware linear feedforward: an FIR command straight to the mirror, no PID."""
+    """The control-aware linear feedforward: an FIR command straight to the mirror, no PID.
+
+    An invalid frame ``d[j]`` is bridged with the feedforward's own forecast of it, the mirror
+    position it commanded for ``j``, ``(G_model u)[j]`` (made from data up to ``j - L - 1``):
+    the FIR predicts and inverts the mirror, so ``G_model u`` is its prediction of ``d``.
+    """
+
+    fault_aware = True
 
     def __init__(self, fir, name: str = "feedforward"):
         self.fir = fir
@@ -207,11 +287,43 @@ class Feedforward(Controller):
     def lag(self, loop):
         return int(self.fir.L)
 
+    def bridged(self, xy: np.ndarray, valid: np.ndarray, mirror_model) -> np.ndarray:
+        """``xy`` with its invalid frames replaced by ``(G_model u)[j]`` (per sample over the faults' span)."""
+        from .closed_loop import tf_coefficients
+        from .feedforward import mirror_filter
+
+        xy = np.array(xy, dtype=float)
+        valid = np.asarray(valid, dtype=bool)
+        u = self.fir.command(xy)
+        m = mirror_filter(u, mirror_model)
+        bg, ag = tf_coefficients(mirror_model)
+        L, taps = int(self.fir.L), self.fir.taps
+        for r in range(xy.shape[0]):
+            bad = np.nonzero(~valid[r])[0]
+            if bad.size == 0:
+                continue
+            h = self.fir.h[r]
+            x, ur, mr = xy[r], u[r], m[r]
+            for k in range(int(bad[0]), int(bad[-1]) + 1):
+                mk = sum(bg[i] * (ur[k - i] if k >= i else ur[0]) for i in range(1, bg.size)) - sum(
+                    ag[i] * (mr[k - i] if k >= i else mr[0]) for i in range(1, ag.size))
+                mr[k] = mk
+                if not valid[r, k]:
+                    x[k] = mk
+                lo = k - L - taps + 1  # u[k] = sum_j h[j] x[k - L - j], x held at x[0] before the start
+                win = x[lo:k - L + 1][::-1] if lo >= 0 else x[np.maximum(np.arange(k - L, lo - 1, -1), 0)]
+                ur[k] = float(np.dot(h, win))
+        return xy
+
     def run(self, xy, loop, done=None) -> Result:
         from .feedforward import mirror_filter
 
-        u = self.fir.command(xy)
-        return Result(command=u, mirror=mirror_filter(u, loop.mirror))
+        seen = self.bridged(xy, loop.valid, loop.mirror_model) if loop.invalid_frames else xy
+        u = self.fir.command(seen)
+        if loop.actuator is None:
+            return Result(command=u, mirror=mirror_filter(u, loop.mirror))
+        v, sat = loop.actuator.apply(u, loop.ts)
+        return Result(command=v, mirror=mirror_filter(v, loop.mirror), extra={"saturated": sat.astype(float)})
 
 
 @dataclass
@@ -278,7 +390,12 @@ def simulate_controllers(xy: np.ndarray, loop: Loop, controllers: Sequence[Contr
     if valid_from >= n - 1:
         raise DataError(f"segment of {n} samples: valid_from={valid_from} (warmup {warmup} + settle {settle}) leaves none")
     results: dict = {}
-    if sensed:  # downstream sensor and / or sensor noise: control.downstream
+    if loop.faulted:  # sensor faults and / or the actuator (module docstring)
+        if sensed:
+            raise ConfigError("faults / actuator: simulated with upstream sensing and no sensor noise only "
+                              "(control.sensing: upstream, control.noise.level: 0); see docs/faults.md")
+        results = run_faulted(xy, loop, controllers)
+    elif sensed:  # downstream sensor and / or sensor noise: control.downstream
         from .downstream import run_sensed
 
         results = run_sensed(xy, loop, controllers)
@@ -286,6 +403,52 @@ def simulate_controllers(xy: np.ndarray, loop: Loop, controllers: Sequence[Contr
         for c in run_order(controllers):
             results[c.name] = c.run(xy, loop, results)
     return SegmentSimulation(results=results, valid_from=valid_from, settle=settle)
+
+
+def frames_seen(xy: np.ndarray, loop: Loop) -> tuple[np.ndarray, np.ndarray]:
+    """``(seen, valid)``: the sanitised signal the controllers get and the frames they may trust.
+
+    ``valid`` is the camera's flag and the loop's detector (faults.detect); ``seen`` holds the
+    last valid frame over every invalid one (faults.hold_last_valid).
+    """
+    from .faults import hold_last_valid
+
+    measured = np.asarray(xy if loop.measured is None else loop.measured, dtype=float)
+    if measured.shape != np.shape(xy):
+        raise DataError(f"Loop.measured: shape {measured.shape}, the signal {np.shape(xy)}")
+    valid = np.ones(measured.shape, dtype=bool) if loop.valid is None else np.asarray(loop.valid, dtype=bool)
+    if valid.shape != measured.shape:
+        raise DataError(f"Loop.valid: shape {valid.shape}, the signal {measured.shape}")
+    valid = valid & np.isfinite(measured)
+    if loop.detector is not None:
+        valid = loop.detector(measured, valid, loop.ts)
+    return hold_last_valid(measured, valid), valid
+
+
+def run_faulted(xy: np.ndarray, loop: Loop, controllers: Sequence[Controller]) -> dict:
+    """Every controller on the frames the sensor delivered, through the actuator (module docstring)."""
+    from dataclasses import replace
+
+    from .feedforward import mirror_filter
+
+    seen, valid = frames_seen(xy, loop)
+    act = loop.actuator
+    if act is not None and act.centre is None:
+        act = act.centred(seen)
+    aware = replace(loop, measured=None, valid=valid, detector=None, actuator=act)
+    plain = replace(loop, measured=None, valid=None, detector=None, actuator=None)
+    results: dict = {}
+    for c in run_order(controllers):
+        if c.fault_aware:
+            res = c.run(seen, aware, results)
+        else:
+            res = c.run(seen, plain, results)
+            if act is not None:
+                v, sat = act.apply(res.command, loop.ts)
+                res = Result(command=v, mirror=mirror_filter(v, loop.mirror), reference=res.reference,
+                             events=res.events, extra={**res.extra, "saturated": sat.astype(float)})
+        results[c.name] = res
+    return results
 
 
 def causality_violation(controller: Controller, xy: np.ndarray, loop: Loop, k: int, done=None,

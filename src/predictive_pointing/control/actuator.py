@@ -1,0 +1,218 @@
+"""The mirror's limits: stroke, slew rate and driver resolution, applied to every command.
+
+A real tip-tilt mirror has a mechanical **stroke** (full range, peak to peak, in the signal's
+units: the beam motion at the sensor the mirror can cancel), a **slew-rate** limit (the
+fastest change of its command, units per millisecond; the driver's bandwidth) and a driver of
+finite **resolution** (a ``dac_bits`` DAC spanning the stroke). :class:`Actuator` turns a
+commanded ``u`` into what the mirror is really driven with::
+
+    v = Q(clip(u, lo, hi))                   stroke, then the DAC grid (lo + i q, q = stroke / 2^bits)
+    v = clip(v, v_prev - s Ts, v_prev + s Ts)  slew rate s (per sample: s Ts)
+
+``lo, hi = centre -+ stroke / 2``; the centre is where the mirror is aligned: the segment's
+mean beam position (``actuator.centre: mean``, the alignment a facility does before a shot
+series) or its first sample (``start``). Off (``actuator.enabled: false``, the schema's
+default) the mirror is ideal, as in the paper.
+
+One place applies it for every controller (:mod:`~predictive_pointing.control.controllers`):
+open-loop commands (the feedforwards) pass through :meth:`Actuator.apply`; the PID servos run
+:func:`simulate_servo`, the PID-mirror loop with the actuator inside it and the PID's
+anti-windup (:mod:`~predictive_pointing.control.pid`). That simulation is the exact
+``lfilter`` form wherever nothing saturates and a per-sample loop from the first sample where
+something does, back to ``lfilter`` once the loop has left saturation for longer than its
+memory; tested against the pure per-sample loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..config import schema_default
+from ..errors import ConfigError
+
+#: where the stroke is centred (``actuator.centre``)
+CENTRES = ("mean", "start")
+
+
+@dataclass
+class Actuator:
+    """Stroke (units, peak to peak), slew rate (units per ms), DAC bits; ``None`` / 0: that limit is off.
+
+    ``centre`` is the per-axis centre of the stroke (set per segment by :meth:`centred`);
+    ``anti_windup`` switches the PID's conditional integration (clamping) on.
+    """
+
+    stroke: float | None = schema_default("actuator.stroke")
+    slew_per_ms: float | None = schema_default("actuator.slew_per_ms")
+    dac_bits: int = schema_default("actuator.dac_bits")
+    anti_windup: bool = schema_default("actuator.anti_windup")
+    centre_mode: str = schema_default("actuator.centre")
+    centre: np.ndarray | None = None  # (rows,) centre of the stroke per axis; None: 0
+
+    def __post_init__(self):
+        if self.stroke is not None:
+            self.stroke = float(self.stroke)
+            if not (np.isfinite(self.stroke) and self.stroke > 0):
+                raise ConfigError(f"actuator.stroke: expected a positive range (signal units, peak to peak) or null, got {self.stroke}")
+        if self.slew_per_ms is not None:
+            self.slew_per_ms = float(self.slew_per_ms)
+            if not (np.isfinite(self.slew_per_ms) and self.slew_per_ms > 0):
+                raise ConfigError(f"actuator.slew_per_ms: expected a positive rate (units per ms) or null, got {self.slew_per_ms}")
+        if int(self.dac_bits) != self.dac_bits or not 0 <= int(self.dac_bits) <= 32:
+            raise ConfigError(f"actuator.dac_bits: expected an integer 0..32 (0: continuous), got {self.dac_bits}")
+        self.dac_bits = int(self.dac_bits)
+        if self.dac_bits and self.stroke is None:
+            raise ConfigError("actuator.dac_bits: a DAC spans the stroke; set actuator.stroke too (or dac_bits: 0)")
+        if self.centre_mode not in CENTRES:
+            raise ConfigError(f"actuator.centre: expected one of {', '.join(CENTRES)}, got {self.centre_mode!r}")
+
+    @classmethod
+    def from_config(cls, cfg: dict) -> "Actuator | None":
+        """The config's ``actuator`` section; ``None`` where it is not enabled."""
+        sec = cfg.get("actuator") or {}
+        if not sec.get("enabled", schema_default("actuator.enabled")):
+            return None
+        keys = ("stroke", "slew_per_ms", "dac_bits", "anti_windup")
+        kw = {k: sec[k] for k in keys if k in sec}
+        if "centre" in sec:
+            kw["centre_mode"] = sec["centre"]
+        return cls(**kw)
+
+    # ---- per segment -------------------------------------------------------------
+    def centred(self, xy: np.ndarray) -> "Actuator":
+        """This actuator with its stroke centred on the segment ``xy (rows, n)`` (``centre_mode``)."""
+        xy = np.atleast_2d(np.asarray(xy, dtype=float))
+        c = np.nanmean(xy, axis=1) if self.centre_mode == "mean" else xy[:, 0].copy()
+        return replace(self, centre=c)
+
+    def axis(self, r: int) -> "Actuator":
+        """The actuator of axis ``r`` alone (its centre)."""
+        return replace(self, centre=None if self.centre is None else np.atleast_1d(self.centre)[r:r + 1])
+
+    def _centre(self, rows: int) -> np.ndarray:
+        if self.centre is None:
+            return np.zeros(rows)
+        c = np.broadcast_to(np.asarray(self.centre, dtype=float), (rows,))
+        return np.array(c)
+
+    def bounds(self, rows: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)`` per axis (``-inf, inf`` without a stroke)."""
+        c = self._centre(rows)
+        if self.stroke is None:
+            return np.full(rows, -np.inf), np.full(rows, np.inf)
+        return c - self.stroke / 2, c + self.stroke / 2
+
+    @property
+    def quantum(self) -> float:
+        """DAC step ``stroke / 2^bits`` (0: continuous)."""
+        return self.stroke / 2.0**self.dac_bits if self.dac_bits else 0.0
+
+    def slew_per_sample(self, ts: float) -> float:
+        """Largest command change per sample (inf without a slew limit)."""
+        return np.inf if self.slew_per_ms is None else self.slew_per_ms * 1e3 * float(ts)
+
+    @property
+    def active(self) -> bool:
+        return self.stroke is not None or self.slew_per_ms is not None
+
+    # ---- open-loop commands ------------------------------------------------------
+    def apply(self, u: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+        """What the mirror is driven with for the commands ``u (rows, n)``, and where a limit acted.
+
+        Returns ``(v, saturated)``: ``saturated`` is True where the stroke or the slew rate
+        changed the command (beyond the DAC's rounding). Vectorised; the slew limit, a
+        recursion, runs per sample only from the first sample where it acts.
+        """
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        rows = u.shape[0]
+        lo, hi = self.bounds(rows)
+        v = np.clip(u, lo[:, None], hi[:, None])
+        sat = v != u
+        q = self.quantum
+        if q:
+            v = np.clip(lo[:, None] + np.round((v - lo[:, None]) / q) * q, lo[:, None], hi[:, None])
+        s = self.slew_per_sample(ts)
+        if np.isfinite(s):
+            for r in range(rows):
+                step = np.diff(v[r])
+                over = np.nonzero(np.abs(step) > s * (1 + 1e-12))[0]
+                if over.size:
+                    row, srow = v[r].tolist(), sat[r].tolist()
+                    for k in range(int(over[0]) + 1, len(row)):
+                        prev, want = row[k - 1], row[k]
+                        if want > prev + s:
+                            row[k], srow[k] = prev + s, True
+                        elif want < prev - s:
+                            row[k], srow[k] = prev - s, True
+                    v[r], sat[r] = row, srow
+        return v, sat
+
+    def violated(self, u: np.ndarray, ts: float) -> np.ndarray:
+        """First sample per row where the ideal command ``u (rows, n)`` meets a limit (n: never).
+
+        With a DAC every sample is rounded, so the answer is 0 (no exact linear path).
+        """
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        rows, n = u.shape
+        if self.quantum:
+            return np.zeros(rows, dtype=int)
+        lo, hi = self.bounds(rows)
+        bad = (u < lo[:, None]) | (u > hi[:, None])
+        s = self.slew_per_sample(ts)
+        if np.isfinite(s):
+            bad[:, 1:] |= np.abs(np.diff(u, axis=1)) > s
+        first = np.where(bad.any(axis=1), np.argmax(bad, axis=1), n)
+        return first.astype(int)
+
+
+def simulate_servo(ref: np.ndarray, loop, actuator: Actuator | None, anti_windup: bool | None = None,
+                   reentry: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The PID-mirror loop following ``ref (rows, n)`` with the actuator in it.
+
+    Returns ``(m, u, v, saturated)``: mirror position, PID output, what the mirror was driven
+    with and where a limit acted. Starts in the steady state of ``ref[:, 0]`` (as
+    :class:`~predictive_pointing.control.closed_loop.ServoLoop`). Exact ``lfilter`` until the
+    first sample where a limit acts, then the per-sample loop
+    (:func:`~predictive_pointing.control.pid.servo_steps`); with ``reentry`` it returns to
+    ``lfilter`` (state from the last samples, ``scipy.signal.lfiltic``) once no limit and no
+    clamping acted for longer than the loop's order. ``anti_windup`` defaults to the actuator's.
+    """
+    from scipy.signal import lfilter, lfiltic
+
+    from .closed_loop import tf_coefficients
+    from .pid import servo_steps
+
+    ref = np.atleast_2d(np.asarray(ref, dtype=float))
+    m, u = loop.servo.simulate(ref)
+    if actuator is None or not actuator.active:
+        return m, u, u.copy(), np.zeros(u.shape, dtype=bool)
+    aw = actuator.anti_windup if anti_windup is None else bool(anti_windup)
+    rows, n = ref.shape
+    v = u.copy()
+    sat = np.zeros(u.shape, dtype=bool)
+    lo, hi = actuator.bounds(rows)
+    q, s = actuator.quantum, actuator.slew_per_sample(loop.ts)
+    bg, ag = tf_coefficients(loop.mirror)
+    bm, am = loop.servo._bm, loop.servo._am
+    bu, au = loop.servo._bu, loop.servo._au
+    order = max(am.size, bm.size, au.size, bu.size) + 3
+    for r in range(rows):
+        act = actuator.axis(r)
+        k0 = int(act.violated(u[r:r + 1], loop.ts)[0])
+        while k0 < n:
+            mr, ur, vr, sr, k1 = servo_steps(ref[r], m[r], u[r], v[r], k0, loop.gains, loop.ts, bg, ag,
+                                            float(lo[r]), float(hi[r]), q, s, aw, order if reentry else None)
+            m[r, k0:k1], u[r, k0:k1], v[r, k0:k1], sat[r, k0:k1] = mr, ur, vr, sr
+            if k1 >= n:
+                break
+            # back to the closed-loop filters, their state from the last samples (all linear there)
+            zm = lfiltic(bm, am, m[r, k1 - 1::-1][: am.size - 1], ref[r, k1 - 1::-1][: bm.size - 1])
+            zu = lfiltic(bu, au, u[r, k1 - 1::-1][: au.size - 1], ref[r, k1 - 1::-1][: bu.size - 1])
+            m[r, k1:] = lfilter(bm, am, ref[r, k1:], zi=zm)[0]
+            u[r, k1:] = lfilter(bu, au, ref[r, k1:], zi=zu)[0]
+            v[r, k1:] = u[r, k1:]
+            # from k1 - 1 so that the slew check sees the step into k1 (k1 - 1 itself was within every limit)
+            k0 = max(k1, k1 - 1 + int(act.violated(u[r:r + 1, k1 - 1:], loop.ts)[0]))
+    return m, u, v, sat
