@@ -1,0 +1,251 @@
+"""One self-contained bundle per configured controller, from a results folder.
+
+``results/<name>/export/<controller>/manifest.json`` (+ model files): everything the
+real-time service (or a real-time computer written in C) needs, in standard forms
+(:mod:`.manifest`, docs/bench.md). Exported: the traditional PID, one predictive PID per
+deployable predictor (``persistence``, ``linear``, ``patchmlp``; the oracle needs the
+future), and ``feedforward``. Other configured controllers are reported as skipped with
+the reason (:data:`NOT_EXPORTED`).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import logging
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError, DataError
+from ..io import write_json, write_npz
+from .manifest import FORMAT, MANIFEST, SCHEMA_VERSION, file_entry, validate_manifest
+
+log = logging.getLogger(__name__)
+
+#: predictors a predictive PID bundle can carry
+PREDICTORS = ("persistence", "linear", "patchmlp")
+#: configured controllers without a bundle yet, and why
+NOT_EXPORTED = {
+    "oracle": "needs the future signal",
+    "feedforward_adaptive": "time-varying: no runtime yet (control/adaptive.py being rewritten)",
+    "linear_adaptive": "time-varying: no runtime yet (control/adaptive.py being rewritten)",
+    "supervised": "time-varying: no runtime yet (control/supervisor.py being rewritten)",
+}
+
+
+def git_revision(where: Path | None = None) -> str:
+    """``git rev-parse HEAD`` of the checkout at ``where`` (cwd), plus ``+dirty``; ``unknown`` outside one."""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True, timeout=10)
+        if rev.returncode != 0:
+            return "unknown"
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=where,
+                               capture_output=True, text=True, timeout=10)
+        return rev.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _filt(b, a, form: str | None = None) -> dict:
+    d = {"b": [float(v) for v in np.asarray(b).ravel()], "a": [float(v) for v in np.asarray(a).ravel()]}
+    if form:
+        d["form"] = form
+    return d
+
+
+def _mat(m) -> list:
+    return np.atleast_2d(np.asarray(m, dtype=float)).tolist()
+
+
+def common_parts(cfg: dict, results_dir: Path, units: str) -> tuple[dict, object]:
+    """The manifest fields every bundle of this results folder shares, and the tuned ``Loop``."""
+    from scipy.signal import tf2ss
+
+    from .. import __version__
+    from ..control.closed_loop import tf_coefficients
+    from ..control.pid import pid_coefficients
+    from ..control.registry import load_loop, read_pid_info
+
+    control_dir = results_dir / "control"
+    info = read_pid_info(control_dir / "pid.json")
+    ts = float(info["timing"]["ts"])
+    loop = load_loop(control_dir, ts, cfg)
+    if cfg["control"].get("sensing", "upstream") != "upstream":
+        raise ConfigError("control.sensing: export covers the paper's upstream sensing only")
+    timing = loop.timing
+    bu, au = loop.servo._bu, loop.servo._au
+    bm, am = loop.servo._bm, loop.servo._am
+    A, B, C, D = tf2ss(bu, au)
+    bp, ap = pid_coefficients(loop.gains, ts)
+    bg, ag = tf_coefficients(loop.mirror)
+    cfg_text = json.dumps(cfg, sort_keys=True, default=str)
+    sources = {}
+    for name in ("control/pid.json", "control/feedforward.npz", "models/linear.npz", "models/patchmlp.pt",
+                 "data/index.csv"):
+        p = results_dir / name
+        if p.is_file():
+            sources[name] = file_entry(p, "source")["sha256"]
+    common = {
+        "format": FORMAT,
+        "schema_version": SCHEMA_VERSION,
+        "sample_period_s": ts,
+        "timing": {
+            "delay_ms": timing.delay_ms,
+            "model_latency_ms": timing.model_latency_ms,
+            "horizon": timing.horizon,
+            "lead": timing.lead,
+            "delay_samples": timing.delay_samples,
+            "latency_samples": timing.latency_samples,
+        },
+        "axes": [{"name": "x", "unit": units}, {"name": "y", "unit": units}],
+        "initial_state": "steady",
+        "pid": {
+            "kp": loop.gains.kp, "ki": loop.gains.ki, "kd": loop.gains.kd,
+            "difference_equation": _filt(bp, ap, "u[k] = b0 e[k] + b1 e[k-1] + b2 e[k-2] - a1 u[k-1] - a2 u[k-2]"),
+            "form": "paper eq. (1): u[k] = Kp e[k] + Ki sum_{i<=k} e[i] + Kd (e[k] - e[k-1]) / Ts",
+        },
+        "mirror_model": {
+            "f_hz": float(info["mirror"]["f_hz"]), "zeta": float(info["mirror"]["zeta"]),
+            "difference_equation": _filt(bg, ag, "m = G u"),
+            "discretisation": "zero-order hold of wn^2 / (s^2 + 2 zeta wn s + wn^2) at sample_period_s",
+        },
+        "servo": {
+            "ref_to_command": _filt(bu, au, "u = C / (1 + C G) ref, direct form II transposed"),
+            "ref_to_mirror": _filt(bm, am, "m = C G / (1 + C G) ref"),
+            "state_space_ref_to_command": {"A": _mat(A), "B": _mat(B), "C": _mat(C), "D": _mat(D),
+                                           "form": "x[k+1] = A x[k] + B ref[k], u[k] = C x[k] + D ref[k] "
+                                                   "(scipy.signal.tf2ss of ref_to_command)"},
+            "form": "per axis: the PID of 'pid' closed around the mirror model; the service runs ref_to_command",
+        },
+        "adaptive": None,
+        "provenance": {
+            "git_revision": git_revision(Path(__file__).resolve().parent),
+            "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+            "package_version": __version__,
+            "config": json.loads(cfg_text),
+            "config_sha256": hashlib.sha256(cfg_text.encode()).hexdigest(),
+            "results_dir": str(results_dir),
+            "sources": sources,
+        },
+    }
+    return common, loop
+
+
+def predictor_warmup(cfg: dict, forecasters: dict) -> int:
+    """The forecasts' shared warm-up, as the forecast stage writes it (the largest, oracle included)."""
+    return max([f.warmup for f in forecasters.values()] + [0])
+
+
+def _reference(loop, kind: str, warmup: int = 0) -> dict:
+    t = loop.timing
+    ref = {"type": "delayed", "delay_samples": t.delay_samples,
+           "form": "ref[k] = d(k - delay_samples): linear interpolation, d[0] before the first sample"}
+    if kind == "forecast":
+        ref.update(type="forecast", switch_sample=int(warmup + max(0, -t.lead)), forecast_age=int(t.horizon - t.lead),
+                   form="ref[k] = F[k - forecast_age] (the forecast the predictor made after sample k - forecast_age) "
+                        "for k >= switch_sample where finite, else the delayed reference")
+    return ref
+
+
+def _write_bundle(folder: Path, manifest: dict) -> Path:
+    validate_manifest(manifest, str(folder / MANIFEST))
+    write_json(folder / MANIFEST, manifest)
+    return folder / MANIFEST
+
+
+def export_bundles(cfg: dict, results_dir: str | Path, out_dir: str | Path, controllers=None,
+                   check_segment: str | None = None, check_windows: int = 1000) -> dict:
+    """Write one bundle per controller under ``out_dir``; returns ``{"bundles": {name: dir}, "skipped": {...},
+    "onnx_check": {...}}``. ``check_segment``: the recorded segment whose windows check the ONNX
+    export (default: the first test segment)."""
+    from ..data.segments import read_index, read_segment
+    from ..forecast.registry import load_forecaster
+
+    results_dir, out_dir = Path(results_dir), Path(out_dir)
+    index = read_index(results_dir / "data" / "index.csv")
+    units = str(index.iloc[0].get("units", "") or "px")
+    common, loop = common_parts(cfg, results_dir, units)
+    models_dir = results_dir / "models"
+    forecasters = {name: load_forecaster(name, cfg, models_dir, device="cpu") for name in cfg["predictors"]
+                   if name in PREDICTORS or name == "oracle"}
+    forecasters.setdefault("oracle", load_forecaster("oracle", cfg, models_dir))
+    warmup = predictor_warmup(cfg, forecasters)
+    wanted = ["traditional"] + [p for p in cfg["predictors"]] + list(cfg["controllers"])
+    if controllers:
+        unknown = sorted(set(controllers) - set(wanted))
+        if unknown:
+            raise ConfigError(f"export --controllers: {', '.join(unknown)} not configured (configured: {', '.join(wanted)})")
+        wanted = [c for c in wanted if c in controllers]
+    bundles, skipped, checks = {}, {}, {}
+    for name in wanted:
+        folder = out_dir / name
+        m = {**common, "controller": name, "files": {}}
+        if name == "traditional":
+            m.update(kind="pid", reference=_reference(loop, "delayed"),
+                     description="traditional PID following the signal seen delay_ms late")
+        elif name in PREDICTORS:
+            m.update(kind="predictive_pid", reference=_reference(loop, "forecast", warmup),
+                     description=f"predictive PID following the {name} forecast")
+            m["predictor"] = _predictor_spec(name, forecasters[name], folder, m, index, check_segment, check_windows,
+                                             checks)
+        elif name == "feedforward":
+            from ..control.feedforward import FeedforwardFIR
+
+            ff = FeedforwardFIR.load(results_dir / "control" / "feedforward.npz")
+            if ff.L != loop.timing.latency_samples:
+                raise ConfigError(f"{results_dir}/control/feedforward.npz: L={ff.L}, the timing needs {loop.timing.latency_samples}")
+            m.update(kind="feedforward", reference={"type": "none"},
+                     description="control-aware linear feedforward: FIR command straight to the mirror, no PID",
+                     fir={"taps": ff.h.tolist(), "dead_time_samples": int(ff.L),
+                          "form": "u[k] = sum_j taps[j] d[k - dead_time_samples - j], d[0] before the first sample"})
+            for key in ("pid", "servo"):
+                m.pop(key, None)
+        else:
+            skipped[name] = NOT_EXPORTED.get(name, "no bundle form for this controller yet")
+            continue
+        bundles[name] = str(_write_bundle(folder, m).parent)
+        log.info("bundle %s -> %s", name, folder)
+    return {"bundles": bundles, "skipped": skipped, "onnx_check": checks, "warmup": warmup}
+
+
+def _predictor_spec(name, f, folder: Path, manifest: dict, index, check_segment, check_windows, checks) -> dict:
+    spec = {"type": name, "horizon": int(f.horizon)}
+    if name == "persistence":
+        spec["form"] = "F[k] = d[k]"
+        spec["dtype"] = "float64"
+    elif name == "linear":
+        spec.update(order=int(f.order), coef=f.coef.tolist(), scaler=f.scaler.to_dict(), dtype="float64",
+                    form="z = (d - lo) / (hi - lo); F_c[k] = inverse(coef[0, c] + sum_l sum_ci coef[1 + 2 l + ci, c] "
+                         "z_ci[k - l]), l < order")
+    elif name == "patchmlp":
+        import torch
+
+        from ..data.segments import read_segment
+        from .onnx_export import check_onnx, export_patchmlp_onnx, real_windows
+
+        model, scaler = f.model.cpu().eval(), f.scaler
+        state = {k: v.detach().cpu().numpy() for k, v in model.state_dict().items()}
+        write_npz(folder / "patchmlp_weights.npz", **state)
+        export_patchmlp_onnx(model, scaler, folder / "patchmlp.onnx")
+        rows = index[index["role"] == "test"] if (index["role"] == "test").any() else index
+        if check_segment is not None:
+            rows = index[index["segment_id"] == str(check_segment)]
+            if rows.empty:
+                raise DataError(f"export --check-segment: no segment {check_segment!r} in the index")
+        row = rows.iloc[0]
+        seg = read_segment(row["path"], row)
+        torch.set_num_threads(1)
+        check = check_onnx(folder / "patchmlp.onnx", model, scaler, real_windows(seg.xy, model.cfg.window, check_windows))
+        check["segment"] = str(row["segment_id"])
+        checks[name] = check
+        spec.update(window=int(model.cfg.window), model_config=model.cfg.to_dict(), scaler=scaler.to_dict(),
+                    onnx="patchmlp.onnx", weights="patchmlp_weights.npz", dtype="float32", onnx_check=check,
+                    form="F[k] = onnx(window = d[k - window + 1 .. k], raw units, oldest first); the weights file "
+                         "holds the PatchMLP state_dict for the exact streaming form")
+        manifest["files"]["patchmlp.onnx"] = file_entry(folder / "patchmlp.onnx", "Patch-MLP, scaler folded in (ONNX)")
+        manifest["files"]["patchmlp_weights.npz"] = file_entry(folder / "patchmlp_weights.npz",
+                                                               "Patch-MLP state_dict (streaming form)")
+    return spec

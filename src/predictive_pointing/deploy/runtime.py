@@ -1,0 +1,363 @@
+"""Per-sample controllers built from a bundle alone: what ``serve`` runs, one frame at a time.
+
+Nothing here reads a results folder or imports training code: every number comes from the
+bundle's manifest (and, for the Patch-MLP, its weight file). Each controller reproduces the
+whole-segment simulation (``control.controllers.simulate_controllers``) sample by sample:
+
+* the servo ``ref -> u`` is the closed loop ``C / (1 + C G)`` of the manifest's
+  ``servo.ref_to_command`` run as a direct-form II transposed difference equation with the
+  same operation order as ``scipy.signal.lfilter``, started in the steady state of
+  ``ref[0]`` (``scipy.signal.lfilter_zi``), so it equals the simulation's ``lfilter`` to
+  rounding;
+* the traditional reference ``d(k Ts - delay)`` is the same linear interpolation as
+  ``numpy.interp`` (``TimingModel.delayed``), holding ``d[0]`` before the start;
+* the predictive reference is the forecast made ``forecast_age = horizon - lead`` samples
+  earlier, the traditional one before ``switch_sample`` and wherever it is not finite;
+* the feedforward is ``u[k] = sum_j h[j] d[k - L - j]`` with ``d`` held at ``d[0]`` before
+  the start.
+
+A controller kind is one entry of :data:`BUILDERS` (manifest ``kind`` -> builder); a
+time-varying controller (adaptive fits, the supervisor) adds one whose ``step`` calls the
+package's own per-sample classes, so the service keeps exactly their state.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import CheckpointError
+from . import frame
+from .manifest import read_bundle
+
+
+class LFilter:
+    """One SISO ``(b, a)`` difference equation, per sample, in ``lfilter``'s direct form II transposed."""
+
+    def __init__(self, b, a):
+        b = np.atleast_1d(np.asarray(b, dtype=float))
+        a = np.atleast_1d(np.asarray(a, dtype=float))
+        if a[0] == 0.0:
+            raise CheckpointError("difference equation: a[0] must not be 0")
+        b, a = b / a[0], a / a[0]
+        n = max(b.size, a.size)
+        self.plain = a.size == 1 and b.size == 1
+        self.b_arr = np.concatenate([b, np.zeros(n - b.size)])
+        self.a_arr = np.concatenate([a, np.zeros(n - a.size)])
+        self.b = self.b_arr.tolist()
+        self.a = self.a_arr.tolist()
+        self.n = n
+        self.z = [0.0] * (n - 1)
+        from scipy.signal import lfilter_zi  # at load, not on the first frame
+
+        self._lfilter_zi = lfilter_zi
+
+    def start(self, x0: float, initial: str = "steady") -> None:
+        """State of a constant input ``x0`` held forever (``steady``) or all zero (``rest``)."""
+        if initial == "rest" or self.n == 1 or self.plain:
+            self.z = [0.0] * (self.n - 1)
+            return
+        self.z = (self._lfilter_zi(self.b_arr, self.a_arr) * float(x0)).tolist()
+
+    def step(self, x: float) -> float:
+        b, a, z = self.b, self.a, self.z
+        n = self.n
+        if n == 1:
+            return x * b[0]
+        y = z[0] + b[0] * x
+        for i in range(n - 2):
+            z[i] = z[i + 1] + x * b[i + 1] - y * a[i + 1]
+        z[n - 2] = x * b[n - 1] - y * a[n - 1]
+        return y
+
+
+class DelayedReference:
+    """``d(k - D)`` by linear interpolation (``numpy.interp``'s arithmetic), ``d[0]`` before the start."""
+
+    def __init__(self, delay_samples: float):
+        self.D = float(delay_samples)
+        self.keep = int(math.floor(self.D)) + 3
+        self.reset()
+
+    def reset(self) -> None:
+        self.k = -1
+        self.hist: deque = deque(maxlen=self.keep)  # (x, y) of samples k - keep + 1 .. k
+        self.first = None
+
+    def push(self, x: float, y: float) -> tuple[float, float]:
+        self.k += 1
+        self.hist.append((x, y))
+        if self.first is None:
+            self.first = (x, y)
+        pos = float(self.k) - self.D
+        if pos <= 0.0:
+            return self.first
+        j = int(math.floor(pos))
+        h = self.hist
+        back = self.k - j  # hist[-1 - back] is sample j
+        lo = h[-1 - back]
+        if pos == j:
+            return lo
+        hi = h[-back]
+        frac = pos - j
+        return ((hi[0] - lo[0]) * frac + lo[0], (hi[1] - lo[1]) * frac + lo[1])
+
+
+# ---------------------------------------------------------------- predictors (forecast of d[k + horizon])
+class PersistencePredictor:
+    def __init__(self, spec: dict, root: Path, engine: str):
+        self.horizon = int(spec["horizon"])
+
+    def reset(self):
+        pass
+
+    def push(self, x, y):
+        return x, y
+
+    def background(self):
+        pass
+
+
+class LinearPredictor:
+    """``sum`` of the manifest's coefficients over the last ``order`` scaled samples of both axes."""
+
+    def __init__(self, spec: dict, root: Path, engine: str):
+        self.horizon = int(spec["horizon"])
+        self.p = int(spec["order"])
+        coef = np.asarray(spec["coef"], dtype=float)
+        if coef.shape != (1 + 2 * self.p, 2):
+            raise CheckpointError(f"predictor.coef: expected shape ({1 + 2 * self.p}, 2), got {coef.shape}")
+        self.c0 = coef[0].copy()
+        # w[c, ci, l] multiplies axis ci at lag l for predicted axis c; stored oldest first
+        w = coef[1:].reshape(self.p, 2, 2).transpose(2, 1, 0)[:, :, ::-1]
+        self.w = np.ascontiguousarray(w.reshape(2, 2 * self.p))
+        self.lo = np.asarray(spec["scaler"]["lo"], dtype=float)
+        self.span = np.asarray(spec["scaler"]["hi"], dtype=float) - self.lo
+        self.reset()
+
+    def reset(self):
+        self.cap = max(8 * self.p, 1024)
+        self.buf = np.zeros((2, self.cap))
+        self.n = 0
+        self.pos = self.p - 1  # next column to write
+
+    def push(self, x, y):
+        if self.pos >= self.cap:
+            self.buf[:, : self.p - 1] = self.buf[:, self.cap - self.p + 1 :]
+            self.pos = self.p - 1
+        self.buf[0, self.pos] = (x - self.lo[0]) / self.span[0]
+        self.buf[1, self.pos] = (y - self.lo[1]) / self.span[1]
+        self.pos += 1
+        self.n += 1
+        if self.n < self.p:
+            return math.nan, math.nan
+        win = self.buf[:, self.pos - self.p : self.pos].reshape(-1)  # [x oldest..newest, y oldest..newest]
+        s = self.c0 + self.w @ win
+        return s[0] * self.span[0] + self.lo[0], s[1] * self.span[1] + self.lo[1]
+
+    def background(self):
+        pass
+
+
+class PatchMLPPredictor:
+    """The Patch-MLP from the bundle: the exact streaming predictor (``model/streaming.py``) or ONNX."""
+
+    def __init__(self, spec: dict, root: Path, engine: str):
+        self.horizon = int(spec["horizon"])
+        self.engine = engine
+        self.window = int(spec["window"])
+        if engine == "onnx":
+            import onnxruntime as ort
+
+            opts = ort.SessionOptions()
+            opts.intra_op_num_threads = 1
+            opts.inter_op_num_threads = 1
+            self.sess = ort.InferenceSession(str(root / spec["onnx"]), opts, providers=["CPUExecutionProvider"])
+            self.input = self.sess.get_inputs()[0].name
+        elif engine == "streaming":
+            import torch
+
+            from ..model.patch_mlp import MinMaxScaler, PatchMLP, PatchMLPConfig
+            from ..model.streaming import StreamingPredictor, limit_blas_threads
+
+            torch.set_num_threads(1)
+            limit_blas_threads(1)
+            model = PatchMLP(PatchMLPConfig.from_dict(spec["model_config"]))
+            with np.load(root / spec["weights"], allow_pickle=False) as z:
+                state = {k: torch.from_numpy(np.array(z[k])) for k in z.files}
+            model.load_state_dict(state)
+            model.eval()
+            self.sp = StreamingPredictor(model, MinMaxScaler.from_dict(spec["scaler"]))
+        else:
+            raise CheckpointError(f"Patch-MLP engine: expected 'streaming' or 'onnx', got {engine!r}")
+        self.reset()
+
+    def reset(self):
+        if self.engine == "streaming":
+            self.sp.reset()
+        else:
+            self.buf = np.zeros((1, 2, 4 * self.window), dtype=np.float64)
+            self.n = 0
+            self.pos = self.window - 1
+
+    def push(self, x, y):
+        if self.engine == "streaming":
+            f = self.sp.push(x, y)
+            return float(f[0]), float(f[1])
+        if self.pos >= self.buf.shape[2]:
+            self.buf[:, :, : self.window - 1] = self.buf[:, :, self.buf.shape[2] - self.window + 1 :]
+            self.pos = self.window - 1
+        self.buf[0, 0, self.pos] = x
+        self.buf[0, 1, self.pos] = y
+        self.pos += 1
+        self.n += 1
+        if self.n < self.window:
+            return math.nan, math.nan
+        out = self.sess.run(None, {self.input: self.buf[:, :, self.pos - self.window : self.pos]})[0]
+        return float(out[0, 0]), float(out[0, 1])
+
+    def background(self):
+        if self.engine == "streaming":
+            self.sp.background()
+
+
+PREDICTORS = {"persistence": PersistencePredictor, "linear": LinearPredictor, "patchmlp": PatchMLPPredictor}
+
+
+# ---------------------------------------------------------------- controllers
+class BundleController:
+    """The per-sample form of one bundle: ``reset()``, ``step(x, y) -> (ux, uy, status)``, ``background()``."""
+
+    def __init__(self, manifest: dict, root: Path):
+        self.manifest = manifest
+        self.root = root
+        self.name = manifest["controller"]
+        self.kind = manifest["kind"]
+        self.ts = float(manifest["sample_period_s"])
+        self.initial = manifest["initial_state"]
+
+    def reset(self) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def step(self, x: float, y: float) -> tuple[float, float, int]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def background(self) -> None:
+        """Idle-time work after the reply was sent (the streaming Patch-MLP's deferred blocks)."""
+
+    def run(self, xy: np.ndarray) -> np.ndarray:
+        """Stream a whole series ``(2, n)`` from a fresh state (tests, offline checks)."""
+        xy = np.asarray(xy, dtype=float)
+        self.reset()
+        out = np.empty_like(xy)
+        for k, (x, y) in enumerate(zip(xy[0].tolist(), xy[1].tolist())):
+            ux, uy, _ = self.step(x, y)
+            self.background()
+            out[0, k], out[1, k] = ux, uy
+        return out
+
+
+class ServoController(BundleController):
+    """A reference (delayed or forecast) through the PID-mirror closed loop ``ref -> u``."""
+
+    def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
+        super().__init__(manifest, root)
+        ref = manifest["reference"]
+        self.delayed = DelayedReference(ref["delay_samples"])
+        f = manifest["servo"]["ref_to_command"]
+        self.filters = [LFilter(f["b"], f["a"]), LFilter(f["b"], f["a"])]
+        self.predictor = None
+        if ref["type"] == "forecast":
+            spec = manifest["predictor"]
+            self.predictor = PREDICTORS[spec["type"]](spec, root, engine)
+            self.switch = int(ref["switch_sample"])
+            self.age = int(ref["forecast_age"])
+        self.reset()
+
+    def reset(self):
+        self.k = -1
+        self.delayed.reset()
+        if self.predictor is not None:
+            self.predictor.reset()
+            self.past: deque = deque(maxlen=self.age + 1)
+
+    def step(self, x, y):
+        self.k += 1
+        rx, ry = self.delayed.push(x, y)
+        status = 0
+        if self.predictor is not None:
+            self.past.append(self.predictor.push(x, y))
+            if self.k >= self.switch and len(self.past) == self.age + 1:
+                fx, fy = self.past[0]
+                if math.isfinite(fx):
+                    rx = fx
+                if math.isfinite(fy):
+                    ry = fy
+                if not (math.isfinite(fx) and math.isfinite(fy)):
+                    status = frame.WARMUP
+            else:
+                status = frame.WARMUP
+        if self.k == 0:
+            self.filters[0].start(rx, self.initial)
+            self.filters[1].start(ry, self.initial)
+        return self.filters[0].step(rx), self.filters[1].step(ry), status
+
+    def background(self):
+        if self.predictor is not None:
+            self.predictor.background()
+
+
+class FeedforwardController(BundleController):
+    """``u[k] = sum_j h[j] d[k - L - j]``, ``d`` held at ``d[0]`` before the start."""
+
+    def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
+        super().__init__(manifest, root)
+        fir = manifest["fir"]
+        self.h_rev = np.ascontiguousarray(np.asarray(fir["taps"], dtype=float)[:, ::-1])  # oldest first
+        self.L = int(fir["dead_time_samples"])
+        self.span = self.L + self.h_rev.shape[1]
+        self.reset()
+
+    def reset(self):
+        self.cap = max(8 * self.span, 4096)
+        self.buf = np.zeros((2, self.cap))
+        self.pos = 0
+        self.started = False
+
+    def step(self, x, y):
+        if not self.started:
+            self.buf[0, : self.span], self.buf[1, : self.span] = x, y
+            self.pos = self.span - 1
+            self.started = True
+        elif self.pos + 1 >= self.cap:
+            self.buf[:, : self.span - 1] = self.buf[:, self.cap - self.span + 1 :]
+            self.pos = self.span - 1
+            self.buf[0, self.pos], self.buf[1, self.pos] = x, y
+        else:
+            self.pos += 1
+            self.buf[0, self.pos], self.buf[1, self.pos] = x, y
+        end = self.pos - self.L + 1
+        win = self.buf[:, end - self.h_rev.shape[1] : end]
+        u = np.einsum("ij,ij->i", self.h_rev, win)
+        return float(u[0]), float(u[1]), 0
+
+
+#: manifest ``kind`` -> builder(manifest, bundle_dir, engine)
+BUILDERS: dict[str, Callable[..., BundleController]] = {
+    "pid": ServoController,
+    "predictive_pid": ServoController,
+    "feedforward": FeedforwardController,
+}
+
+
+def load_controller(bundle: str | Path, engine: str = "streaming") -> BundleController:
+    """The per-sample controller of ``bundle`` (a folder with ``manifest.json``)."""
+    manifest, root = read_bundle(bundle)
+    kind = manifest["kind"]
+    if kind not in BUILDERS:
+        raise CheckpointError(f"{root}: manifest kind {kind!r} has no runtime (expected one of {', '.join(BUILDERS)})")
+    return BUILDERS[kind](manifest, root, engine)
