@@ -134,3 +134,148 @@ def test_result_refuses_an_extra_that_is_not_per_axis():
     Result(command=u, mirror=u, extra={"ok": np.ones((2, 5))})
     with pytest.raises(ValueError, match=r"extra\['f_hz'\].*\(2, 5\).*\(5,\)"):
         Result(command=u, mirror=u, extra={"f_hz": np.ones(5)})
+
+
+# ---- sensor faults and the actuator (control.faults, control.actuator) ----------------------------
+from dataclasses import replace  # noqa: E402
+
+from predictive_pointing.control import faults as F  # noqa: E402
+from predictive_pointing.control.actuator import Actuator  # noqa: E402
+from predictive_pointing.control.controllers import frames_seen  # noqa: E402
+from predictive_pointing.control.feedforward import mirror_filter  # noqa: E402
+from predictive_pointing.forecast.linear import LinearForecaster  # noqa: E402
+
+
+class PlainCommand(Controller):
+    """A controller that knows nothing of faults: the simulation holds its input and applies the actuator."""
+
+    name = "plain"
+
+    def lag(self, loop):
+        return 4
+
+    def run(self, xy, loop, done):
+        assert loop.actuator is None and loop.valid is None and np.all(np.isfinite(xy))
+        u = np.empty_like(xy)
+        u[:, 4:], u[:, :4] = xy[:, :-4], xy[:, :1]
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror))
+
+
+@pytest.fixture(scope="module")
+def linear():
+    return LinearForecaster(5, orders=(16,), window=64).fit(signal(5, 8000), TS)
+
+
+def every_controller(feedforward, linear):
+    return [TraditionalPID(), PredictivePID("persistence", PersistenceForecaster(5)), PredictivePID("linear", linear),
+            feedforward, PlainCommand()]
+
+
+def mirror_l1(loop, n=2000):
+    """``sum |g|`` of the mirror's impulse response: ``|G v| <= that x max |v|``."""
+    imp = np.zeros((1, n))
+    imp[0, 0] = 1.0
+    from scipy.signal import lfilter
+
+    from predictive_pointing.control.closed_loop import tf_coefficients
+
+    b, a = tf_coefficients(loop.mirror)
+    return float(np.sum(np.abs(lfilter(b, a, imp[0]))))
+
+
+def fault_spec(kind):
+    return F.FaultSpec(kind, 0.3, 0.0 if kind == "outlier" else 30.0, magnitude={"outlier": 5.0, "step": 2.0}.get(kind, 1.0),
+                       rate=0.3 if kind in ("missing", "stale") else 1.0, seed=1)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+@pytest.mark.parametrize("kind", F.KINDS)
+def test_every_fault_kind_on_every_controller_is_finite_bounded_and_recovers(loop, feedforward, linear, kind, dtype):
+    """With the actuator on (stroke 1.5 x P2V): no NaN / Inf, ``|r| <= max|d - c| + sum|g| x stroke / 2``;
+    without it, every controller is back on its fault-free residual after the fault."""
+    xy = signal(0, 5000).astype(dtype)
+    fr = F.inject(xy, [fault_spec(kind)], TS)
+    ctrls = every_controller(feedforward, linear)
+    p2v = float(np.ptp(xy, axis=1).min())
+    act = Actuator(stroke=1.5 * p2v, slew_per_ms=50.0, dac_bits=16)
+    faulty = replace(loop, measured=fr.measured.astype(dtype), valid=fr.valid, detector=F.Detector(), actuator=act)
+    sim = simulate_controllers(fr.truth.astype(dtype), faulty, ctrls)
+    seen, _ = frames_seen(fr.truth, faulty)
+    centre = seen.mean(axis=1, keepdims=True)
+    bound = np.max(np.abs(fr.truth - centre), axis=1) + mirror_l1(loop) * act.stroke / 2
+    for c, res in sim.results.items():
+        r = res.residual(fr.truth)
+        assert np.all(np.isfinite(r)) and np.all(np.isfinite(res.command)), c
+        assert np.all(np.max(np.abs(r), axis=1) <= bound), (c, np.max(np.abs(r), axis=1), bound)
+        assert np.all(np.abs(res.command - centre) <= act.stroke / 2 + 1e-9), c
+    ideal = replace(faulty, actuator=None)
+    clean = simulate_controllers(xy, loop, ctrls)
+    sim = simulate_controllers(fr.truth, ideal, ctrls)
+    for c, res in sim.results.items():
+        diff = res.residual(fr.truth) - clean.results[c].residual(fr.truth if kind == "step" else xy)
+        if kind == "step":  # the beam really stepped: compare with the same step, no faults in the sensor
+            diff = res.residual(fr.truth) - simulate_controllers(fr.truth, loop, ctrls).results[c].residual(fr.truth)
+        assert np.max(np.abs(diff[:, -1000:])) < 1e-6 * np.std(xy), (c, np.max(np.abs(diff[:, -1000:])))
+
+
+def test_flagged_frames_are_never_seen_and_unflagged_ones_are_detected(loop):
+    xy = signal(0, 5000)
+    for kind in ("blackout", "stuck"):
+        fr = F.inject(xy, [fault_spec(kind)], TS)
+        seen, valid = frames_seen(fr.truth, replace(loop, measured=fr.measured, valid=fr.valid, detector=F.Detector()))
+        _, a, b = fr.windows[0]
+        assert not valid[:, a:b].any() and valid[:, :a].all() and valid[:, b:].all()
+        np.testing.assert_array_equal(seen[:, a:b], np.broadcast_to(xy[:, a - 1:a], (2, b - a)))
+
+
+def test_predictive_pid_bridges_with_its_own_forecast(loop, linear):
+    xy = signal(0, 5000)
+    fr = F.inject(xy, [F.FaultSpec("blackout", 0.3, 30.0)], TS)
+    c = PredictivePID("linear", linear)
+    seen, valid = frames_seen(fr.truth, replace(loop, measured=fr.measured, valid=fr.valid))
+    bridged = c.bridged(seen, valid)
+    bad = ~valid
+    np.testing.assert_allclose(bridged[bad], linear.predict(bridged)[bad], atol=1e-9)  # each gap frame = its forecast
+    faulty = replace(loop, measured=fr.measured, valid=fr.valid)
+    _, a, b = fr.windows[0]
+    w = slice(a, b + int(0.1 / TS))
+    rms = {}
+    for name, lp in (("bridge", faulty), ("hold", loop)):
+        res = c.run(seen, replace(lp, measured=None), {}) if name == "hold" else simulate_controllers(fr.truth, lp, [c]).results["linear"]
+        rms[name] = float(np.sqrt(np.mean(res.residual(xy)[:, w] ** 2)))
+    assert rms["bridge"] < 0.5 * rms["hold"], rms
+
+
+def test_feedforward_bridges_with_the_mirror_position_it_commanded(loop, feedforward):
+    xy = signal(0, 5000)
+    fr = F.inject(xy, [F.FaultSpec("missing", 0.3, 100.0, rate=0.4, seed=2)], TS)
+    seen, valid = frames_seen(fr.truth, replace(loop, measured=fr.measured, valid=fr.valid))
+    bridged = feedforward.bridged(seen, valid, loop.mirror_model)
+    m_model = mirror_filter(feedforward.fir.command(bridged), loop.mirror_model)
+    np.testing.assert_allclose(bridged[~valid], m_model[~valid], atol=1e-9)
+    np.testing.assert_array_equal(bridged[valid], seen[valid])
+
+
+@pytest.mark.parametrize("k", [1300, 1500])
+def test_bridging_stays_causal(loop, feedforward, linear, k):
+    xy = signal(0, 3000)
+    valid = np.ones(xy.shape, bool)
+    valid[:, 1200:1350] = False  # a blackout before / around k
+    faulty = replace(loop, valid=valid)
+    for c in (PredictivePID("linear", linear), feedforward, TraditionalPID()):
+        assert causality_violation(c, xy, faulty, k) == 0.0, c.name
+
+
+def test_actuator_that_never_acts_changes_nothing(loop, feedforward, linear):
+    xy = signal(0, 4000)
+    ctrls = every_controller(feedforward, linear)
+    a = simulate_controllers(xy, loop, ctrls)
+    b = simulate_controllers(xy, replace(loop, actuator=Actuator(stroke=1e3, slew_per_ms=1e4, dac_bits=0)), ctrls)
+    for c in a.results:
+        np.testing.assert_allclose(b.results[c].mirror, a.results[c].mirror, atol=1e-12, rtol=0)
+
+
+def test_faults_refuse_downstream_sensing(loop):
+    with pytest.raises(ConfigError, match="upstream sensing"):
+        simulate_controllers(signal(0, 3000), replace(loop, sensing="downstream", valid=np.ones((2, 3000), bool)),
+                             [TraditionalPID()])
