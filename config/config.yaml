@@ -224,7 +224,8 @@ lqg:                       # lqg / lqg_adaptive (control/lqg.py, docs/lqg_and_bo
   nperseg: 16384           # Welch segment length of the identification (0.25 Hz at 0.244 ms)
   median_hz: 20.0          # width of the running median that is the background under the lines
   background_order: 8      # AR order of the background
-  measurement_noise: 1.0e-6   # Kalman measurement noise, x the axis variance (regularises the filter)
+  measurement_noise: 1.0e-3   # Kalman measurement noise, x the axis variance (1e-6: 1-5 % lower RMS upstream, but
+                           #   the downstream loop is unstable with a 10 % mirror error; docs/lqg_and_bound.md)
   control_weight: 1.0e-6   # rho of the LQR cost (d - m)^2 + rho u^2
   adaptive:                # lqg_adaptive: causal re-identification
     period_s: 10.0         # re-identify this often

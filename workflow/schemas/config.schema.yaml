@@ -338,7 +338,7 @@ properties:
       nperseg: {type: integer, minimum: 64, default: 16384}
       median_hz: {type: number, exclusiveMinimum: 0, default: 20.0}
       background_order: {type: integer, minimum: 0, default: 8}
-      measurement_noise: {type: number, exclusiveMinimum: 0, default: 1.0e-6}
+      measurement_noise: {type: number, exclusiveMinimum: 0, default: 1.0e-3}
       control_weight: {type: number, exclusiveMinimum: 0, default: 1.0e-6}
       adaptive:
         type: object

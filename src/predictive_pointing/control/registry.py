@@ -97,7 +97,7 @@ def _load_plugins() -> None:
 
 
 #: modules that register factories on import (relative to this package)
-PLUGIN_MODULES: tuple[str, ...] = (".neural_feedforward", ".adaptive", ".supervisor", ".mirror_id")
+PLUGIN_MODULES: tuple[str, ...] = (".neural_feedforward", ".adaptive", ".supervisor", ".mirror_id", ".lqg")
 
 
 def build_controllers(cfg: dict, art: Artefacts, loop: Loop) -> list[Controller]:

@@ -1,0 +1,681 @@
+"""LQG control with identified vibration modes (the adaptive-optics answer), static and re-identified.
+
+Per axis, on the training minute only (:func:`identify_axis`):
+
+* **Lines.** Welch spectrum (``lqg.nperseg``); the background under the lines is its running
+  median over ``lqg.median_hz``. A *line* is a local maximum of ``10 log10(P / background)``
+  with a prominence of at least ``lqg.peak_db`` dB (``scipy.signal.find_peaks``); the
+  strongest ``lqg.max_modes`` by line power are kept (the count criterion: every peak that
+  clears the threshold, capped). Frequency: parabolic interpolation of ``log P`` at the peak;
+  damping ``zeta = (df_half - B_w) / (2 f)`` from the half-power width of the excess
+  ``P - background`` less the Hann window's 3 dB width ``B_w = 1.44 fs / nperseg`` (floored at
+  ``B_w / 4``); power: the excess integrated over the peak. Each line is a noise-driven
+  resonant AR(2) mode with poles ``exp(-zeta w Ts +- i w Ts sqrt(1 - zeta^2))``, driven so that
+  its variance is the line's power.
+* **Background.** An AR(``lqg.background_order``) of the smooth background spectrum (its
+  autocovariance is the spectrum's inverse FFT; Levinson on that *model* spectrum).
+
+**Model** (:func:`axis_state_space`): modes + background + the latency as a shift register of
+``L = timing.latency_samples`` past values (the controller sees ``z[k] = d[k - L]``, the
+fractional latency rounded up as for every learned controller) + the mirror model (ZOH, as
+:func:`~predictive_pointing.control.mirror.mirror_tf`) in one discrete state space.
+**Gains:** the Kalman filter gain and the LQR gain from the two discrete algebraic Riccati
+equations (``scipy.linalg.solve_discrete_are``; a test checks python-control's ``dlqe`` /
+``dlqr`` against them), with the cost ``(d - m)^2 + rho u^2`` (``rho = lqg.control_weight``):
+the minimum-variance command, which makes the mirror's position when it acts the best
+prediction of the disturbance, through the mirror's dynamics. ``lqg.measurement_noise``
+(x the axis variance) regularises the filter.
+
+The steady-state LQG is LTI: :class:`LQGDesign` turns it into one transfer function from
+``z = d[k - L]`` to ``u[k]`` per axis, applied with ``scipy.signal.sosfilt`` (second-order
+sections; numerically safe for lightly damped poles) from the steady state on ``d[0]``, so a
+segment costs a few ms. :meth:`LQGDesign.streaming` is the same controller as a per-sample
+state-space update (the streaming cost, tested equal to the filter). The offset is handled as
+the feedforward handles it: the controller acts on ``z - mean(train)`` and adds the mean.
+
+``lqg_adaptive`` (:class:`AdaptiveLQG`) re-identifies on the trailing ``lqg.adaptive.window_s``
+of the data it has seen, every ``lqg.adaptive.period_s`` and when a line appears (checked
+every ``lqg.adaptive.check_s`` on the newest second) that the model lacks; each candidate
+is vetted on the newest ``lqg.adaptive.holdout_s`` (not used to identify it) against the
+model in use and only switched in when it leaves a smaller residual there; the switch
+crossfades the two commands over ``lqg.adaptive.crossfade_ms`` (bumpless: the new filter has
+run on the whole past, so its state is warm).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from ..config import schema_default
+from ..errors import ConfigError
+from .controllers import Controller, Loop, Result
+
+#: the Hann window's 3 dB bandwidth in bins (Welch's default window)
+HANN_3DB_BINS = 1.44
+#: lines are looked for between this many bins above DC and 0.98 x Nyquist
+MIN_LINE_BINS = 3
+#: the background model's spectrum is floored at this fraction of its peak (60 dB): a band-limited,
+#: noise-free background otherwise gives an AR with ~1e-10 innovation and an ill-posed Kalman DARE
+BG_FLOOR = 1e-6
+#: lqg_adaptive: a line the model lacks triggers a refit when it holds this fraction of the newest variance
+NEW_LINE_POWER = 0.05
+
+
+# ---- identification -------------------------------------------------------------------
+@dataclass
+class Mode:
+    """One resonant AR(2) line: frequency (Hz), damping ratio, variance."""
+
+    f_hz: float
+    zeta: float
+    power: float
+
+    def ar(self, ts: float) -> tuple[float, float]:
+        """``(a1, a2)`` of ``x[k] = a1 x[k-1] + a2 x[k-2] + w[k]``."""
+        w = 2.0 * np.pi * self.f_hz
+        z = min(self.zeta, 0.99)
+        r = np.exp(-z * w * ts)
+        th = w * ts * np.sqrt(1.0 - z * z)
+        return 2.0 * r * np.cos(th), -r * r
+
+    def drive(self, ts: float) -> float:
+        """Variance of ``w`` that gives the mode the variance :attr:`power`."""
+        a1, a2 = self.ar(ts)
+        gain = (1.0 - a2) / ((1.0 + a2) * ((1.0 - a2) ** 2 - a1 * a1))  # var(x) / var(w) of an AR(2)
+        return float(self.power / gain)
+
+
+@dataclass
+class AxisModel:
+    """The identified disturbance of one axis: lines, AR background, mean."""
+
+    modes: list
+    bg_ar: np.ndarray  # background b[k] = sum_i bg_ar[i] b[k-1-i] + e[k]
+    bg_var: float  # var(e)
+    mean: float
+    variance: float  # of the training signal (scales the measurement noise)
+
+
+def _welch(x: np.ndarray, ts: float, nperseg: int):
+    from scipy.signal import welch
+
+    nper = int(min(nperseg, x.size))
+    return welch(x, fs=1.0 / ts, nperseg=nper, detrend="constant")
+
+
+def background_spectrum(p: np.ndarray, df: float, median_hz: float) -> np.ndarray:
+    """The smooth background under the lines: running median of ``p`` over ``median_hz``."""
+    from scipy.ndimage import median_filter
+
+    width = max(3, int(round(median_hz / df)) | 1)
+    return np.maximum(median_filter(p, size=width, mode="nearest"), np.finfo(float).tiny)
+
+
+def find_lines(f: np.ndarray, p: np.ndarray, bg: np.ndarray, nperseg: int, peak_db: float, max_modes: int) -> list:
+    """Lines of the spectrum ``p`` above ``bg`` (see the module docstring), strongest first."""
+    from scipy.signal import find_peaks
+
+    df = float(f[1] - f[0])
+    excess_db = 10.0 * np.log10(np.maximum(p, np.finfo(float).tiny) / bg)
+    peaks, _ = find_peaks(excess_db, prominence=float(peak_db))
+    peaks = peaks[(peaks >= MIN_LINE_BINS) & (peaks < 0.98 * (f.size - 1))]
+    excess = np.maximum(p - bg, 0.0)
+    bw = HANN_3DB_BINS * df  # df = fs / nperseg
+    out = []
+    for i in peaks:
+        half = 0.5 * excess[i]
+        lo = i
+        while lo > 0 and excess[lo - 1] > half:
+            lo -= 1
+        hi = i
+        while hi < f.size - 1 and excess[hi + 1] > half:
+            hi += 1
+        # interpolated half-power crossings
+        fl = f[lo] - df * (excess[lo] - half) / max(excess[lo] - excess[lo - 1], 1e-300) if lo > 0 else f[lo]
+        fh = f[hi] + df * (excess[hi] - half) / max(excess[hi] - excess[hi + 1], 1e-300) if hi < f.size - 1 else f[hi]
+        width = max(fh - fl - bw, bw / 4.0)
+        if 0 < i < f.size - 1:  # parabolic interpolation of log p
+            y0, y1, y2 = np.log(p[i - 1 : i + 2])
+            den = y0 - 2 * y1 + y2
+            off = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+        else:
+            off = 0.0
+        f0 = float(f[i] + np.clip(off, -0.5, 0.5) * df)
+        span = int(np.ceil(3 * (fh - fl) / df)) + 1
+        power = float(np.sum(excess[max(i - span, 0) : i + span + 1]) * df)
+        out.append(Mode(f_hz=f0, zeta=float(width / (2.0 * f0)), power=power))
+    out.sort(key=lambda m: -m.power)
+    return out[: int(max_modes)]
+
+
+def _ar_of_spectrum(p_bg: np.ndarray, fs: float, order: int) -> tuple[np.ndarray, float]:
+    """AR(``order``) whose spectrum fits the one-sided density ``p_bg`` (Levinson on its autocovariance)."""
+    from scipy.linalg import solve_toeplitz
+
+    nfft = 2 * (p_bg.size - 1)
+    s = p_bg / 2.0
+    s[0], s[-1] = p_bg[0], p_bg[-1]
+    acov = np.fft.irfft(s, nfft) * fs  # df * nfft = fs
+    if order < 1:
+        return np.zeros(0), float(acov[0])
+    a = solve_toeplitz(acov[:order], acov[1 : order + 1])
+    var = float(acov[0] - a @ acov[1 : order + 1])
+    return np.asarray(a, float), max(var, 1e-12 * float(acov[0]))
+
+
+def identify_axis(
+    x: np.ndarray,
+    ts: float,
+    max_modes: int = schema_default("lqg.max_modes"),
+    peak_db: float = schema_default("lqg.peak_db"),
+    nperseg: int = schema_default("lqg.nperseg"),
+    median_hz: float = schema_default("lqg.median_hz"),
+    background_order: int = schema_default("lqg.background_order"),
+) -> AxisModel:
+    """Lines and AR background of one axis' signal ``x`` (see the module docstring)."""
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1 or x.size < 64:
+        raise ConfigError(f"lqg: identification needs a 1-D signal of >= 64 samples, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ConfigError("lqg: the identification signal has NaN / inf")
+    f, p = _welch(x, ts, nperseg)
+    nper = int(min(nperseg, x.size))
+    bg = background_spectrum(p, float(f[1] - f[0]), median_hz)
+    modes = find_lines(f, p, bg, nper, peak_db, max_modes)
+    a, var = _ar_of_spectrum(np.maximum(bg, BG_FLOOR * float(bg.max())), 1.0 / ts, int(background_order))
+    return AxisModel(modes=modes, bg_ar=a, bg_var=var, mean=float(x.mean()), variance=float(x.var()) or 1.0)
+
+
+# ---- model and gains ---------------------------------------------------------------------
+@dataclass
+class StateSpace:
+    """Disturbance + latency + mirror of one axis (``x' = A x + B u + Gw w``)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    Gw: np.ndarray
+    Qw: np.ndarray  # covariance of w
+    C_meas: np.ndarray  # z = d[k - L] = C_meas x + v
+    R_meas: float
+    H: np.ndarray  # residual d[k] - m[k] = H x
+    n_dist: int  # leading states that are the disturbance (with the shift register)
+
+
+def _mirror_ss(mirror) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    from scipy.signal import tf2ss
+
+    from .closed_loop import tf_coefficients
+
+    b, a = tf_coefficients(mirror)
+    n = max(b.size, a.size)
+    b = np.concatenate([b, np.zeros(n - b.size)])
+    a = np.concatenate([a, np.zeros(n - a.size)])
+    # powers of z^-1 with equal lengths are the same polynomials in z; drop the leading zero of a
+    # strictly proper numerator (tf2ss would warn about it)
+    return tf2ss(np.trim_zeros(b, "f") if np.any(b) else np.zeros(1), a)
+
+
+def axis_state_space(model: AxisModel, ts: float, L: int, mirror, measurement_noise: float) -> StateSpace:
+    """The LQG design model of one axis (see the module docstring)."""
+    blocks, drives, outs = [], [], []
+    for mode in model.modes:
+        a1, a2 = mode.ar(ts)
+        blocks.append(np.array([[a1, a2], [1.0, 0.0]]))
+        drives.append(mode.drive(ts))
+        outs.append(np.array([1.0, 0.0]))
+    q = model.bg_ar.size
+    if q:
+        comp = np.zeros((q, q))
+        comp[0] = model.bg_ar
+        comp[1:, :-1] = np.eye(q - 1)
+        blocks.append(comp)
+        outs.append(np.eye(q)[0])
+    else:  # white background: one state that is the noise itself
+        blocks.append(np.zeros((1, 1)))
+        outs.append(np.ones(1))
+    drives.append(model.bg_var)
+    nd0 = sum(b.shape[0] for b in blocks)
+    from scipy.linalg import block_diag
+
+    A0 = block_diag(*blocks)
+    C0 = np.concatenate(outs)
+    Gw0 = np.zeros((nd0, len(drives)))
+    pos = 0
+    for j, b in enumerate(blocks):
+        Gw0[pos, j] = 1.0
+        pos += b.shape[0]
+    L = int(L)
+    nd = nd0 + L
+    Ad = np.zeros((nd, nd))
+    Ad[:nd0, :nd0] = A0
+    if L:
+        Ad[nd0, :nd0] = C0  # s1[k+1] = d[k]
+        for j in range(1, L):
+            Ad[nd0 + j, nd0 + j - 1] = 1.0
+        C_meas_d = np.zeros(nd)
+        C_meas_d[nd - 1] = 1.0
+    else:
+        C_meas_d = np.concatenate([C0, np.zeros(0)])
+    C_now = np.concatenate([C0, np.zeros(L)])
+    Gwd = np.vstack([Gw0, np.zeros((L, Gw0.shape[1]))])
+    Am, Bm, Cm, Dm = _mirror_ss(mirror)
+    if np.any(np.abs(Dm) > 0):
+        raise ConfigError("lqg: the mirror model must be strictly proper (ZOH)")
+    nm = Am.shape[0]
+    A = np.zeros((nd + nm, nd + nm))
+    A[:nd, :nd] = Ad
+    A[nd:, nd:] = Am
+    B = np.vstack([np.zeros((nd, 1)), Bm.reshape(nm, 1)])
+    Gw = np.vstack([Gwd, np.zeros((nm, Gwd.shape[1]))])
+    H = np.concatenate([C_now, -Cm.reshape(-1)])
+    return StateSpace(A=A, B=B, Gw=Gw, Qw=np.diag(drives), C_meas=C_meas_d, R_meas=float(measurement_noise) * model.variance,
+                      H=H, n_dist=nd)
+
+
+def kalman_gain(ss: StateSpace) -> tuple[np.ndarray, np.ndarray]:
+    """``(M, P)``: filter gain ``x[k|k] = x[k|k-1] + M (z - C x[k|k-1])`` and the prior covariance (DARE)."""
+    from scipy.linalg import solve_discrete_are
+
+    nd = ss.n_dist
+    A, C = ss.A[:nd, :nd], ss.C_meas.reshape(1, nd)
+    Q = ss.Gw[:nd] @ ss.Qw @ ss.Gw[:nd].T
+    scale = ss.R_meas  # solved in units of R (the gain is scale free; the solver is not)
+    P = solve_discrete_are(A.T, C.T, Q / scale, np.array([[1.0]])) * scale
+    M = P @ C.T / (C @ P @ C.T + ss.R_meas)
+    return M.reshape(-1), P
+
+
+def lqr_gain(ss: StateSpace, control_weight: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(K, X)``: ``u = -K x`` minimising ``sum (H x)^2 + rho u^2`` (DARE of the whole state)."""
+    from scipy.linalg import solve_discrete_are
+
+    Q = np.outer(ss.H, ss.H)
+    R = np.array([[float(control_weight)]])
+    X = solve_discrete_are(ss.A, ss.B, Q, R)
+    K = np.linalg.solve(R + ss.B.T @ X @ ss.B, ss.B.T @ X @ ss.A)
+    return K.reshape(-1), X
+
+
+def lqr_gain_split(ss: StateSpace, control_weight: float) -> np.ndarray:
+    """The same ``K`` as :func:`lqr_gain`, from the mirror's own DARE and one Stein equation.
+
+    The disturbance is uncontrollable, so the Riccati solution splits: ``X22`` solves the
+    mirror's DARE (cost ``(C_m x_m)^2 + rho u^2``), ``X21 = A_cl^T X21 A_d - C_m^T C_d`` with
+    ``A_cl = A_m - B_m K_m``. Well-conditioned where the full DARE of lightly damped,
+    nearly singular disturbance models is not (band-limited signals).
+    """
+    from scipy.linalg import solve_discrete_are
+
+    nd = ss.n_dist
+    Ad, Am = ss.A[:nd, :nd], ss.A[nd:, nd:]
+    Bm = ss.B[nd:]
+    Cd, Cm = ss.H[:nd], -ss.H[nd:]
+    R = np.array([[float(control_weight)]])
+    X22 = solve_discrete_are(Am, Bm, np.outer(Cm, Cm), R)
+    S = R + Bm.T @ X22 @ Bm
+    Km = np.linalg.solve(S, Bm.T @ X22 @ Am)
+    Acl = Am - Bm @ Km
+    nm = Am.shape[0]
+    # vec(Acl^T X21 Ad) = (Ad^T kron Acl^T) vec(X21) (column-major vec)
+    Q21 = -np.outer(Cm, Cd)
+    lhs = np.eye(nm * nd) - np.kron(Ad.T, Acl.T)
+    X21 = np.linalg.solve(lhs, Q21.reshape(-1, order="F")).reshape((nm, nd), order="F")
+    Kd = np.linalg.solve(S, Bm.T @ X21 @ Ad)
+    return np.concatenate([Kd.reshape(-1), Km.reshape(-1)])
+
+
+def controller_matrices(ss: StateSpace, M: np.ndarray, K: np.ndarray):
+    """``(Ac, Bc, Cc, Dc)`` of the controller from ``z`` to ``u`` (state: prior estimate, mirror model)."""
+    nd = ss.n_dist
+    A, B = ss.A, ss.B.reshape(-1)
+    C = ss.C_meas
+    Ad = A[:nd, :nd]
+    Am, Bm = A[nd:, nd:], B[nd:]
+    Kd, Km = K[:nd], K[nd:]
+    IMC = np.eye(nd) - np.outer(M, C)
+    nm = Am.shape[0]
+    Ac = np.zeros((nd + nm, nd + nm))
+    Ac[:nd, :nd] = Ad @ IMC
+    Ac[nd:, :nd] = -np.outer(Bm, Kd @ IMC)
+    Ac[nd:, nd:] = Am - np.outer(Bm, Km)
+    Bc = np.concatenate([Ad @ M, -Bm * (Kd @ M)])
+    Cc = np.concatenate([-(Kd @ IMC), -Km])
+    Dc = float(-(Kd @ M))
+    return Ac, Bc, Cc, Dc
+
+
+@dataclass
+class AxisLQG:
+    """One axis' steady-state LQG: the model, the gains, the controller as SOS and as state space."""
+
+    model: AxisModel
+    Ac: np.ndarray
+    Bc: np.ndarray
+    Cc: np.ndarray
+    Dc: float
+    sos: np.ndarray
+    max_pole_radius: float
+
+
+def _to_sos(Ac, Bc, Cc, Dc) -> np.ndarray:
+    """Second-order sections of ``Cc (zI - Ac)^-1 Bc + Dc``: poles by ``eig``, zeros by the Rosenbrock
+    pencil (not through polynomial coefficients, which lose the lightly damped poles), gain
+    matched to the state-space frequency response at a frequency away from every pole and zero."""
+    from scipy.linalg import eig
+    from scipy.signal import zpk2sos
+
+    n = Ac.shape[0]
+    p = np.linalg.eigvals(Ac)
+    pencil_a = np.block([[Ac, Bc.reshape(n, 1)], [Cc.reshape(1, n), np.array([[Dc]])]])
+    pencil_b = np.zeros((n + 1, n + 1))
+    pencil_b[:n, :n] = np.eye(n)
+    z = eig(pencil_a, pencil_b, right=False)
+    z = z[np.isfinite(z) & (np.abs(z) < 1e8)]
+    best, k = -1.0, 0.0
+    for w in (0.37, 1.13, 2.05, 2.9):  # rad / sample
+        e = np.exp(1j * w)
+        h_ss = Cc @ np.linalg.solve(e * np.eye(n) - Ac, Bc) + Dc
+        h_zp = np.prod(e - z) / np.prod(e - p) if z.size or p.size else 1.0
+        if abs(h_zp) > best:
+            best, k = abs(h_zp), float(np.real(h_ss / h_zp))
+    return zpk2sos(z, p, k)
+
+
+def design_axis(model: AxisModel, ts: float, L: int, mirror,
+                measurement_noise: float = schema_default("lqg.measurement_noise"),
+                control_weight: float = schema_default("lqg.control_weight")) -> AxisLQG:
+    """Kalman + LQR gains of one axis and the resulting controller (raises if it is not stable)."""
+    from scipy.linalg import LinAlgError
+
+    ss = axis_state_space(model, ts, L, mirror, measurement_noise)
+    try:
+        M, _ = kalman_gain(ss)
+        K = lqr_gain_split(ss, control_weight)
+    except (LinAlgError, ValueError) as exc:
+        raise ConfigError(f"lqg: the Riccati equations have no usable solution (lqg.control_weight="
+                          f"{control_weight:g}, lqg.measurement_noise={measurement_noise:g}): {exc}") from None
+    Ac, Bc, Cc, Dc = controller_matrices(ss, M, K)
+    r = float(np.max(np.abs(np.linalg.eigvals(Ac))))
+    if not (np.isfinite(r) and r < 1.0):
+        raise ConfigError(f"lqg: the designed controller is not stable (pole radius {r})")
+    return AxisLQG(model=model, Ac=Ac, Bc=Bc, Cc=Cc, Dc=Dc, sos=_to_sos(Ac, Bc, Cc, Dc), max_pole_radius=r)
+
+
+def _sos_steady(sos: np.ndarray, x: np.ndarray) -> np.ndarray:
+    from scipy.signal import sosfilt, sosfilt_zi
+
+    return sosfilt(sos, x, zi=sosfilt_zi(sos) * x[0])[0]
+
+
+@dataclass
+class LQGDesign:
+    """Both axes' LQG with dead time ``L`` at ``ts``: :meth:`command` is ``u (2, n)`` for ``xy (2, n)``."""
+
+    axes: list
+    L: int
+    ts: float
+
+    def command(self, xy: np.ndarray) -> np.ndarray:
+        from .feedforward import _shift_hold
+
+        xy = np.atleast_2d(np.asarray(xy, dtype=float))
+        z = _shift_hold(xy, self.L)
+        out = np.empty_like(z)
+        for i, ax in enumerate(self.axes):
+            out[i] = _sos_steady(ax.sos, z[i] - ax.model.mean) + ax.model.mean
+        return out
+
+    def streaming(self, axis: int = 0):
+        """A per-sample update ``step(z) -> u`` of one axis (the real-time form, same numbers as :meth:`command`)."""
+        ax = self.axes[axis]
+        Ac, Bc, Cc, Dc, mu = ax.Ac, ax.Bc, ax.Cc, ax.Dc, ax.model.mean
+        state = {"x": None}
+
+        def step(z: float) -> float:
+            e = z - mu
+            if state["x"] is None:  # steady start on the first sample
+                state["x"] = np.linalg.solve(np.eye(Ac.shape[0]) - Ac, Bc * e)
+            x = state["x"]
+            u = Cc @ x + Dc * e
+            state["x"] = Ac @ x + Bc * e
+            return float(u + mu)
+
+        return step
+
+    def table(self) -> list[dict]:
+        """The identified lines per axis (for logs and the docs)."""
+        rows = []
+        for i, ax in enumerate(self.axes):
+            for m in ax.model.modes:
+                rows.append({"axis": "xy"[i], "f_hz": m.f_hz, "zeta": m.zeta, "rms": float(np.sqrt(m.power))})
+        return rows
+
+
+@dataclass
+class LQGSettings:
+    """The identification and design keys of ``lqg`` (defaults: the schema's)."""
+
+    max_modes: int = schema_default("lqg.max_modes")
+    peak_db: float = schema_default("lqg.peak_db")
+    nperseg: int = schema_default("lqg.nperseg")
+    median_hz: float = schema_default("lqg.median_hz")
+    background_order: int = schema_default("lqg.background_order")
+    measurement_noise: float = schema_default("lqg.measurement_noise")
+    control_weight: float = schema_default("lqg.control_weight")
+
+    @classmethod
+    def from_config(cls, cfg: dict) -> "LQGSettings":
+        try:
+            sec = cfg["lqg"]
+        except KeyError:
+            raise ConfigError("lqg: section missing (load the config through config.load_config)") from None
+        return cls(**{k: sec[k] for k in cls.__dataclass_fields__})
+
+
+def design(xy: np.ndarray, ts: float, L: int, mirror, settings: LQGSettings | None = None) -> LQGDesign:
+    """Identify both axes of ``xy (2, n)`` and design their LQG."""
+    s = settings or LQGSettings()
+    xy = np.atleast_2d(np.asarray(xy, dtype=float))
+    axes = []
+    for row in xy:
+        model = identify_axis(row, ts, s.max_modes, s.peak_db, s.nperseg, s.median_hz, s.background_order)
+        axes.append(design_axis(model, ts, L, mirror, s.measurement_noise, s.control_weight))
+    return LQGDesign(axes=axes, L=int(L), ts=float(ts))
+
+
+class LQG(Controller):
+    """``lqg``: the steady-state LQG of the training minute, an LTI command straight to the mirror."""
+
+    name = "lqg"
+
+    def __init__(self, design_: LQGDesign, name: str = "lqg"):
+        self.design = design_
+        self.name = name
+
+    def lag(self, loop):
+        return int(self.design.L)
+
+    def run(self, xy, loop, done=None) -> Result:
+        from .feedforward import mirror_filter
+
+        u = self.design.command(xy)
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror))
+
+    def lti_rows(self) -> list:
+        """Per axis ``(b, a)`` in powers of ``z^-1`` from ``d_hat`` to ``u`` (dead time included, offset aside),
+        the form :func:`~predictive_pointing.control.downstream.simulate_lti_rows` closes the downstream loop with."""
+        from scipy.signal import sos2tf
+
+        out = []
+        for ax in self.design.axes:
+            b, a = sos2tf(ax.sos)
+            out.append((np.concatenate([np.zeros(self.design.L), b]), a))
+        return out
+
+
+# ---- lqg_adaptive ---------------------------------------------------------------------------
+@dataclass
+class AdaptSettings:
+    """``lqg.adaptive`` (defaults: the schema's)."""
+
+    period_s: float = schema_default("lqg.adaptive.period_s")
+    window_s: float = schema_default("lqg.adaptive.window_s")
+    check_s: float = schema_default("lqg.adaptive.check_s")
+    holdout_s: float = schema_default("lqg.adaptive.holdout_s")
+    crossfade_ms: float = schema_default("lqg.adaptive.crossfade_ms")
+    line_tol_hz: float = schema_default("lqg.adaptive.line_tol_hz")
+
+    @classmethod
+    def from_config(cls, cfg: dict) -> "AdaptSettings":
+        try:
+            sec = cfg["lqg"]["adaptive"]
+        except KeyError:
+            raise ConfigError("lqg.adaptive: section missing (load the config through config.load_config)") from None
+        return cls(**{k: sec[k] for k in cls.__dataclass_fields__})
+
+
+def _axis_command(ax: AxisLQG, z: np.ndarray) -> np.ndarray:
+    return _sos_steady(ax.sos, z - ax.model.mean) + ax.model.mean
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean((x - x.mean()) ** 2)))
+
+
+class AdaptiveLQG(Controller):
+    """``lqg_adaptive``: the LQG re-identified causally on the data it has seen (module docstring).
+
+    Decision times ``t`` (samples) every ``check_s``: the data known then is ``xy[:, :t - L + 1]``.
+    At a periodic time, or when the newest ``check_s`` shows a line farther than ``line_tol_hz``
+    from every modelled one, a candidate is identified on the window ``[t - L + 1 - window - holdout,
+    t - L + 1 - holdout)`` and vetted on the held-out newest ``holdout`` samples; accepted, its
+    command takes over from ``t`` with a linear crossfade.
+    """
+
+    lti = False
+
+    def __init__(self, base: LQGDesign, mirror, settings: AdaptSettings | None = None,
+                 lqg_settings: LQGSettings | None = None, name: str = "lqg_adaptive"):
+        self.base = base
+        self.mirror_model = mirror
+        self.settings = settings or AdaptSettings()
+        self.lqg_settings = lqg_settings or LQGSettings()
+        self.name = name
+        self.last_events: list = []
+
+    def lag(self, loop):
+        return int(self.base.L)
+
+    def _lines_missing(self, ax: AxisLQG, recent: np.ndarray, ts: float) -> bool:
+        s = self.lqg_settings
+        nper = int(min(s.nperseg, max(64, recent.size // 2)))
+        f, p = _welch(recent, ts, nper)
+        bg = background_spectrum(p, float(f[1] - f[0]), s.median_hz)
+        lines = find_lines(f, p, bg, nper, s.peak_db, s.max_modes)
+        known = np.array([m.f_hz for m in ax.model.modes])
+        tol = max(self.settings.line_tol_hz, 2.0 * float(f[1] - f[0]))
+        floor = NEW_LINE_POWER * float(np.var(recent))
+        return any(m.power >= floor and (known.size == 0 or np.min(np.abs(known - m.f_hz)) > tol) for m in lines)
+
+    def run(self, xy, loop, done=None) -> Result:
+        import pandas as pd
+
+        from .feedforward import _shift_hold, mirror_filter
+
+        xy = np.atleast_2d(np.asarray(xy, dtype=float))
+        n = xy.shape[1]
+        L, ts, st, s = int(self.base.L), float(loop.ts), self.settings, self.lqg_settings
+        z = _shift_hold(xy, L)
+        check = max(int(round(st.check_s / ts)), 1)
+        period = max(int(round(st.period_s / ts)), check)
+        window = max(int(round(st.window_s / ts)), 256)
+        hold = max(int(round(st.holdout_s / ts)), 64)
+        fade = max(int(round(st.crossfade_ms * 1e-3 / ts)), 1)
+        u = np.empty_like(xy)
+        events = []
+        for i in range(xy.shape[0]):
+            cur = self.base.axes[i]
+            cmd = _axis_command(cur, z[i])
+            last_fit = 0
+            for t in range(check, n, check):
+                known = t - L + 1  # xy[:, :known] is available at t
+                periodic = t - last_fit >= period
+                if known < hold + 256:
+                    continue
+                recent = xy[i, max(known - check, 0):known]
+                trigger = (not periodic) and recent.size >= 128 and self._lines_missing(cur, recent, ts)
+                if not (periodic or trigger):
+                    continue
+                last_fit = t
+                lo = max(known - hold - window, 0)
+                fit = xy[i, lo:known - hold]
+                if fit.size < 256:
+                    continue
+                try:
+                    model = identify_axis(fit, ts, s.max_modes, s.peak_db, min(s.nperseg, fit.size // 2),
+                                          s.median_hz, s.background_order)
+                    cand = design_axis(model, ts, L, self.mirror_model, s.measurement_noise, s.control_weight)
+                except (ConfigError, ValueError, np.linalg.LinAlgError):
+                    events.append({"axis": "xy"[i], "sample": t, "event": "refit_failed"})
+                    continue
+                # vet on the held-out newest samples: residual d - G u of both, the same past
+                cand_cmd = _axis_command(cand, z[i])
+                seg = slice(known - hold, known)
+                m_cur = mirror_filter(cmd[None, :known], self.mirror_model)[0, seg]
+                m_new = mirror_filter(cand_cmd[None, :known], self.mirror_model)[0, seg]
+                r_cur, r_new = _rms(xy[i, seg] - m_cur), _rms(xy[i, seg] - m_new)
+                if not (np.isfinite(r_new) and r_new < r_cur):
+                    events.append({"axis": "xy"[i], "sample": t, "event": "refit_rejected",
+                                   "reason": "periodic" if periodic else "new_line", "rms_old": r_cur, "rms_new": r_new})
+                    continue
+                w = np.clip((np.arange(n) - t + 1) / fade, 0.0, 1.0)
+                cmd = (1.0 - w) * cmd + w * cand_cmd
+                cur = cand
+                events.append({"axis": "xy"[i], "sample": t, "event": "refit",
+                               "reason": "periodic" if periodic else "new_line", "rms_old": r_cur, "rms_new": r_new,
+                               "n_modes": len(model.modes)})
+            u[i] = cmd
+        self.last_events = events
+        ev = pd.DataFrame(events, columns=["axis", "sample", "event", "reason", "rms_old", "rms_new", "n_modes"])
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=ev)
+
+
+# ---- factories -----------------------------------------------------------------------------
+def training_signal(art) -> tuple[np.ndarray, float]:
+    """The training minute ``(xy, ts)``: the index beside the control folder (``<results>/data/index.csv``)."""
+    from pathlib import Path
+
+    from ..data.segments import read_index, train_segment
+    from ..errors import DataError
+
+    index = Path(art.control_dir).parent / "data" / "index.csv"
+    if not index.is_file():
+        raise DataError(f"{index}: lqg identifies on the training segment of this index, not found")
+    seg = train_segment(read_index(index))
+    return seg.xy, float(seg.ts)
+
+
+def design_from_config(cfg: dict, art, loop: Loop) -> LQGDesign:
+    xy, ts = training_signal(art)
+    if not np.isclose(ts, loop.ts, rtol=1e-6):
+        raise ConfigError(f"lqg: training segment at ts={ts}, the loop at {loop.ts}")
+    return design(xy, loop.ts, loop.timing.latency_samples, loop.mirror_model, LQGSettings.from_config(cfg))
+
+
+def _register():
+    from .registry import register
+
+    @register("lqg")
+    def _lqg(cfg, art, loop):
+        return LQG(design_from_config(cfg, art, loop))
+
+    @register("lqg_adaptive")
+    def _lqg_adaptive(cfg, art, loop):
+        return AdaptiveLQG(design_from_config(cfg, art, loop), loop.mirror_model, AdaptSettings.from_config(cfg),
+                           LQGSettings.from_config(cfg))
+
+
+_register()

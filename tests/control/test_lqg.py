@@ -1,0 +1,207 @@
+"""LQG with identified vibration modes: identification, Riccati cross-check, causality, both sensings."""
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from predictive_pointing.control import lqg
+from predictive_pointing.control.controllers import Loop, TraditionalPID, causality_violation, simulate_controllers
+from predictive_pointing.control.feedforward import _shift_hold, fit_feedforward, mirror_filter
+from predictive_pointing.control.mirror import mirror_tf
+from predictive_pointing.control.pid import PIDGains
+from predictive_pointing.control.timing import TimingModel
+from predictive_pointing.errors import ConfigError
+
+from damped_modes import TS, modes  # noqa: E402 (tests/helpers)
+from schema_defaults import assert_schema_defaults, assert_signature_defaults  # noqa: E402
+
+G = mirror_tf(200.0, 0.35, TS)
+L = TimingModel(TS).latency_samples  # 4
+
+
+def rms(r):
+    return np.sqrt(np.mean((r - r.mean(axis=-1, keepdims=True)) ** 2, axis=-1))
+
+
+def loop(**kw):
+    kw.setdefault("mirror", G)
+    if kw.get("sensing") == "downstream":  # the PID on the residual has the delay inside its loop
+        kw.setdefault("residual_gains", PIDGains(0.15, 0.08, 1e-4))
+    return Loop(ts=TS, timing=TimingModel(TS), gains=PIDGains(0.5, 0.23, 2.4e-4), **kw)
+
+
+@pytest.fixture(scope="module")
+def train():
+    return modes(60000, 0)
+
+
+@pytest.fixture(scope="module")
+def design(train):
+    return lqg.design(train, TS, L, G, lqg.LQGSettings(nperseg=8192))
+
+
+def lines(n, freqs, amps, seed=0, noise=0.05):
+    """Pure sinusoidal lines (random phases) on white noise: ``(n,)``."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * TS
+    x = sum(a * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi)) for f, a in zip(freqs, amps))
+    return x + noise * rng.normal(size=n)
+
+
+def test_defaults_come_from_the_schema():
+    assert_schema_defaults(lqg.LQGSettings, {k: f"lqg.{k}" for k in lqg.LQGSettings.__dataclass_fields__})
+    assert_schema_defaults(lqg.AdaptSettings, {k: f"lqg.adaptive.{k}" for k in lqg.AdaptSettings.__dataclass_fields__})
+    assert_signature_defaults(lqg.identify_axis, {k: f"lqg.{k}" for k in
+                                                  ("max_modes", "peak_db", "nperseg", "median_hz", "background_order")})
+    assert_signature_defaults(lqg.design_axis, {"measurement_noise": "lqg.measurement_noise",
+                                                "control_weight": "lqg.control_weight"})
+
+
+def test_identified_lines_match_the_known_ones():
+    freqs = (17.3, 52.0, 131.7)
+    x = lines(120000, freqs, (1.0, 0.6, 0.3)) + lfilter([1.0], [1.0, -0.99], np.random.default_rng(3).normal(size=120000)) * 0.05
+    model = lqg.identify_axis(x, TS, nperseg=16384)
+    found = sorted(m.f_hz for m in model.modes)
+    assert len(found) == 3, found
+    np.testing.assert_allclose(found, freqs, rtol=5e-3)
+    by_f = {round(m.f_hz): m for m in model.modes}
+    # line power ~ a^2 / 2 (within the window's leakage)
+    np.testing.assert_allclose([by_f[17].power, by_f[52].power, by_f[132].power], [0.5, 0.18, 0.045], rtol=0.2)
+
+
+def test_identified_damped_modes_and_the_cap(train):
+    model = lqg.identify_axis(train[0], TS, nperseg=8192)
+    # noise-driven 2 %-damped modes: the peak of a 14 s Welch estimate wanders by ~1 % of f
+    np.testing.assert_allclose(sorted(m.f_hz for m in model.modes)[:3], (23.0, 41.0, 88.0), rtol=0.025)
+    damped = [m for m in model.modes if m.f_hz < 100]
+    assert all(0.005 < m.zeta < 0.06 for m in damped)  # truth: 0.02
+    assert len(lqg.identify_axis(train[0], TS, max_modes=2, nperseg=8192).modes) == 2
+    assert lqg.identify_axis(train[0], TS, max_modes=0, nperseg=8192).modes == []
+
+
+def test_riccati_solutions_agree_with_python_control(design):
+    ct = pytest.importorskip("control")
+    ss = lqg.axis_state_space(design.axes[0].model, TS, L, G, 1e-6)
+    M, P = lqg.kalman_gain(ss)
+    nd = ss.n_dist
+    _, P_ct, _ = ct.dlqe(ss.A[:nd, :nd], ss.Gw[:nd], ss.C_meas.reshape(1, nd), ss.Qw, np.array([[ss.R_meas]]))
+    assert np.max(np.abs(P - P_ct)) <= 1e-9 * np.max(np.abs(P))
+    K, X = lqg.lqr_gain(ss, 1e-6)
+    K_ct, X_ct, _ = ct.dlqr(ss.A, ss.B, np.outer(ss.H, ss.H), np.array([[1e-6]]))
+    assert np.max(np.abs(X - X_ct)) <= 1e-9 * np.max(np.abs(X))
+    np.testing.assert_allclose(K, np.asarray(K_ct).reshape(-1), rtol=1e-7, atol=1e-9 * np.max(np.abs(K)))
+    # the split form the design uses (mirror DARE + Stein equation) is the same gain
+    np.testing.assert_allclose(lqg.lqr_gain_split(ss, 1e-6), K, rtol=1e-7, atol=1e-9 * np.max(np.abs(K)))
+
+
+def test_filter_equals_the_streaming_state_space(design):
+    xy = modes(3000, 7)
+    u = design.command(xy)
+    z = _shift_hold(xy, L)
+    for axis in (0, 1):
+        step = design.streaming(axis)
+        us = np.array([step(v) for v in z[axis]])
+        np.testing.assert_allclose(us, u[axis], rtol=0, atol=1e-9 * np.std(u[axis]))
+
+
+def test_controller_is_stable_and_beats_the_pid(design):
+    assert all(ax.max_pole_radius < 1 for ax in design.axes)
+    test = modes(30000, 1)
+    lp = loop()
+    sim = simulate_controllers(test, lp, [TraditionalPID(), lqg.LQG(design)])
+    g = {c: rms(r[:, sim.valid_from:]) / rms(test[:, sim.valid_from:]) for c, r in sim.residuals(test).items()}
+    assert np.all(np.isfinite(g["lqg"]))
+    assert np.all(g["lqg"] < 0.5 * g["traditional"])
+
+
+def test_lqg_is_about_the_feedforward_on_stationary_modes(train, design):
+    """Both are the H2-optimal linear command; the LQG's model is parametric, the FIR's is fitted directly."""
+    test = modes(30000, 1)
+    ff = fit_feedforward(train, G, L, taps=64, ridge=1e-6)
+    r_ff = rms(ff.residual(test, G)[:, 2000:])
+    r_lqg = rms((test - mirror_filter(design.command(test), G))[:, 2000:])
+    assert np.all(r_lqg < 1.3 * r_ff) and np.all(r_ff < 1.3 * r_lqg)
+
+
+def test_lqg_is_causal(design):
+    xy = modes(4000, 2)
+    c = lqg.LQG(design)
+    assert c.lag(loop()) == L
+    for k in (L, 100, 2500):
+        assert causality_violation(c, xy, loop(), k) == 0.0
+
+
+def test_downstream_is_stable_and_close_to_upstream(design):
+    from predictive_pointing.control.downstream import sensor_noise
+
+    test = modes(20000, 4)
+    up = simulate_controllers(test, loop(), [lqg.LQG(design)])
+    ru = rms(up.residuals(test)["lqg"][:, up.valid_from:])
+    noise = sensor_noise(test.shape, [0.02, 0.02], 0, "s")
+    for f_true in (200.0, 205.0):  # exact model; true mirror 2.5 % off (the relaxation converges)
+        down = simulate_controllers(test, loop(mirror=mirror_tf(f_true, 0.35, TS), mirror_model=G, sensing="downstream",
+                                               noise=noise), [lqg.LQG(design)])
+        rd = rms(down.residuals(test)["lqg"][:, down.valid_from:])
+        assert np.all(np.isfinite(rd)) and np.all(rd < 1.5 * ru)
+
+
+def test_downstream_loop_with_a_10pct_mirror_error_is_stable():
+    """The relaxation contracts too slowly here (loop gain near 1 at the lines); the LTI closed loop is stable."""
+    from predictive_pointing.control.downstream import _max_radius, lti_closed_loop, simulate_lti_rows
+
+    d = lqg.design(modes(60000, 0), TS, L, G, lqg.LQGSettings(nperseg=8192))
+    c = lqg.LQG(d)
+    test = modes(20000, 4)
+    for f_true in (180.0, 220.0):
+        lp = loop(mirror=mirror_tf(f_true, 0.35, TS), mirror_model=G, sensing="downstream")
+        for b, a in c.lti_rows():
+            assert _max_radius(lti_closed_loop(b, a, lp)[1]) < 1.0
+        # (offset aside: the rows act on d_hat - mean, so compare the fluctuations)
+        res = simulate_lti_rows(c, c.lti_rows(), test - test.mean(axis=1, keepdims=True), None, lp)
+        assert np.all(np.isfinite(res.command))
+        assert np.all(rms((test - test.mean(axis=1, keepdims=True) - res.mirror)[:, 2000:]) < 0.5 * rms(test[:, 2000:]))
+
+
+def test_lqg_adaptive_is_causal_and_picks_up_a_new_line(train, design):
+    n = 60000
+    base = modes(n, 5)
+    t = np.arange(n) * TS
+    onset = n // 3
+    line = np.where(np.arange(n) >= onset, 2.0 * np.sin(2 * np.pi * 97.0 * t), 0.0)
+    test = base + np.vstack([line, 0.7 * line])
+    st = lqg.AdaptSettings(period_s=3.0, window_s=3.0, check_s=0.5, holdout_s=0.5)
+    ad = lqg.AdaptiveLQG(design, G, st, lqg.LQGSettings(nperseg=4096))
+    lp = loop()
+    res = ad.run(test, lp, {})
+    assert np.all(np.isfinite(res.command))
+    ev = res.events
+    new = ev[(ev["event"] == "refit") & (ev["reason"] == "new_line") & (ev["sample"] > onset)]
+    assert set(new["axis"]) == {"x", "y"} and new["sample"].min() < onset + int(2.0 / TS)
+    after = slice(onset + int(6.0 / TS), n)
+    r_ad = rms((test - res.mirror)[:, after])
+    r_static = rms((test - mirror_filter(design.command(test), G))[:, after])
+    r_before = rms((test - res.mirror)[:, 2000:onset])
+    assert np.all(r_ad < 0.8 * r_static) and np.all(r_ad < 1.1 * r_before)  # back to the level before the line
+    for k in (onset + int(2.0 / TS), n - 10):
+        assert causality_violation(ad, test, lp, k) == 0.0
+
+
+def test_signal_classes_stable_upstream_and_downstream():
+    sc = pytest.importorskip("signal_classes")
+    for name in ("bandlimited", "transient", "line_onset", "units"):
+        s = sc.make(name, duration_s=4.0)
+        d = lqg.design(s.train, s.ts, L, G, lqg.LQGSettings(nperseg=4096))
+        ad = lqg.AdaptiveLQG(d, G, lqg.AdaptSettings(period_s=1.0, window_s=1.0, check_s=0.5, holdout_s=0.25),
+                             lqg.LQGSettings(nperseg=2048))
+        for sensing in ("upstream", "downstream"):
+            sim = simulate_controllers(s.test, loop(sensing=sensing), [lqg.LQG(d), ad])
+            for c, r in sim.residuals(s.test).items():
+                g = rms(r[:, sim.valid_from:]) / rms(s.test[:, sim.valid_from:])
+                assert np.all(np.isfinite(g)) and np.all(g < 1.5), (name, sensing, c, g)
+
+
+def test_bad_input_names_the_key():
+    with pytest.raises(ConfigError, match="lqg"):
+        lqg.identify_axis(np.full(100, np.nan), TS)
+    with pytest.raises(ConfigError, match="lqg"):
+        lqg.LQGSettings.from_config({})
