@@ -40,8 +40,9 @@ model:                     # the paper's Patch-MLP (section "Patch MLP")
   d_model: 256             # patch embedding width
   hidden: [512, 128]       # ReLU layers after concatenation; output Linear(128, 2)
   horizon: 5               # forecast offset Delta in samples (1.22 ms at Ts = 0.244 ms)
-  epochs: 6                # passes over the training windows; 6 with init linear (fast trainer: 68.5 s on 2 cores,
-                           #   best epoch 4 of 6; docs/measurements/training_quality), the paper: 50 with init random
+  epochs: 0                # passes over the training windows after the init; 0 with init linear: the least-squares
+                           #   warm start as it is (validation MSE 1.1193e-4; 6 fine-tuning epochs, ~70-110 s on 2 cores,
+                           #   reach 1.1156e-4, -0.3 %; docs/measurements/fast_workflow/training.md); the paper: 50 with init random
   batch_size: 256          # windows per Adam step (the paper does not say; see README)
   lr: 0.001                # Adam learning rate with init: random (the paper's setting)
   lr_schedule: cosine      # constant | cosine (per-step decay to 0); the paper does not say (see README)

@@ -27,7 +27,9 @@ TS = 0.244e-3
 
 
 def settings(**kw):
-    base = dict(enabled=True, mode="block", memory_ms=500.0, block=128, blend=1.0, prior_samples=512.0, anchor=0.0)
+    """Plain forgetting LS (the safe-refit steps off) unless ``kw`` turns them on."""
+    base = dict(enabled=True, mode="block", memory_ms=500.0, block=128, blend=1.0, prior_samples=512.0, anchor=0.0,
+                max_condition=np.inf, holdout=0, trust=np.inf, crossfade=0)
     base.update(kw)
     return AdaptSettings(**base)
 

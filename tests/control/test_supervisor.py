@@ -78,7 +78,7 @@ def test_transfer_is_bumpless(loop, blend_ms):
     """No one-sample change of u larger than the candidates' own plus |u_l - u_p| / blend."""
     train, xy, k0 = twin_with_late_line(300.0, 4.0, duration_s=8.0, seed=9)
     fir = fit_feedforward(train, loop.mirror_model, loop.timing.latency_samples, taps=32)
-    sup = supervisor("feedforward", blend_ms=blend_ms, dwell_ms=20.0, window_ms=20.0)
+    sup = supervisor("feedforward", blend_ms=blend_ms, dwell_ms=20.0, window_ms=20.0, guard=np.inf)  # windowed switches
     res = run(loop, xy, Feedforward(fir), sup)
     assert len(res["supervised"].events) >= 2  # it does switch here
     u, up, ul = res["supervised"].command, res["traditional"].command, res["feedforward"].command
@@ -130,7 +130,7 @@ def test_decisions_use_only_measured_residuals(loop):
     """Changing the signal after k - ceil(delay/Ts) leaves the learned share up to k unchanged."""
     xy = modes(6000, 12)
     fir = fit_feedforward(modes(8000, 11), loop.mirror_model, loop.timing.latency_samples, taps=16)
-    sup = supervisor("feedforward", window_ms=10.0, dwell_ms=5.0, blend_ms=1.0, ratio=1.0)
+    sup = supervisor("feedforward", window_ms=10.0, dwell_ms=5.0, blend_ms=1.0, ratio=1.0, guard=np.inf)
     cands = [TraditionalPID(), Feedforward(fir)]
     base = simulate_controllers(xy, loop, cands + [sup]).results["supervised"].extra["active"]
     for k in (800, 2500, 5000):
@@ -155,3 +155,71 @@ def test_residual_estimate_uses_the_mirror_model(loop):
     u = TraditionalPID().run(xy, loop, {}).command
     np.testing.assert_allclose(mirror_filter(u, loop.mirror_model), TraditionalPID().run(xy, loop, {}).mirror,
                                atol=1e-9)
+
+
+class Burst(Controller):
+    """The oracle predictive PID's command (always better than the PID) plus, from ``at`` on, a
+    few samples of a huge kick (a bad refit)."""
+
+    name = "burst"
+
+    def __init__(self, at, size=100.0, length=6):
+        self.at, self.size, self.length = at, size, length
+
+    def lag(self, loop):
+        return TraditionalPID().lag(loop)
+
+    def run(self, xy, loop, done):
+        u = PredictivePID("oracle", xy.copy(), warmup=0, horizon=5).run(xy, loop, {}).command
+        u[:, self.at : self.at + self.length] += self.size * xy.std(axis=1, keepdims=True)
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror))
+
+
+def test_guard_hands_the_mirror_to_the_pid_on_the_burst_sample(loop):
+    """A learned command that kicks by 100 std for 6 samples never reaches the mirror: the guard
+    switches on that very sample (the windows alone let the whole burst through)."""
+    xy = modes(12000, 21)
+    at = 9000
+    for guard, expect_kick in ((np.inf, True), (4.0, False)):
+        sup = supervisor("burst", guard=guard, ratio=1.0, dwell_ms=5.0, window_ms=20.0)
+        res = run(loop, xy, Burst(at), sup)
+        assert res["supervised"].extra["active"][:, at - 1].min() > 0.99  # on the learned one before
+        u, up = res["supervised"].command, res["traditional"].command
+        kick = np.abs(u - up)[:, at : at + 6].max() / xy.std()
+        assert (kick > 10) == expect_kick
+    ev = res["supervised"].events
+    trips = ev[ev["event"] == "guard trip"]
+    assert sorted(trips["axis"]) == ["x", "y"] and np.all(trips["sample"] == at) and np.all(trips["departure"] > 4.0)
+    a = res["supervised"].extra["active"]
+    assert np.all(a[:, at : at + sup.samples(loop)[1]] == 0.0)  # and stays on the PID
+
+
+def test_guarded_supervisor_is_causal(loop):
+    xy = modes(6000, 22)
+    fir = fit_feedforward(modes(8000, 11), loop.mirror_model, loop.timing.latency_samples, taps=16)
+    sup = supervisor("feedforward", guard=0.3, guard_hold_ms=5.0, ratio=1.0, dwell_ms=5.0, window_ms=10.0)
+    done = {"traditional": TraditionalPID(), "feedforward": Feedforward(fir)}
+    res = simulate_controllers(xy, loop, list(done.values()) + [sup]).results["supervised"]
+    assert (res.events["event"] == "guard trip").sum() > 2  # the guard acts here
+    for k in (3000, 4502, 5000):
+        assert causality_violation(sup, xy, loop, k, done=done) == 0.0
+
+
+def test_peaks_keep_a_bursting_candidate_off_the_mirror(loop):
+    """One kick per 100 ms window on an otherwise perfect command: lower window power than the
+    PID's residual, higher window peaks; with peaks on (and no guard) the supervisor keeps the PID."""
+    xy = modes(16000, 23)
+
+    class Bursty(Burst):
+        name = "bursty"
+
+        def run(self, xy, loop, done):
+            u = PredictivePID("oracle", xy.copy(), warmup=0, horizon=5).run(xy, loop, {}).command
+            u[:, ::400] += 5.0 * xy.std()
+            return Result(command=u, mirror=mirror_filter(u, loop.mirror))
+
+    active = {}
+    for peaks in (False, True):
+        res = run(loop, xy, Bursty(0), supervisor("bursty", guard=np.inf, peaks=peaks, window_ms=100.0))
+        active[peaks] = res["supervised"].extra["active"].mean()
+    assert active[False] > 0.9 and active[True] < 0.5 * active[False]  # power alone prefers the bursting one

@@ -60,7 +60,7 @@ properties:
       d_model: {type: integer, minimum: 1, default: 256}
       hidden: {type: array, items: {type: integer, minimum: 1}, minItems: 1, default: [512, 128]}
       horizon: {type: integer, minimum: 1, default: 5}
-      epochs: {type: integer, minimum: 1, default: 6}
+      epochs: {type: integer, minimum: 0, default: 0}
       batch_size: {type: integer, minimum: 1, default: 256}
       lr: {type: number, exclusiveMinimum: 0, default: 0.001}
       lr_schedule: {type: string, enum: [constant, cosine], default: cosine}

@@ -59,13 +59,15 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
+from ..config import schema_default
 from ..errors import ConfigError
 from .controllers import Controller, Loop, PredictivePID, Result
+from .safe_refit import RefitLog, RefitSafety, conditioning_ridge, crossfade_correction, refit_events, validate
 
 MODES = ("block", "rls")
 
@@ -84,6 +86,11 @@ class AdaptSettings:
     blend: float  # g in (0, 1]: theta <- (1 - g) theta + g theta_ls
     prior_samples: float  # N0: theta0 as N0 samples of the first block's data (forgotten); inf: frozen
     anchor: float  # mu: persistent pull to theta0, relative to tr(R)/p (block mode)
+    # the safe refits (control/safe_refit.py); defaults: the schema's adaptive.feedforward ones
+    max_condition: float = schema_default("adaptive.feedforward.max_condition")
+    holdout: int = schema_default("adaptive.feedforward.holdout")
+    trust: float = schema_default("adaptive.feedforward.trust")
+    crossfade: int = schema_default("adaptive.feedforward.crossfade")
 
     def __post_init__(self):
         key = "adaptive"
@@ -101,6 +108,7 @@ class AdaptSettings:
             raise ConfigError(f"{key}.anchor: expected a number >= 0, got {self.anchor}")
         if self.mode == "rls" and (self.blend != 1.0 or self.anchor != 0.0):
             raise ConfigError(f"{key}: mode rls needs blend 1 and anchor 0 (both need a full solve per update)")
+        self.safety.check_block(int(self.block))
 
     @classmethod
     def from_config(cls, d: dict) -> "AdaptSettings":
@@ -108,7 +116,8 @@ class AdaptSettings:
         try:
             return cls(enabled=bool(d["enabled"]), mode=str(d["mode"]), memory_ms=float(d["memory_ms"]),
                        block=int(d["block"]), blend=float(d["blend"]), prior_samples=float(d["prior_samples"]),
-                       anchor=float(d["anchor"]))
+                       anchor=float(d["anchor"]), max_condition=float(d["max_condition"]), holdout=int(d["holdout"]),
+                       trust=float(d["trust"]), crossfade=int(d["crossfade"]))
         except KeyError as exc:
             raise ConfigError(f"adaptive: missing key {exc.args[0]!r} (load the config through config.load_config)") from None
 
@@ -119,6 +128,10 @@ class AdaptSettings:
     @property
     def frozen(self) -> bool:
         return (not self.enabled) or math.isinf(self.prior_samples)
+
+    @property
+    def safety(self) -> RefitSafety:
+        return RefitSafety(float(self.max_condition), int(self.holdout), float(self.trust), int(self.crossfade))
 
 
 # ---------------------------------------------------------------------------- engine
@@ -131,6 +144,7 @@ class Adaptation:
     output: np.ndarray  # (n, m)
     starts: np.ndarray  # (nb,) first output sample of each solution (starts[0] = 0: theta0)
     thetas: np.ndarray  # (nb, p, m); rls mode: only theta0 and the final solution
+    log: RefitLog | None = None  # block mode: what the safe refits did per refit (control/safe_refit.py)
 
 
 def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -159,9 +173,12 @@ def forgetting_ls(
 ) -> Adaptation:
     """Adapt ``theta`` causally over targets ``first..n-1`` and apply it to the output rows.
 
-    ``rows(j0, j1)`` gives ``(Phi (j1-j0, p), Y (j1-j0, m))`` of targets ``j0..j1-1``;
+    ``rows(j0, j1)`` gives ``(Phi (j1-j0, p), Y (j1-j0, m))`` of targets ``j0..j1-1`` (or
+    ``(Phi, Y, w)`` with per-target weights ``w >= 0``: 0 = do not learn from this target);
     ``out_rows(k0, k1)`` gives ``Psi (k1-k0, p)``. The solution after target ``J`` is used
-    from output sample ``J + lag`` on (``lag >= 1``). See the module docstring.
+    from output sample ``J + lag`` on (``lag >= 1``). Block mode applies
+    ``settings.safety`` (:mod:`~predictive_pointing.control.safe_refit`); rls mode only its
+    conditioning ridge, at the batch start. See the module docstring.
     """
     theta0 = np.asarray(theta0, dtype=float)
     p, m = theta0.shape
@@ -172,53 +189,99 @@ def forgetting_ls(
     nb = max(0, (n - first - lag) // B)
     if settings.frozen or nb < 1:
         return Adaptation(output=out_rows(0, n) @ theta0, starts=np.zeros(1, dtype=np.int64), thetas=theta0[None])
-    Phi1, _ = rows(first, first + B)
+    safety = settings.safety
+    V = int(safety.holdout)
+    Phi1 = _weighted(rows(first, first + B))[0]
     R0 = (settings.prior_samples / B) * (Phi1.T @ Phi1)  # the prior: theta0 as N0 samples of the first block
-    D, d = _block_grams(rows, first, nb, B, lam, p, m)
+    D, d, held = _block_grams(rows, first, nb, B, lam, p, m, holdout=V)
     if settings.mode == "rls":
         decay = lam**B
-        return _rls(rows, out_rows, n, theta0, lam, lag, first + B, decay * R0 + D[0], decay * (R0 @ theta0) + d[0])
+        R1, r1 = decay * R0 + D[0], decay * (R0 @ theta0) + d[0]
+        mu1 = conditioning_ridge(R1[None], safety.max_condition)[0][0]
+        R1[np.arange(p), np.arange(p)] += mu1
+        return _rls(rows, out_rows, n, theta0, lam, lag, first + B, R1, r1 + mu1 * theta0)
     R, r = _forget_blocks(D, d, R0, R0 @ theta0, lam**B)
-    mu = settings.anchor * np.trace(R, axis1=1, axis2=2) / p  # (nb,)
+    if V:  # the candidates are fitted without the newest V targets of their block
+        R -= held[0]
+        r -= held[1]
+    trace_p = np.trace(R, axis1=1, axis2=2) / p  # (nb,)
+    mu = settings.anchor * trace_p
+    ridge, cond = conditioning_ridge(R, safety.max_condition)
+    mu = mu + ridge
     R[:, np.arange(p), np.arange(p)] += mu[:, None]  # R is not needed after the solve
     theta_ls = _solve_stack(R, r + mu[:, None, None] * theta0[None])
     g = settings.blend
-    if g == 1.0:
+    log = RefitLog.plain(nb)
+    log.condition, log.ridge = cond, ridge / np.maximum(trace_p, 1e-300)
+    if V:
+        thetas, log.accepted, log.scale, log.error_ratio = validate(theta_ls, theta0, *held, safety.trust, g)
+    elif g == 1.0:
         thetas = theta_ls
     else:  # theta_b = (1 - g) theta_{b-1} + g theta_ls_b, from theta0
         thetas = _forget_blocks(g * theta_ls, None, theta0, None, 1.0 - g)[0]  # in place
     starts = np.concatenate([[0], first + B * np.arange(1, nb + 1) - 1 + lag]).astype(np.int64)
     thetas = np.concatenate([theta0[None], thetas])
+    F = int(safety.crossfade)
     out = np.empty((n, m))
     out[: starts[1]] = out_rows(0, starts[1]) @ theta0
     per = max(1, _CHUNK_ROWS // B)
     for b0 in range(1, nb, per):  # solutions 1..nb-1: B samples each
         b1 = min(nb, b0 + per)
         Psi = out_rows(starts[b0], starts[b1]).reshape(b1 - b0, B, p)
-        out[starts[b0] : starts[b1]] = (Psi @ thetas[b0:b1]).reshape(-1, m)
-    out[starts[nb] :] = out_rows(starts[nb], n) @ thetas[nb]
-    return Adaptation(output=out, starts=starts, thetas=thetas)
+        ob = Psi @ thetas[b0:b1]
+        if F:
+            ob[:, :F] += crossfade_correction(Psi, thetas[b0:b1] - thetas[b0 - 1 : b1 - 1], F)
+        out[starts[b0] : starts[b1]] = ob.reshape(-1, m)
+    last = out_rows(starts[nb], n)
+    out[starts[nb] :] = last @ thetas[nb]
+    if F:
+        f = min(F, last.shape[0])
+        out[starts[nb] : starts[nb] + f] += crossfade_correction(last[None], (thetas[nb] - thetas[nb - 1])[None], f)[0]
+    return Adaptation(output=out, starts=starts, thetas=thetas, log=log)
+
+
+def _weighted(block):
+    """``(Phi, Y)`` of a ``rows`` answer, per-target weights (if given) applied as ``sqrt(w)``."""
+    if len(block) == 2:
+        return block
+    Phi, Y, w = block
+    sw = np.sqrt(np.asarray(w, dtype=float))[:, None]
+    return Phi * sw, Y * sw
 
 
 #: rows per chunk of the block computations (bounded memory: ~8 MB for 64 parameters)
 _CHUNK_ROWS = 16384
 
 
-def _block_grams(rows, first: int, nb: int, B: int, lam: float, p: int, m: int):
+def _block_grams(rows, first: int, nb: int, B: int, lam: float, p: int, m: int, holdout: int = 0):
     """Per block ``b``: ``D_b = Phi_b^T W Phi_b`` ``(nb, p, p)`` and ``d_b = Phi_b^T W Y_b`` ``(nb, p, m)``,
-    ``W = diag(lam^(B-1-i))`` (newest row weight 1); batched BLAS over chunks of blocks."""
+    ``W = diag(lam^(B-1-i))`` (newest row weight 1); batched BLAS over chunks of blocks.
+
+    With ``holdout = V > 0`` also the newest ``V`` rows' share ``(Dv, dv, yy, wsum)``
+    (``yy = sum W |Y|^2``, ``wsum`` = their total weight), else ``None``."""
     sw = np.sqrt(lam) ** np.arange(B - 1, -1, -1, dtype=float)
     D = np.empty((nb, p, p))
     d = np.empty((nb, p, m))
+    V = int(holdout)
+    if V:
+        Dv, dv, yy = np.empty((nb, p, p)), np.empty((nb, p, m)), np.empty(nb)
     per = max(1, _CHUNK_ROWS // B)
     for b0 in range(0, nb, per):
         b1 = min(nb, b0 + per)
-        Phi, Y = rows(first + b0 * B, first + b1 * B)
+        Phi, Y = _weighted(rows(first + b0 * B, first + b1 * B))
         Ps = Phi.reshape(b1 - b0, B, p) * sw[None, :, None]
+        Ys = Y.reshape(b1 - b0, B, m) * sw[None, :, None]
         PsT = Ps.transpose(0, 2, 1)
         D[b0:b1] = PsT @ Ps
-        d[b0:b1] = PsT @ (Y.reshape(b1 - b0, B, m) * sw[None, :, None])
-    return D, d
+        d[b0:b1] = PsT @ Ys
+        if V:
+            Pv, Yv = Ps[:, B - V :], Ys[:, B - V :]
+            PvT = Pv.transpose(0, 2, 1)
+            Dv[b0:b1] = PvT @ Pv
+            dv[b0:b1] = PvT @ Yv
+            yy[b0:b1] = np.einsum("bij,bij->b", Yv, Yv)
+    held = (Dv, dv, yy, float(np.sum(sw[B - V :] ** 2))) if V else None
+    return D, d, held
 
 
 def _forget_blocks(D, d, R0, r0, decay: float):
@@ -305,7 +368,7 @@ def _rls(rows, out_rows, n, theta0, lam, lag, j_start, R, r) -> Adaptation:
     out = np.empty((n, theta0.shape[1]))
     out[:s0] = out_rows(0, s0) @ theta0
     out[s0] = out_rows(s0, s0 + 1) @ theta
-    Phi, Y = rows(0, n)
+    Phi, Y = _weighted(rows(0, n))
     Psi = out_rows(0, n)
     theta = _KERNEL(np.ascontiguousarray(Phi), np.ascontiguousarray(Y), np.ascontiguousarray(Psi), float(lam),
                     int(lag), int(j_start), P, np.ascontiguousarray(theta), out)
@@ -358,6 +421,7 @@ class AdaptiveFeedforward(Controller):
         L, taps = int(self.fir.L), self.fir.taps
         u = u_static.copy()
         change = np.zeros_like(xy)
+        events = []
         for i in range(xy.shape[0]):
             d = xy[i]
             n = d.shape[0]
@@ -386,10 +450,12 @@ class AdaptiveFeedforward(Controller):
             ad = forgetting_ls(rows, out_rows, n, np.zeros((taps + one, 1)), self.settings, lam,
                                self.update_lag(loop), first=L + taps)
             u[i] += ad.output[:, 0]
+            if ad.log is not None:
+                events += refit_events(ad.log, ad.starts, loop.ts, "xy"[i] if i < 2 else str(i))
             norms = np.linalg.norm(ad.thetas[:, one:, 0], axis=1) / max(float(np.linalg.norm(h0)), 1e-300)
             ends = np.append(ad.starts[1:], n)
             change[i] = np.repeat(norms, ends - ad.starts)
-        return Result(command=u, mirror=mirror_filter(u, loop.mirror),
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events_frame(events),
                       extra={"filter_change": change})
 
 
@@ -472,6 +538,7 @@ class AdaptiveLinearForecaster:
 
         ad = forgetting_ls(rows, lambda k0, k1: design(z, k0, k1), n, np.zeros((dim, 2)), self.settings,
                            self.settings.forgetting(self.ts), h, first=first)
+        self.events = [] if ad.log is None else refit_events(ad.log, ad.starts, self.ts, "both")
         pred = base.scaler.inverse((zs.T + ad.output).T)
         pred[:, :first] = np.nan
         return pred
@@ -508,6 +575,26 @@ class AdaptiveLinearPID(PredictivePID):
 
     def forecast(self, xy):
         return self._forecast.predict(xy, servo=self._servo)
+
+    def run(self, xy, loop, done=None) -> Result:
+        self._forecast.events = []
+        res = super().run(xy, loop, done)
+        res.events = events_frame(self._forecast.events)
+        return res
+
+
+#: the columns of the adaptive controllers' event tables (after the shared ones)
+REFIT_COLUMNS = ["sample", "time_s", "event", "axis", "from", "to", "condition", "ridge", "error_ratio", "scale",
+                 "accepted", "rejected", "bounded"]
+
+
+def events_frame(rows: list):
+    """The refit event rows as a table (``None`` when there are none)."""
+    if not rows:
+        return None
+    import pandas as pd
+
+    return pd.DataFrame(rows, columns=REFIT_COLUMNS)
 
 
 # ---------------------------------------------------------------------------- measurement

@@ -19,8 +19,20 @@ to whichever would have left the smaller residual recently:
   share ``a`` moving at most ``Ts / blend_ms`` per sample, so a switch adds at most
   ``|u_learned - u_pid| Ts / blend_ms`` to any one-sample change of ``u``.
 
+* peaks (``peaks: true``): the windowed comparison also compares the residuals' window
+  peak-to-valley: the learned controller takes over only if its power *and* its peak are
+  lower (power x ``ratio``, peak x ``sqrt(ratio)``), and the PID takes back when either is
+  worse; a controller that is good on average but bursts does not win.
+* guard (issue 18: a burst of a few samples is over before any window reacts): on every
+  sample, if the learned command departs from the PID's by more than ``guard`` x the
+  signal's recent standard deviation (over ``guard_window_ms`` of measured samples, causal),
+  the mirror goes to the PID on that same sample (no crossfade: the learned command is the
+  fault), and stays there at least ``guard_hold_ms``. Both commands at ``k`` are known at
+  ``k``, so the guard is causal.
+
 It starts on the PID. Events: one row per switch (``sample`` = first sample of the new
-target, ``time_s``, ``axis``, ``from``, ``to``, both window powers at the decision);
+target, ``time_s``, ``event`` = ``switch`` or ``guard trip``, ``axis``, ``from``, ``to``, both
+window powers at the decision, ``departure`` = the trip's departure in recent stds);
 ``extra["active"]`` is the learned share ``a`` per sample and axis.
 """
 
@@ -28,11 +40,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..config import schema_default
 from ..errors import ConfigError
 from .adaptive import sliding_rms, target_lag
 from .controllers import Controller, Loop, Result, TraditionalPID
 
 SHADOW = "traditional"
+SWITCH, TRIP = "switch", "guard trip"
 
 
 class Supervisor(Controller):
@@ -41,18 +55,29 @@ class Supervisor(Controller):
     lti = False
 
     def __init__(self, learned: str, window_ms: float, ratio: float, dwell_ms: float, blend_ms: float,
-                 fallback_hold_ms: float, name: str = "supervised"):
+                 fallback_hold_ms: float, name: str = "supervised",
+                 guard: float = schema_default("supervisor.guard"),
+                 guard_window_ms: float = schema_default("supervisor.guard_window_ms"),
+                 guard_hold_ms: float = schema_default("supervisor.guard_hold_ms"),
+                 peaks: bool = schema_default("supervisor.peaks")):
         if learned == SHADOW:
             raise ConfigError(f"supervisor.learned: expected a learned controller, not {SHADOW!r}")
         for key, value, ok in (("window_ms", window_ms, window_ms > 0), ("ratio", ratio, ratio >= 1),
                                ("dwell_ms", dwell_ms, dwell_ms >= 0), ("blend_ms", blend_ms, blend_ms >= 0),
-                               ("fallback_hold_ms", fallback_hold_ms, fallback_hold_ms >= 0)):
+                               ("fallback_hold_ms", fallback_hold_ms, fallback_hold_ms >= 0),
+                               ("guard", guard, guard > 0 or guard == np.inf),
+                               ("guard_window_ms", guard_window_ms, guard_window_ms > 0),
+                               ("guard_hold_ms", guard_hold_ms, guard_hold_ms >= 0)):
+            if key == "guard" and value == np.inf:
+                continue
             if not (np.isfinite(value) and ok):
                 raise ConfigError(f"supervisor.{key}: invalid value {value!r}")
         self.learned = str(learned)
         self.window_ms, self.ratio = float(window_ms), float(ratio)
         self.dwell_ms, self.blend_ms = float(dwell_ms), float(blend_ms)
         self.fallback_hold_ms = float(fallback_hold_ms)
+        self.guard, self.guard_window_ms, self.guard_hold_ms = float(guard), float(guard_window_ms), float(guard_hold_ms)
+        self.peaks = bool(peaks)
         self.name = name
         self.requires = (SHADOW, self.learned)
 
@@ -97,23 +122,50 @@ class Supervisor(Controller):
         window, dwell, blend = self.samples(loop)
         pw_p = sliding_rms(r_p, window) ** 2
         pw_l = sliding_rms(r_l, window) ** 2
+        pk_p = pk_l = None
+        if self.peaks:
+            pk_p, pk_l = sliding_p2v(r_p, window), sliding_p2v(r_l, window)
         lag = self.decision_lag(loop)
+        trips, departure = self.trips(xy, u_p, u_l, loop)
         share = np.zeros((xy.shape[0], n))
         rows = []
+        gh = int(round(self.guard_hold_ms / (loop.ts * 1e3)))
         for ax in range(xy.shape[0]):
-            a, events = self._share(pw_p[ax], pw_l[ax], n, lag, window, dwell, blend, self.hold_samples(loop))
+            a, events = self._share(pw_p[ax], pw_l[ax], n, lag, window, dwell, blend, self.hold_samples(loop),
+                                    None if pk_p is None else pk_p[ax], None if pk_l is None else pk_l[ax],
+                                    trips[ax], gh)
             share[ax] = a
-            for k, to, pp, pl in events:
-                rows.append({"sample": k, "time_s": k * loop.ts, "event": "switch", "axis": "xy"[ax] if ax < 2 else ax,
+            for k, to, pp, pl, kind in events:
+                rows.append({"sample": k, "time_s": k * loop.ts, "event": kind, "axis": "xy"[ax] if ax < 2 else ax,
                              "from": self.learned if to == SHADOW else SHADOW, "to": to,
-                             "power_traditional": pp, "power_learned": pl})
+                             "power_traditional": pp, "power_learned": pl,
+                             "departure": float(departure[ax, k]) if kind == TRIP else np.nan})
         u = (1.0 - share) * u_p + share * u_l
         events = pd.DataFrame(rows, columns=["sample", "time_s", "event", "axis", "from", "to",
-                                             "power_traditional", "power_learned"])
+                                             "power_traditional", "power_learned", "departure"])
         return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events, extra={"active": share})
 
-    def _share(self, pw_p, pw_l, n, lag, window, dwell, blend, hold):
-        """Learned share ``a (n,)`` and the switches ``(sample, to, power_pid, power_learned)`` of one axis."""
+    def trips(self, xy, u_p, u_l, loop: Loop) -> tuple[np.ndarray, np.ndarray]:
+        """``(trip (axes, n) bool, departure (axes, n))``: ``|u_l - u_p|`` in units of the signal's
+        recent std (sliding over ``guard_window_ms`` of samples measured by ``k``); trip where above ``guard``."""
+        n = xy.shape[1]
+        if not np.isfinite(self.guard):
+            return np.zeros(xy.shape, dtype=bool), np.zeros(xy.shape)
+        w = max(int(round(self.guard_window_ms / (loop.ts * 1e3))), 2)
+        lag = target_lag(loop)
+        std = sliding_rms(xy, w)
+        recent = np.empty_like(std)  # at k: the std of the window ending at the newest measured sample k - lag
+        recent[:, lag:] = std[:, : n - lag] if lag else std
+        recent[:, :lag] = np.inf
+        recent[:, : min(n, w + lag)] = np.inf  # no guard before a full window is measured
+        floor = 1e-12 * (np.abs(xy).max(axis=1, keepdims=True) + 1e-300)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dep = np.abs(u_l - u_p) / np.maximum(recent, floor)
+        dep = np.where(np.isfinite(dep), dep, 0.0)
+        return dep > self.guard, dep
+
+    def _share(self, pw_p, pw_l, n, lag, window, dwell, blend, hold, pk_p=None, pk_l=None, trip=None, guard_hold=0):
+        """Learned share ``a (n,)`` and the switches ``(sample, to, power_pid, power_learned, kind)`` of one axis."""
         # the decision at k takes effect at k + 1, so it may see residuals up to j = k + 1 - lag
         ks = np.arange(n)
         j = ks + 1 - lag
@@ -122,32 +174,55 @@ class Supervisor(Controller):
         p_p, p_l = pw_p[jj], pw_l[jj]
         want_l = ok & (p_l * self.ratio < p_p)
         want_p = ok & (p_p * self.ratio < p_l)
-        state, last, k = 0, -(10**18), 0
+        if pk_p is not None:
+            q_p, q_l = pk_p[jj], pk_l[jj]
+            root = float(np.sqrt(self.ratio))
+            want_l &= q_l * root < q_p
+            want_p |= ok & (q_p * root < q_l)
+        if trip is None:
+            trip = np.zeros(n, dtype=bool)
+        state, last, k, wait = 0, -(10**18), 0, 0
         switches = []
         while k < n - 1:
-            cand = want_l if state == 0 else want_p
-            wait = max(dwell, hold) if (state == 0 and switches) else dwell  # after a fallback: hold
-            start = max(k, last + wait)
-            if start >= n - 1:
+            if state == 0:
+                start = max(k, last + wait)
+                if start >= n - 1:
+                    break
+                hits = np.flatnonzero(want_l[start : n - 1])
+                if hits.size == 0:
+                    break
+                k = start + int(hits[0])
+                state, last = 1, k
+                switches.append((k + 1, self.learned, float(p_p[k]), float(p_l[k]), SWITCH))
+                k += 1
+                continue
+            start = max(k, last + dwell)
+            hw = np.flatnonzero(want_p[start : n - 1]) if start < n - 1 else np.empty(0, dtype=int)
+            kw = start + int(hw[0]) + 1 if hw.size else n  # effect of a windowed fallback
+            ht = np.flatnonzero(trip[k:n])
+            kt = k + int(ht[0]) if ht.size else n  # a guard trip acts on its own sample
+            if kw >= n and kt >= n:
                 break
-            hits = np.flatnonzero(cand[start : n - 1])
-            if hits.size == 0:
-                break
-            k = start + int(hits[0])
-            state = 1 - state
-            last = k
-            switches.append((k + 1, SHADOW if state == 0 else self.learned, float(p_p[k]), float(p_l[k])))
-            k += 1
+            state = 0
+            if kt <= kw:
+                last, wait = kt, max(dwell, hold, guard_hold)
+                switches.append((kt, SHADOW, float(p_p[kt]), float(p_l[kt]), TRIP))
+                k = kt
+            else:
+                last, wait = kw - 1, max(dwell, hold)
+                switches.append((kw, SHADOW, float(p_p[kw - 1]), float(p_l[kw - 1]), SWITCH))
+                k = kw
         a = np.zeros(n)
         step = 1.0 if blend <= 0 else 1.0 / blend
         level, pos = 0.0, 0
         bounds = [s for s, *_ in switches] + [n]
         targets = [0.0] + [0.0 if to == SHADOW else 1.0 for _, to, *_ in switches]
+        kinds = [SWITCH] + [kind for *_, kind in switches]
         for i, end in enumerate(bounds):
             seg = np.arange(end - pos)
             tgt = targets[i]
-            if i == 0:
-                vals = np.zeros(end - pos)  # starts on the PID
+            if i == 0 or kinds[i] == TRIP:
+                vals = np.zeros(end - pos)  # starts on the PID; a guard trip hands over at once
             elif tgt >= level:
                 vals = np.minimum(level + step * (seg + 1), tgt)
             else:
@@ -159,6 +234,17 @@ class Supervisor(Controller):
         return a, switches
 
 
+def sliding_p2v(r: np.ndarray, window: int) -> np.ndarray:
+    """Peak-to-valley over the last ``window`` samples (trailing, causal; shorter at the start), per row."""
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
+    r = np.asarray(r, dtype=float)
+    origin = (window - 1) // 2  # trailing window: output k covers k - window + 1 .. k
+    hi = maximum_filter1d(r, window, axis=-1, mode="nearest", origin=origin)
+    lo = minimum_filter1d(r, window, axis=-1, mode="nearest", origin=origin)
+    return hi - lo
+
+
 def _register():
     from .registry import register
 
@@ -166,7 +252,9 @@ def _register():
     def _supervised(cfg, art, loop):
         s = cfg["supervisor"]
         return Supervisor(s["learned"], float(s["window_ms"]), float(s["ratio"]), float(s["dwell_ms"]),
-                          float(s["blend_ms"]), float(s["fallback_hold_ms"]))
+                          float(s["blend_ms"]), float(s["fallback_hold_ms"]), guard=float(s["guard"]),
+                          guard_window_ms=float(s["guard_window_ms"]), guard_hold_ms=float(s["guard_hold_ms"]),
+                          peaks=bool(s["peaks"]))
 
 
 _register()

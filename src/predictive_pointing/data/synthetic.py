@@ -153,6 +153,9 @@ class SyntheticParams:
     #: variants: constant beam position added (output units)
     offset: tuple[float, float] = tuple(schema_default("data.synthetic.offset"))
     units: str = schema_default("data.synthetic.units")  # unit label of the output
+    #: None: as generated; a fraction f of Nyquist: the minute low-passed to f x Nyquist (real-data-like class)
+    bandlimit: float | None = schema_default("data.synthetic.bandlimit")
+    sensor_noise: float = schema_default("data.synthetic.sensor_noise")  # white sensor noise x SENSOR_NOISE_UM (0: none)
 
     @classmethod
     def from_config(cls, d: dict | None, train_segment: int = 0) -> "SyntheticParams":
@@ -166,9 +169,11 @@ class SyntheticParams:
         for key in ("seed", "n_segments"):
             if key in d:
                 kw[key] = _as_int(d[key], key)
-        for key in ("duration_s", "ts_ms", "novel_line_hz", "mode_scale", "scale"):
+        for key in ("duration_s", "ts_ms", "novel_line_hz", "mode_scale", "scale", "sensor_noise"):
             if key in d:
                 kw[key] = _as_float(d[key], key)
+        if d.get("bandlimit") is not None:
+            kw["bandlimit"] = _as_float(d["bandlimit"], "bandlimit")
         if d.get("novel_line_onset_s") is not None:
             kw["novel_line_onset_s"] = _as_float(d["novel_line_onset_s"], "novel_line_onset_s")
         if "offset" in d:
@@ -217,6 +222,10 @@ class SyntheticParams:
             raise ConfigError(f"data.synthetic.mode_scale: expected > 0 with every mode below {nyquist:.1f} Hz, got {self.mode_scale}")
         if not self.scale > 0:
             raise ConfigError(f"data.synthetic.scale: expected > 0, got {self.scale}")
+        if self.bandlimit is not None and not 0 < self.bandlimit <= 1:
+            raise ConfigError(f"data.synthetic.bandlimit: expected a fraction of Nyquist in (0, 1] or null, got {self.bandlimit}")
+        if not (np.isfinite(self.sensor_noise) and self.sensor_noise >= 0):
+            raise ConfigError(f"data.synthetic.sensor_noise: expected a number >= 0, got {self.sensor_noise}")
         if not 0 <= train_segment < self.n_segments:
             raise ConfigError(f"data.train_segment: expected in [0, {self.n_segments - 1}], got {train_segment}")
         for s in self.novel_line_segments:
@@ -370,6 +379,18 @@ def outliers_xy(params: SyntheticParams, number: int, axis_rms: np.ndarray) -> n
     return out
 
 
+#: order of the Butterworth low-pass of :func:`band_limit` (applied forward and backward: twice that)
+BANDLIMIT_ORDER = 8
+
+
+def band_limit(xy: np.ndarray, fraction: float) -> np.ndarray:
+    """``xy`` low-passed to ``fraction`` of Nyquist, zero phase (``sosfiltfilt``, order 2 x
+    :data:`BANDLIMIT_ORDER`): the real recordings' class (almost no power above a quarter of
+    Nyquist; issue 18). Power at 1.5 x the cut-off drops by ~1e-11 of the pass band."""
+    sos = signal.butter(BANDLIMIT_ORDER, float(fraction), output="sos")
+    return signal.sosfiltfilt(sos, xy, axis=-1)
+
+
 # ---------------------------------------------------------------------------- segments
 
 
@@ -382,7 +403,7 @@ def generate_segment(params: SyntheticParams, number: int, train_segment: int = 
     hours = float(minutes[number]) / 60.0
     xy = modes_xy(params, number, hours) + drift_xy(params, number)
     noise = _rng(params, number, _NOISE).standard_normal((2, params.n_samples))
-    xy += np.asarray(SENSOR_NOISE_UM)[:, None] * noise
+    xy += params.sensor_noise * np.asarray(SENSOR_NOISE_UM)[:, None] * noise
     other_rms = np.std(xy, axis=1)
     flagged = number in set(params.novel_line_segments)
     if flagged:
@@ -390,6 +411,8 @@ def generate_segment(params: SyntheticParams, number: int, train_segment: int = 
     bumps = outliers_xy(params, number, other_rms)
     if number != train_segment:
         xy += bumps
+    if params.bandlimit is not None and params.bandlimit < 1:
+        xy = band_limit(xy, params.bandlimit)
     xy = params.scale * xy + np.asarray(params.offset, dtype=float)[:, None]
     return Segment(
         segment_id=f"seg{number:03d}",
