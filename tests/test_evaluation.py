@@ -62,3 +62,100 @@ def test_a_line_that_costs_rms_without_a_failure_is_asked_about():
     t = diagnostics.line_association_table(fail, 1.0).set_index("freq_hz")
     assert list(t.index) == [pytest.approx(97.0)]
     assert t.iloc[0]["n_worse_rms_with_line"] == 2 and t.iloc[0]["n_degraded"] == 0
+
+
+# ---- the minimum-variance bound ------------------------------------------------------------
+def _bound_case():
+    """Two segments, the PID at RMS 1.0, the bound at 0.2: a controller at 0.6 captures half."""
+    rows = []
+    for sid in ("a", "b"):
+        for c, r in (("traditional", 1.0), ("lqg", 0.6), ("oracle", 0.1), ("feedforward_adaptive", 0.19)):
+            for axis in "xy":
+                rows.append(dict(segment_id=sid, controller=c, axis=axis, rms=r, rms_raw=2.0, g_rms=r / 2,
+                                 g_p2v=r / 2, g_fwhm=r / 2))
+    seg = pd.DataFrame(rows)
+    bound = pd.DataFrame([dict(segment_id=sid, axis=axis, h=5, order=128, n_samples=1000, rms_raw=2.0,
+                               bound_rms=0.2, bound_gain=0.1, optimism=0.129) for sid in ("a", "b") for axis in "xy"])
+    return seg, bound
+
+
+def test_attainable_fraction_is_pid_to_bound():
+    from predictive_pointing.evaluation import attainable_fraction
+
+    seg, bound = _bound_case()
+    t = attainable_fraction(seg, bound).set_index(["predictor", "axis"])
+    assert t.loc[("lqg", "x"), "attainable_fraction"] == pytest.approx(0.5)
+    assert t.loc[("lqg", "y"), "attainable_of_means"] == pytest.approx(0.5)
+    assert t.loc[("lqg", "x"), "attainable_pct"] == pytest.approx(80.0)
+    assert t.loc[("oracle", "x"), "attainable_fraction"] == pytest.approx(0.9 / 0.8)
+
+
+def test_a_controller_under_the_bound_is_flagged():
+    from predictive_pointing.evaluation import under_bound
+
+    seg, bound = _bound_case()
+    seg.loc[(seg.controller == "lqg") & (seg.segment_id == "b") & (seg.axis == "y"), "rms"] = 0.15  # planted
+    t = under_bound(seg, bound, 0.01)
+    notes = {(r.controller, r.segment_id, r.axis): r.note for r in t.itertuples()}
+    assert notes[("lqg", "b", "y")].startswith("SUSPECT")
+    assert ("lqg", "a", "y") not in notes
+    assert notes[("oracle", "a", "x")].startswith("oracle")
+    assert notes[("feedforward_adaptive", "a", "x")].startswith("adaptive")
+    assert t.loc[t.controller == "lqg", "ratio"].iloc[0] == pytest.approx(0.75)
+    assert under_bound(seg, bound, 0.6).empty  # within a generous estimation error: nothing flagged
+
+
+def test_bound_on_other_samples_than_the_segments_table_is_refused():
+    from predictive_pointing.evaluation import attainable_fraction
+
+    seg, bound = _bound_case()
+    bound.loc[0, "rms_raw"] = 2.1
+    with pytest.raises(DataError, match="same samples"):
+        attainable_fraction(seg, bound)
+
+
+def test_evaluate_tables_gain_the_bound_columns_and_markdown(monkeypatch):
+    import predictive_pointing.diagnostics as dg
+    from predictive_pointing.evaluation import evaluate_tables
+
+    seg, bound = _bound_case()
+    for m in ("p2v", "fwhm"):
+        seg[m] = seg["rms"]
+    seg["hours"] = seg["segment_id"].map({"a": 1.0, "b": 2.0})
+    index = pd.DataFrame({"segment_id": ["t", "a", "b"], "role": ["train", "test", "test"],
+                          "source": ["synthetic"] * 3})
+    cfg = {"metrics": {"paper_controller": "lqg"}, "predictors": [], "bound": {"tolerance": 0.01},
+           "diagnostics": {"line_tol_hz": 1.0, "line_hz": None}}
+    # the spectra of the raw segments are not what this test is about
+    monkeypatch.setattr(dg, "failures_table", lambda *a, **k: pd.DataFrame(
+        {"segment_id": ["a", "b"], "degraded": [False, False], "degraded_rms": [False, False],
+         "degraded_p2v": [False, False], "degraded_fwhm": [False, False], "novel_peaks_hz": ["", ""]}))
+    out = evaluate_tables(cfg, index, seg, bound=bound)
+    red = out["reductions"].set_index(["predictor", "axis", "metric"])
+    assert red.loc[("lqg", "x", "rms"), "attainable_fraction"] == pytest.approx(0.5)
+    assert pd.isna(red.loc[("lqg", "x", "p2v"), "attainable_fraction"])
+    assert "attainable RMS reduction" in out["markdown"] and "| lqg | x | 0.500 |" in out["markdown"]
+    assert "adaptive: may beat" in out["markdown"]
+
+
+def test_bound_table_reads_valid_from_of_each_segment(tmp_path):
+    import numpy as np
+
+    from predictive_pointing.bound import h_step_rms
+    from predictive_pointing.data.segments import read_index, read_segment
+    from predictive_pointing.evaluation import bound_table
+    from tiny_dataset import make_dataset
+
+    index = read_index(make_dataset(tmp_path / "data"))
+    sim = tmp_path / "simulate"
+    sim.mkdir()
+    np.savez(sim / "seg001.npz", valid_from=np.int64(123))
+    t = bound_table(index, sim, latency_samples=4, order=8)
+    assert list(t["segment_id"]) == ["seg001", "seg001"] and list(t["h"]) == [5, 5]
+    row = index[index["segment_id"] == "seg001"].iloc[0]
+    x = read_segment(row["path"], row).xy[1]
+    assert t.iloc[1]["bound_rms"] == pytest.approx(h_step_rms(x, 5, 8, 123), rel=1e-12)
+    assert t.iloc[1]["n_samples"] == x.size - 123
+    (sim / "seg001.npz").unlink()
+    with pytest.raises(DataError, match="valid_from"):
+        bound_table(index, sim, 4, 8)

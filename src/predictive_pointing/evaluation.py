@@ -5,7 +5,10 @@ Inputs: the metric rows of every test segment (``simulate/<id>.csv``, written wi
 Outputs (:func:`evaluate_tables`): segments, reductions vs the traditional PID (beside the
 paper's table), capture of the attainable improvement, gain drift, failures of the
 paper's controller with their novel spectral lines, the association of those lines with
-the failures, and the failures of every controller.
+the failures, and the failures of every controller. With the minimum-variance bound
+(:mod:`predictive_pointing.bound`, ``tables/bound.csv``): each controller's fraction of the
+attainable RMS reduction (PID -> bound) in ``reductions.csv`` / ``.md``, and the flags of a
+controller under the bound in some minute (``diagnostics/under_bound.csv``).
 """
 
 from __future__ import annotations
@@ -31,6 +34,10 @@ BASELINE = "traditional"
 NON_PREDICTIVE = ("oracle",)
 FAILURES_BY_CONTROLLER_COLUMNS = ["controller", "n_segments", "n_degraded_rms", "n_degraded_p2v",
                                   "n_degraded_fwhm", "n_failures"]
+#: columns of diagnostics/under_bound.csv
+UNDER_BOUND_COLUMNS = ["segment_id", "controller", "axis", "rms", "bound_rms", "ratio", "note"]
+#: controllers that may beat a stationary bound (they adapt within the minute), by name part
+ADAPTIVE_PARTS = ("adaptive", "supervised", "retrained")
 
 
 def load_segment_rows(index_df, sim_dir: str | Path) -> pd.DataFrame:
@@ -84,7 +91,100 @@ def failures_by_controller(seg: pd.DataFrame, baseline: str = BASELINE) -> pd.Da
     return pd.DataFrame(rows, columns=FAILURES_BY_CONTROLLER_COLUMNS)
 
 
-def evaluate_tables(cfg: dict, index_df, seg: pd.DataFrame) -> dict:
+def bound_table(index_df, sim_dir: str | Path, latency_samples: int, order: int) -> pd.DataFrame:
+    """``tables/bound.csv``: the h-step bound (``h = latency_samples + 1``) of every test segment and axis.
+
+    The samples are the metrics': ``[valid_from:]``, with ``valid_from`` read from the segment's
+    ``simulate/<id>.npz`` (that one array only).
+    """
+    import numpy as np
+
+    from .bound import BOUND_COLUMNS, bound_horizon, bound_rows
+    from .data.segments import read_segment
+
+    h = bound_horizon(latency_samples)
+    rows = []
+    for _, r in index_df[index_df["role"] == "test"].iterrows():
+        sid = str(r["segment_id"])
+        npz = Path(sim_dir) / f"{sid}.npz"
+        try:
+            with np.load(npz, allow_pickle=False) as z:
+                valid_from = int(z["valid_from"])
+        except (OSError, KeyError, ValueError) as exc:
+            raise DataError(f"{npz}: simulation result with valid_from expected ({exc})") from None
+        rows += bound_rows(sid, read_segment(r["path"], r).xy, valid_from, h, order)
+    return pd.DataFrame(rows, columns=BOUND_COLUMNS)
+
+
+def _bound_joined(seg: pd.DataFrame, bound: pd.DataFrame) -> pd.DataFrame:
+    """Segments rows with the bound of their segment and axis; checks that both count the same samples."""
+    import numpy as np
+
+    b = bound[["segment_id", "axis", "bound_rms", "rms_raw"]].rename(columns={"rms_raw": "bound_rms_raw"})
+    j = seg.merge(b, on=["segment_id", "axis"], how="inner")
+    if len(j) == 0:
+        raise DataError("bound: no segment of tables/segments.csv has a bound row")
+    if not np.allclose(j["rms_raw"], j["bound_rms_raw"], rtol=1e-9, atol=0.0):
+        bad = j.loc[~np.isclose(j["rms_raw"], j["bound_rms_raw"], rtol=1e-9, atol=0.0), "segment_id"].iloc[0]
+        raise DataError(f"bound: segment {bad}: the bound's raw RMS differs from tables/segments.csv "
+                        "(not the same samples; was valid_from read from another run?)")
+    return j
+
+
+def attainable_fraction(seg: pd.DataFrame, bound: pd.DataFrame, baseline: str = BASELINE) -> pd.DataFrame:
+    """Per controller and axis: the fraction of the attainable RMS reduction it captures.
+
+    Per segment ``(rms_PID - rms_c) / (rms_PID - bound_rms)`` (1: at the bound, 0: no better than
+    the PID); ``attainable_fraction`` is its mean over segments, ``attainable_of_means`` the same
+    formula on the mean RMS values; ``attainable_pct`` the bound's own reduction vs the PID.
+    """
+    import numpy as np
+
+    j = _bound_joined(seg, bound)
+    base = j[j["controller"] == baseline][["segment_id", "axis", "rms"]].rename(columns={"rms": "rms_base"})
+    j = j.merge(base, on=["segment_id", "axis"])
+    rows = []
+    for (c, axis), g in j[j["controller"] != baseline].groupby(["controller", "axis"], sort=False):
+        den = g["rms_base"] - g["bound_rms"]
+        frac = ((g["rms_base"] - g["rms"]) / den.where(den > 0)).dropna()
+        dm = g["rms_base"].mean() - g["bound_rms"].mean()
+        rows.append({"predictor": c, "axis": axis, "metric": "rms",
+                     "attainable_fraction": float(frac.mean()) if len(frac) else float("nan"),
+                     "attainable_of_means": float((g["rms_base"].mean() - g["rms"].mean()) / dm) if dm > 0 else float("nan"),
+                     "attainable_pct": float(np.mean(100.0 * den / g["rms_base"]))})
+    return pd.DataFrame(rows, columns=["predictor", "axis", "metric", "attainable_fraction", "attainable_of_means",
+                                       "attainable_pct"])
+
+
+def under_bound(seg: pd.DataFrame, bound: pd.DataFrame, tolerance: float) -> pd.DataFrame:
+    """Rows where a controller's RMS is below ``bound_rms x (1 - tolerance)``, with why that can be.
+
+    The oracle sees the future; an adaptive controller may beat a stationary bound; the
+    traditional PID's own horizon is shorter (bound.py); anything else is flagged as a suspected bug.
+    """
+    j = _bound_joined(seg, bound)
+    hit = j[j["rms"] < j["bound_rms"] * (1.0 - float(tolerance))]
+
+    def note(c: str) -> str:
+        if c == "oracle":
+            return "oracle: sees the future"
+        if c == BASELINE:
+            return "traditional PID: its horizon floor(delay/Ts) + 1 is shorter than the bound's"
+        if any(part in c for part in ADAPTIVE_PARTS):
+            return "adaptive: may beat a stationary bound"
+        return "SUSPECT: a causal LTI controller under the bound (a bug, or the bound's order too low)"
+
+    out = pd.DataFrame({"segment_id": hit["segment_id"], "controller": hit["controller"], "axis": hit["axis"],
+                        "rms": hit["rms"], "bound_rms": hit["bound_rms"], "ratio": hit["rms"] / hit["bound_rms"],
+                        "note": [note(c) for c in hit["controller"]]}, columns=UNDER_BOUND_COLUMNS)
+    for r in out.itertuples(index=False):
+        if r.note.startswith("SUSPECT"):
+            log.warning("segment %s axis %s: %s RMS %.4g is under the bound %.4g", r.segment_id, r.axis,
+                        r.controller, r.rms, r.bound_rms)
+    return out.reset_index(drop=True)
+
+
+def evaluate_tables(cfg: dict, index_df, seg: pd.DataFrame, bound: pd.DataFrame | None = None) -> dict:
     """Every table of one dataset as DataFrames, plus ``predictor`` (the paper's comparison) and ``markdown``."""
     from . import diagnostics, metrics
 
@@ -103,6 +203,12 @@ def evaluate_tables(cfg: dict, index_df, seg: pd.DataFrame) -> dict:
     }
     out["line_association"] = diagnostics.line_association_table(out["failures"], float(diag["line_tol_hz"]),
                                                                  diag["line_hz"])
+    if bound is not None:
+        out["bound"] = bound
+        att = attainable_fraction(seg, bound)
+        out["attainable"] = att
+        out["reductions"] = out["reductions"].merge(att, on=["predictor", "axis", "metric"], how="left")
+        out["under_bound"] = under_bound(seg, bound, float(cfg.get("bound", {}).get("tolerance", 0.01)))
     out["predictor"] = predictor
     out["markdown"] = reductions_markdown(out, index_df, predictor)
     return out
@@ -169,6 +275,23 @@ def reductions_markdown(tables: dict, index_df, predictor: str, baseline: str = 
                   "| controller | axis | mean over segments | of the means |", "|---|---|---|---|"]
         for r in cap.itertuples(index=False):
             lines.append(f"| {r.predictor} | {r.axis} | {r.capture_mean:.3f} | {r.capture_of_means:.3f} |")
+    att, bound = tables.get("attainable"), tables.get("bound")
+    if att is not None and len(att):
+        b = bound.iloc[0]
+        lines += ["", "## Fraction of the attainable RMS reduction (traditional PID = 0, minimum-variance bound = 1)", "",
+                  f"The bound: the least-squares {int(b['h'])}-step prediction error of each minute itself (order "
+                  f"{int(b['order'])}, in-sample optimism ~{100 * b['optimism']:.2g} % of the error variance; "
+                  "docs/lqg_and_bound.md). "
+                  "Attainable: the bound's mean reduction vs the PID.", "",
+                  "| controller | axis | mean over segments | of the means | attainable (%) |", "|---|---|---|---|---|"]
+        for r in att.itertuples(index=False):
+            lines.append(f"| {r.predictor} | {r.axis} | {r.attainable_fraction:.3f} | {r.attainable_of_means:.3f} | "
+                         f"{r.attainable_pct:.1f} |")
+        ub = tables.get("under_bound")
+        if ub is not None and len(ub):
+            lines += ["", f"Under the bound in some minute ({len(ub)} rows, diagnostics/under_bound.csv):", ""]
+            for (c, note), g in ub.groupby(["controller", "note"], sort=False):
+                lines.append(f"- {c}: {g['segment_id'].nunique()} segments ({note})")
     fbc = tables.get("failures_by_controller")
     if fbc is not None and len(fbc):
         lines += ["", f"## Segments worse than the {baseline} PID, per controller (either axis)", "",

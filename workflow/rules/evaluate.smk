@@ -5,6 +5,7 @@ rule evaluate:
     input:
         index=f"{RES}/data/index.csv",
         rows=simulated("csv", "test"),
+        pid=f"{RES}/control/pid.json",
     output:
         segments=report(f"{RES}/tables/segments.csv", caption="../report/segments.rst", category="4. Results"),
         reductions=report(f"{RES}/tables/reductions.csv", caption="../report/reductions.rst", category="4. Results"),
@@ -16,10 +17,13 @@ rule evaluate:
         by_controller=report(
             f"{RES}/diagnostics/failures_by_controller.csv", caption="../report/failures_by_controller.rst", category="5. Failures"
         ),
+        bound=f"{RES}/tables/bound.csv",
+        under_bound=f"{RES}/diagnostics/under_bound.csv",
     params:
         simdir=lambda wc, input: sibling(input.index, "simulate"),
         outdir=lambda wc, input: dataset_dir(input.index),
-        cfg=cfg_json("predictors", "metrics", "diagnostics"),
+        control=lambda wc, input: os.path.dirname(input.pid),
+        cfg=cfg_json("predictors", "metrics", "diagnostics", "bound"),
     log:
         f"{LOGS}/evaluate.log",
     benchmark:
@@ -33,4 +37,4 @@ rule evaluate:
         "../envs/pipeline.yaml"
     shell:
         "predictive-pointing evaluate --config {params.cfg} --index {input.index} --sim-dir {params.simdir}"
-        " --out-dir {params.outdir} > {log} 2>&1"
+        " --out-dir {params.outdir} --control-dir {params.control} > {log} 2>&1"
