@@ -52,8 +52,11 @@ def export_patchmlp_onnx(model, scaler, path: str | Path) -> Path:
     module = folded_module(model.eval(), scaler)
     n = model.cfg.window
     example = torch.from_numpy(np.tile(np.asarray(scaler.lo, dtype=np.float64)[None, :, None], (1, 1, n)))
+    import warnings
+
     path = Path(path)
-    with atomic_path(path) as tmp, torch.no_grad():
+    with atomic_path(path) as tmp, torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the tracer's notes on the shape check, the exporter's deprecation
         torch.onnx.export(module, (example,), str(tmp), input_names=[INPUT], output_names=[OUTPUT],
                           dynamic_axes={INPUT: {0: "batch"}, OUTPUT: {0: "batch"}}, opset_version=OPSET,
                           dynamo=False)

@@ -23,11 +23,7 @@ from . import frame
 
 def simulated_commands(cfg: dict, results_dir: str | Path, segment: str, controller: str):
     """``(xy, ts, command (2, n))`` of ``controller`` on ``segment`` by the package's simulation."""
-    from ..control.controllers import simulate_controllers
-    from ..control.downstream import configure_loop
-    from ..control.registry import Artefacts, build_controllers, load_loop, read_pid_info
     from ..data.segments import read_index, read_segment
-    from ..forecast.registry import load_forecaster
 
     results_dir = Path(results_dir)
     idx = read_index(results_dir / "data" / "index.csv")
@@ -35,23 +31,36 @@ def simulated_commands(cfg: dict, results_dir: str | Path, segment: str, control
     if rows.empty:
         raise DataError(f"{results_dir}/data/index.csv: no segment {segment!r}")
     seg = read_segment(rows.iloc[0]["path"], rows.iloc[0])
+    return seg.xy, seg.ts, simulate_signal(cfg, results_dir, seg.xy, seg.ts, controller, seg.segment_id)
+
+
+def simulate_signal(cfg: dict, results_dir: str | Path, xy: np.ndarray, ts: float, controller: str,
+                    segment_id: str | None = None) -> np.ndarray:
+    """The command ``(2, n)`` of ``controller`` on any signal ``xy`` by ``simulate_controllers`` with the
+    results folder's tuned loop and models (forecasters live, float64 where they are)."""
+    from ..control.controllers import simulate_controllers
+    from ..control.downstream import configure_loop
+    from ..control.registry import Artefacts, build_controllers, load_loop, read_pid_info
+    from ..forecast.registry import load_forecaster
+
+    results_dir = Path(results_dir)
+    xy = np.asarray(xy, dtype=float)
     control_dir = results_dir / "control"
-    loop = load_loop(control_dir, seg.ts, cfg)
-    loop = configure_loop(loop, cfg, read_pid_info(control_dir / "pid.json"), seg.segment_id, seg.xy.shape[1])
+    loop = load_loop(control_dir, ts, cfg)
+    loop = configure_loop(loop, cfg, read_pid_info(control_dir / "pid.json"), segment_id or "replay", xy.shape[1])
     names = list(dict.fromkeys(list(cfg["predictors"]) + ["oracle"]))
-    forecasters = {n: load_forecaster(n, cfg, results_dir / "models", device="cpu", segment_id=seg.segment_id)
+    forecasters = {n: load_forecaster(n, cfg, results_dir / "models", device="cpu", segment_id=segment_id)
                    for n in names}
     warmup = max(f.warmup for f in forecasters.values())
     preds = {controller: forecasters[controller]} if controller in forecasters else {}
     extra = [] if controller in forecasters or controller == "traditional" else [controller]
-    cfg2 = {**cfg, "controllers": extra}
     art = Artefacts(control_dir=control_dir, models_dir=results_dir / "models", forecasts=preds, warmup=warmup,
-                    segment_id=seg.segment_id)
-    ctls = build_controllers(cfg2, art, loop)
-    sim = simulate_controllers(seg.xy, loop, ctls)
+                    segment_id=segment_id)
+    ctls = build_controllers({**cfg, "controllers": extra}, art, loop)
+    sim = simulate_controllers(xy, loop, ctls)
     if controller not in sim.results:
         raise ConfigError(f"replay --controller {controller!r}: not simulated (have {', '.join(sim.results)})")
-    return seg.xy, seg.ts, sim.results[controller].command
+    return sim.results[controller].command
 
 
 def _pct(a, q):

@@ -1,0 +1,67 @@
+"""Export: one bundle per configured controller, parameters in standard forms, the rest skipped with a reason."""
+
+import json
+
+import numpy as np
+import pytest
+
+from predictive_pointing.deploy.export import export_bundles
+from tiny_bundle import CONTROLLERS, build
+
+
+@pytest.fixture(scope="session")
+def tiny(tmp_path_factory):
+    return build(tmp_path_factory.getbasetemp() / "deploy")
+
+
+def _m(res, c):
+    return json.loads((res / "export" / c / "manifest.json").read_text())
+
+
+def test_kinds_and_forms(tiny):
+    cfg, res = tiny
+    info = json.loads((res / "control" / "pid.json").read_text())
+    trad = _m(res, "traditional")
+    assert trad["kind"] == "pid" and trad["reference"]["type"] == "delayed"
+    b = trad["pid"]["difference_equation"]["b"]
+    kd_n = info["kd"] / trad["sample_period_s"]
+    assert b == pytest.approx([info["kp"] + info["ki"] + kd_n, -info["kp"] - 2 * kd_n, kd_n])
+    assert trad["pid"]["difference_equation"]["a"] == [1.0, -1.0, 0.0]
+    assert trad["reference"]["delay_samples"] == pytest.approx(0.6e-3 / trad["sample_period_s"])
+    lin = _m(res, "linear")
+    assert lin["kind"] == "predictive_pid" and lin["predictor"]["type"] == "linear"
+    assert np.shape(lin["predictor"]["coef"]) == (1 + 2 * lin["predictor"]["order"], 2)
+    # the predictive PIDs switch at the forecasts' shared warm-up (the Patch-MLP's N - 1 + horizon)
+    assert lin["reference"]["switch_sample"] == cfg["model"]["window"] - 1 + cfg["model"]["horizon"]
+    assert lin["reference"]["forecast_age"] == cfg["model"]["horizon"] - cfg["control"]["lead"]
+    ff = _m(res, "feedforward")
+    assert ff["kind"] == "feedforward" and "pid" not in ff
+    assert np.shape(ff["fir"]["taps"]) == (2, cfg["control"]["feedforward"]["taps"])
+    assert ff["fir"]["dead_time_samples"] == ff["timing"]["latency_samples"]
+    pm = _m(res, "patchmlp")
+    assert set(pm["files"]) == {"patchmlp.onnx", "patchmlp_weights.npz"}
+    assert pm["predictor"]["onnx_check"]["max_rel_normwise"] < 1e-5
+    assert pm["provenance"]["config"]["model"]["window"] == cfg["model"]["window"]
+    assert pm["provenance"]["sources"]["models/patchmlp.pt"]
+
+
+def test_state_space_is_the_servo_filter(tiny):
+    from scipy.signal import lfilter, ss2tf
+
+    _, res = tiny
+    s = _m(res, "traditional")["servo"]
+    ss = s["state_space_ref_to_command"]
+    b, a = ss2tf(np.array(ss["A"]), np.array(ss["B"]), np.array(ss["C"]), np.array(ss["D"]))
+    f = s["ref_to_command"]
+    x = np.random.default_rng(0).normal(size=500)
+    np.testing.assert_allclose(lfilter(b[0], a, x), lfilter(f["b"], f["a"], x), atol=1e-9)
+
+
+def test_unexportable_controllers_are_listed(tiny, tmp_path):
+    cfg, res = tiny
+    out = export_bundles({**cfg, "controllers": ["feedforward", "supervised"]}, res, tmp_path / "e",
+                         controllers=["traditional", "supervised"], check_windows=10)
+    assert list(out["bundles"]) == ["traditional"]
+    assert "supervised" in out["skipped"] and out["skipped"]["supervised"]
+    assert sorted(p.name for p in (tmp_path / "e").iterdir()) == ["traditional"]
+    assert set(CONTROLLERS) <= {p.name for p in (res / "export").iterdir()}

@@ -1,0 +1,39 @@
+"""Replay of a recorded segment through a running service: parity with the simulation, no frame lost."""
+
+import numpy as np
+import pytest
+
+from predictive_pointing.deploy.replay import replay, simulated_commands
+from predictive_pointing.errors import ConfigError
+from test_service import start, stop
+from tiny_bundle import TS, build
+
+
+@pytest.fixture(scope="session")
+def tiny(tmp_path_factory):
+    return build(tmp_path_factory.getbasetemp() / "deploy")
+
+
+@pytest.mark.parametrize("name,tol", [("traditional", 1e-9), ("linear", 1e-9), ("feedforward", 1e-9),
+                                      ("patchmlp", 1e-5)])
+def test_replay_parity(tiny, name, tol):
+    cfg, res = tiny
+    xy, ts, want = simulated_commands(cfg, res, "seg001", name)
+    assert ts == TS
+    p, ep = start(res / "export" / name)
+    try:
+        rep = replay(ep, xy, ts, want, pace="ts" if name == "traditional" else "asap")
+    finally:
+        assert stop(p) == 0
+    assert rep["frames_sent"] == xy.shape[1] == rep["service"]["frames"]
+    assert rep["replies_out_of_order"] == 0 and rep["skipped_reported"] == 0 and rep["service"]["skipped"] == 0
+    if tol == 1e-9:
+        assert rep["max_abs_diff"] <= tol
+    else:
+        assert rep["max_rel_diff"] <= tol
+    assert np.isfinite(rep["rtt_p99_s"]) and rep["rtt_p50_s"] <= rep["rtt_p99_s"] <= rep["rtt_p999_s"]
+
+
+def test_bad_pace():
+    with pytest.raises(ConfigError, match="pace"):
+        replay("tcp://127.0.0.1:1", np.zeros((2, 3)), TS, pace="fast")

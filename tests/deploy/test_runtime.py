@@ -1,0 +1,85 @@
+"""Per-sample controllers from a bundle reproduce the whole-segment simulation (lfilter, interp, FIR)."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter, lfilter_zi
+
+from predictive_pointing.control.timing import TimingModel
+from predictive_pointing.deploy import runtime
+from predictive_pointing.deploy.replay import simulate_signal
+from tiny_bundle import TS, build, recorded_xy
+
+
+@pytest.fixture(scope="session")
+def tiny(tmp_path_factory):
+    return build(tmp_path_factory.getbasetemp() / "deploy")
+
+
+def test_lfilter_per_sample_is_scipy():
+    rng = np.random.default_rng(1)
+    b, a = np.array([0.2, -0.1, 0.05, 0.01]), np.array([1.0, -1.2, 0.5, -0.1])
+    x = 100 + rng.normal(size=2000)
+    ref = lfilter(b, a, x, zi=lfilter_zi(b, a) * x[0])[0]
+    f = runtime.LFilter(b, a)
+    f.start(x[0])
+    got = np.array([f.step(v) for v in x])
+    np.testing.assert_array_equal(got, ref)  # same operations in the same order
+    f.start(0.0, "rest")
+    np.testing.assert_array_equal([f.step(v) for v in x], lfilter(b, a, x))
+
+
+def test_delayed_reference_is_interp():
+    rng = np.random.default_rng(2)
+    xy = rng.normal(size=(2, 300))
+    for delay_ms in (0.6, 0.488, 0.0):
+        tm = TimingModel(ts=TS, delay_ms=delay_ms)
+        d = runtime.DelayedReference(tm.delay_samples)
+        got = np.array([d.push(x, y) for x, y in xy.T]).T
+        np.testing.assert_array_equal(got, tm.delayed(xy))
+
+
+@pytest.mark.parametrize("name", ["traditional", "persistence", "linear", "feedforward"])
+def test_float64_paths_equal_simulation(tiny, name):
+    cfg, res = tiny
+    xy = recorded_xy(res)
+    want = simulate_signal(cfg, res, xy, TS, name)
+    got = runtime.load_controller(res / "export" / name).run(xy)
+    assert np.max(np.abs(got - want)) <= 1e-9
+
+
+@pytest.mark.parametrize("engine", ["streaming", "onnx"])
+def test_patchmlp_equals_simulation(tiny, engine):
+    cfg, res = tiny
+    xy = recorded_xy(res)
+    want = simulate_signal(cfg, res, xy, TS, "patchmlp")
+    got = runtime.load_controller(res / "export" / "patchmlp", engine=engine).run(xy)
+    assert np.max(np.abs(got - want) / np.abs(want).max(axis=1, keepdims=True)) <= 1e-5
+
+
+@pytest.mark.parametrize("kind", ["transient", "line_onset", "units"])
+def test_other_signal_classes(tiny, kind):
+    """A step and burst, a line switched on mid-series, other units: still the simulation's commands."""
+    import signal_classes
+
+    cfg, res = tiny
+    sc = signal_classes.make(kind, duration_s=0.6)
+    assert sc.ts == pytest.approx(TS, rel=1e-9)
+    xy = sc.test
+    for name in ("traditional", "linear", "feedforward"):
+        want = simulate_signal(cfg, res, xy, TS, name)
+        got = runtime.load_controller(res / "export" / name).run(xy)
+        assert np.max(np.abs(got - want)) <= 1e-9 * max(1.0, np.abs(want).max()), name
+
+
+def test_bundle_loads_without_training_or_control_code(tiny):
+    _, res = tiny
+    code = ("import sys; from predictive_pointing.deploy.runtime import load_controller; "
+            f"c = load_controller({str(res / 'export' / 'patchmlp')!r}); c.step(1.0, 2.0); "
+            "bad = [m for m in sys.modules if m.startswith(('predictive_pointing.model.train', "
+            "'predictive_pointing.control', 'predictive_pointing.forecast', 'control'))]; print(bad); "
+            "sys.exit(1 if bad else 0)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
