@@ -24,6 +24,7 @@ include: "workflow/rules/rerun.smk"
 include: "workflow/rules/realism.smk"
 include: "workflow/rules/bench.smk"
 include: "workflow/rules/sweep.smk"
+include: "workflow/rules/export.smk"
 
 
 rule all:

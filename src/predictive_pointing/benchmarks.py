@@ -17,6 +17,9 @@ Sections (each reports both ways and their ratio; medians over ``repeats`` runs)
   plain per-sample ``512 x 4000`` matrix-vector product (numpy and torch).
 * ``controller``: one minute through the servo loop: transfer functions (``lfilter``) vs
   the explicit per-sample loop (:mod:`control.closed_loop`).
+* ``round_trip`` (optional, ``bundles_of``): every exported controller bundle served over
+  loopback ZeroMQ (:mod:`deploy.replay`), a beam-like series replayed one frame per ``Ts``:
+  round trip p50 / p99 / p99.9, frames over ``Ts``, and the service's compute p99 per frame.
 * ``workflow`` (optional): the whole default workflow, ``snakemake --cores 2`` from empty
   results, wall time and peak RSS of the children.
 
@@ -449,6 +452,22 @@ def bench_adaptation(cfg: dict, n: int, seed: int = TWIN_SEED) -> dict:
             "per_sample_s": per, "fraction_of_ts": {k: v / ts for k, v in per.items()}}
 
 
+def bench_round_trip(bundles_dir: str | os.PathLike, ts: float, n: int, pace: str = "ts") -> dict:
+    """Round trip and service compute per exported bundle (``<bundles_dir>/<controller>/manifest.json``)."""
+    from .deploy.replay import round_trip
+
+    out = {}
+    xy = _series(n)
+    for folder in sorted(p.parent for p in Path(bundles_dir).glob("*/manifest.json")):
+        rep = round_trip(folder, xy, ts, pace=pace)
+        svc = rep["service"]
+        out[folder.name] = {"frames": rep["frames_sent"], "pace": pace, "rtt_p50_ms": rep["rtt_p50_s"] * 1e3,
+                            "rtt_p99_ms": rep["rtt_p99_s"] * 1e3, "rtt_p999_ms": rep["rtt_p999_s"] * 1e3,
+                            "rtt_over_ts": rep["rtt_over_ts"], "compute_p99_ms": svc["compute_p99_s"] * 1e3,
+                            "compute_over_ts": svc["compute_over_ts"], "lost": rep["replies_out_of_order"]}
+    return {"ts_ms": ts * 1e3, "n_samples": int(n), "controllers": out}
+
+
 def workflow_dir(path: str | os.PathLike | None = None) -> Path:
     """The workflow's folder (the one with the ``Snakefile``): ``path``, by default the current directory."""
     folder = Path.cwd() if path is None else Path(path)
@@ -612,6 +631,12 @@ def to_markdown(res: dict) -> str:
             f"| simulation + evaluation ({sm['n_segments']} test segments of {sm['results_dir']}, one process) | s | "
             f"| {_fmt(sm['total_s'])} (simulate {_fmt(sm['simulate_s'])}, evaluate {_fmt(sm['evaluate_s'])}) | |"
         )
+    rt = res.get("round_trip")
+    for name, r in (rt["controllers"].items() if rt else ()):
+        lines.append(
+            f"| round trip over loopback ZeroMQ ({r['frames']} frames, one per Ts = {_fmt(rt['ts_ms'])} ms) | "
+            f"{name}: p50 / p99 / p99.9, ms (service compute p99) | {_fmt(r['rtt_p50_ms'])} / {_fmt(r['rtt_p99_ms'])} / "
+            f"{_fmt(r['rtt_p999_ms'])} | {_fmt(r['compute_p99_ms'])} | {r['rtt_over_ts']} round trips over Ts |")
     w = res.get("workflow")
     if w:
         lines.append(
@@ -648,7 +673,8 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
               workflow: str | os.PathLike | None = None, threads: int | None = 1,
               trainer_quality_s: float | None = None, sections: tuple[str, ...] | None = None,
               simulation_of: str | os.PathLike | None = None,
-              workflow_dir: str | os.PathLike | None = None) -> dict:
+              workflow_dir: str | os.PathLike | None = None,
+              bundles_of: str | os.PathLike | None = None) -> dict:
     """Run every section; write ``bench.json`` and ``bench.md`` into ``out_dir``; return the results.
 
     ``cfg``: anything :func:`config.load_config` takes (validated and completed here).
@@ -716,6 +742,9 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
     if simulation_of:
         log.info("bench: simulation + evaluation of every test segment of %s", simulation_of)
         res["simulation"] = bench_simulation(simulation_of, cfg)
+    if bundles_of:
+        log.info("bench: round trip of every bundle in %s", bundles_of)
+        res["round_trip"] = bench_round_trip(bundles_of, ts, 2000 if quick else 20000)
     if trainer_quality_s:
         log.info("bench: plain vs fast trainer on %.0f s of data", trainer_quality_s)
         res["training_quality"] = bench_training_quality(

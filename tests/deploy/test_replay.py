@@ -3,9 +3,8 @@
 import numpy as np
 import pytest
 
-from predictive_pointing.deploy.replay import replay, simulated_commands
+from predictive_pointing.deploy.replay import replay, round_trip, simulated_commands
 from predictive_pointing.errors import ConfigError
-from test_service import start, stop
 from tiny_bundle import TS, build
 
 
@@ -20,11 +19,8 @@ def test_replay_parity(tiny, name, tol):
     cfg, res = tiny
     xy, ts, want = simulated_commands(cfg, res, "seg001", name)
     assert ts == TS
-    p, ep = start(res / "export" / name)
-    try:
-        rep = replay(ep, xy, ts, want, pace="ts" if name == "traditional" else "asap")
-    finally:
-        assert stop(p) == 0
+    rep = round_trip(res / "export" / name, xy, ts, want, pace="ts" if name == "traditional" else "asap")
+    assert rep["exit_status"] == 0
     assert rep["frames_sent"] == xy.shape[1] == rep["service"]["frames"]
     assert rep["replies_out_of_order"] == 0 and rep["skipped_reported"] == 0 and rep["service"]["skipped"] == 0
     if tol == 1e-9:

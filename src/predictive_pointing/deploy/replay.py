@@ -142,3 +142,46 @@ def replay(endpoint: str, xy: np.ndarray, ts: float, expected: np.ndarray | None
     report["commands"] = cmd
     report["status"] = status
     return report
+
+
+def start_service(bundle: str | Path, endpoint: str = "tcp://127.0.0.1:*", engine: str = "streaming",
+                  log: str | Path | None = None, timeout_s: float = 120.0):
+    """``(process, bound endpoint)``: ``predictive-pointing serve`` in a subprocess, once it listens."""
+    import os
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "predictive_pointing.cli", "serve", str(bundle), "--endpoint", endpoint,
+           "--engine", engine]
+    if log is not None:
+        cmd += ["--log", str(log)]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    line = p.stdout.readline()
+    if not line.startswith("ready "):
+        p.kill()
+        raise DataError(f"serve {bundle}: did not start ({line.strip()} {p.stderr.read()[-2000:]})")
+    return p, line.split()[1]
+
+
+def stop_service(p, timeout_s: float = 30.0) -> int:
+    """SIGTERM, then the exit status (0: clean shutdown)."""
+    import signal
+
+    p.send_signal(signal.SIGTERM)
+    return p.wait(timeout=timeout_s)
+
+
+def round_trip(bundle: str | Path, xy: np.ndarray, ts: float, expected: np.ndarray | None = None,
+               pace: str = "ts", engine: str = "streaming", endpoint: str = "tcp://127.0.0.1:*") -> dict:
+    """Start a service on ``bundle``, replay ``xy`` through it, stop it; the report without the arrays,
+    plus ``exit_status``."""
+    p, ep = start_service(bundle, endpoint, engine)
+    try:
+        rep = replay(ep, xy, ts, expected, pace)
+    finally:
+        status = stop_service(p)
+    rep.pop("commands")
+    rep.pop("status")
+    rep.update(exit_status=int(status), bundle=str(bundle), engine=engine)
+    return rep
