@@ -18,7 +18,7 @@ log = logging.getLogger(__name__)
 FIGURES = (
     "mirror_step", "trajectories", "distribution", "psd_linear", "psd_log", "psd_raw",
     "gains_over_time", "failure_spectra", "allan", "cumulative_rms", "bode",
-    "prediction_error", "predictor_comparison", "adaptation",
+    "prediction_error", "predictor_comparison", "adaptation", "bound",
 )
 BASELINE = "traditional"
 
@@ -150,4 +150,10 @@ def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
 
     red = read_table(results / "tables" / "reductions.csv", "tables/reductions.csv")
     paths += comparison.plot_predictor_comparison(red, stem("predictor_comparison"), synthetic=synthetic)
+
+    from .bound import plot_bound
+
+    bound_path = results / "tables" / "bound.csv"  # absent or empty: the gains alone (bound.enabled false)
+    bound = read_table(bound_path, "tables/bound.csv") if bound_path.is_file() else None
+    paths += plot_bound(segments, bound, stem("bound"), synthetic=synthetic)
     return paths
