@@ -38,6 +38,9 @@ def test_kinds_and_forms(tiny):
     assert ff["kind"] == "feedforward" and "pid" not in ff
     assert np.shape(ff["fir"]["taps"]) == (2, cfg["control"]["feedforward"]["taps"])
     assert ff["fir"]["dead_time_samples"] == ff["timing"]["latency_samples"]
+    lq = _m(res, "lqg")
+    assert lq["kind"] == "lqg" and lq["lqg"]["dead_time_samples"] == lq["timing"]["latency_samples"]
+    assert all(np.shape(ax["sos"])[1] == 6 and ax["max_pole_radius"] < 1 for ax in lq["lqg"]["axes"])
     pm = _m(res, "patchmlp")
     assert set(pm["files"]) == {"patchmlp.onnx", "patchmlp_weights.npz"}
     assert pm["predictor"]["onnx_check"]["max_rel_normwise"] < 1e-5

@@ -13,7 +13,7 @@ def tiny(tmp_path_factory):
     return build(tmp_path_factory.getbasetemp() / "deploy")
 
 
-@pytest.mark.parametrize("name,tol", [("traditional", 1e-9), ("linear", 1e-9), ("feedforward", 1e-9),
+@pytest.mark.parametrize("name,tol", [("traditional", 1e-9), ("linear", 1e-9), ("feedforward", 1e-9), ("lqg", 1e-9),
                                       ("patchmlp", 1e-5)])
 def test_replay_parity(tiny, name, tol):
     cfg, res = tiny

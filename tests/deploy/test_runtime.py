@@ -41,7 +41,7 @@ def test_delayed_reference_is_interp():
         np.testing.assert_array_equal(got, tm.delayed(xy))
 
 
-@pytest.mark.parametrize("name", ["traditional", "persistence", "linear", "feedforward"])
+@pytest.mark.parametrize("name", ["traditional", "persistence", "linear", "feedforward", "lqg"])
 def test_float64_paths_equal_simulation(tiny, name):
     cfg, res = tiny
     xy = recorded_xy(res)
@@ -68,10 +68,20 @@ def test_other_signal_classes(tiny, kind):
     sc = signal_classes.make(kind, duration_s=0.6)
     assert sc.ts == pytest.approx(TS, rel=1e-9)
     xy = sc.test
-    for name in ("traditional", "linear", "feedforward"):
+    for name in ("traditional", "linear", "feedforward", "lqg"):
         want = simulate_signal(cfg, res, xy, TS, name)
         got = runtime.load_controller(res / "export" / name).run(xy)
         assert np.max(np.abs(got - want)) <= 1e-9 * max(1.0, np.abs(want).max()), name
+
+
+def test_sos_per_sample_is_sosfilt():
+    from scipy.signal import butter, sosfilt, sosfilt_zi
+
+    sos = butter(4, 0.1, output="sos")
+    x = 3 + np.random.default_rng(3).normal(size=1000)
+    f = runtime.SOSFilter(sos)
+    f.start(x[0])
+    np.testing.assert_array_equal([f.step(v) for v in x], sosfilt(sos, x, zi=sosfilt_zi(sos) * x[0])[0])
 
 
 def test_bundle_loads_without_training_or_control_code(tiny):

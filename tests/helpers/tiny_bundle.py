@@ -13,9 +13,10 @@ CFG = {
               "batch_size": 64, "chunk": 256, "trainer": "fast", "device": "cpu", "threads": 1},
     "linear": {"orders": [4, 8], "ridge": 1e-6},
     "predictors": ["persistence", "linear", "patchmlp"],
-    "controllers": ["feedforward"],
+    "controllers": ["feedforward", "lqg"],
+    "lqg": {"nperseg": 1024, "median_hz": 60.0},
 }
-CONTROLLERS = ["traditional", "persistence", "linear", "patchmlp", "feedforward"]
+CONTROLLERS = ["traditional", "persistence", "linear", "patchmlp", "feedforward", "lqg"]
 
 
 def signal(n: int, seed: int) -> np.ndarray:

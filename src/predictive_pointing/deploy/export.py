@@ -203,12 +203,36 @@ def export_bundles(cfg: dict, results_dir: str | Path, out_dir: str | Path, cont
                           "form": "u[k] = sum_j taps[j] d[k - dead_time_samples - j], d[0] before the first sample"})
             for key in ("pid", "servo"):
                 m.pop(key, None)
+        elif name == "lqg":
+            m.update(kind="lqg", reference={"type": "none"}, lqg=_lqg_spec(cfg, results_dir, loop),
+                     description="steady-state LQG on the identified vibration modes: a command straight to the mirror")
+            for key in ("pid", "servo"):
+                m.pop(key, None)
         else:
             skipped[name] = NOT_EXPORTED.get(name, "no bundle form for this controller yet")
             continue
         bundles[name] = str(_write_bundle(folder, m).parent)
         log.info("bundle %s -> %s", name, folder)
     return {"bundles": bundles, "skipped": skipped, "onnx_check": checks, "warmup": warmup}
+
+
+def _lqg_spec(cfg: dict, results_dir: Path, loop) -> dict:
+    """Per axis the LQG controller from ``z = d[k - L]`` to ``u`` as SOS and state space (``control/lqg.py``)."""
+    from ..control.lqg import design_from_config
+    from ..control.registry import Artefacts
+
+    d = design_from_config(cfg, Artefacts(control_dir=results_dir / "control"), loop)
+    axes = []
+    for ax in d.axes:
+        axes.append({"sos": np.asarray(ax.sos).tolist(), "mean": float(ax.model.mean),
+                     "state_space": {"A": _mat(ax.Ac), "B": _mat(np.reshape(ax.Bc, (-1, 1))),
+                                     "C": _mat(np.reshape(ax.Cc, (1, -1))), "D": _mat(ax.Dc),
+                                     "form": "x[k+1] = A x[k] + B e[k], u[k] - mean = C x[k] + D e[k], e = d[k-L] - mean"},
+                     "max_pole_radius": float(ax.max_pole_radius),
+                     "modes": [{"f_hz": float(mo.f_hz), "zeta": float(mo.zeta)} for mo in ax.model.modes]})
+    return {"axes": axes, "dead_time_samples": int(d.L),
+            "form": "per axis: u[k] = mean + sosfilt(sos, d[k - L] - mean), d[0] before the first sample, "
+                    "every section started in the steady state of the first input (sosfilt_zi)"}
 
 
 def _predictor_spec(name, f, folder: Path, manifest: dict, index, check_segment, check_windows, checks) -> dict:

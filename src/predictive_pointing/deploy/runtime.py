@@ -346,11 +346,63 @@ class FeedforwardController(BundleController):
         return float(u[0]), float(u[1]), 0
 
 
+class SOSFilter:
+    """Second-order sections per sample, in ``scipy.signal.sosfilt``'s operation order, steady start."""
+
+    def __init__(self, sos):
+        self.sos_arr = np.atleast_2d(np.asarray(sos, dtype=float))
+        if self.sos_arr.shape[1] != 6 or np.any(self.sos_arr[:, 3] != 1.0):
+            raise CheckpointError(f"sos: expected rows [b0, b1, b2, 1, a1, a2], got shape {self.sos_arr.shape}")
+        self.sos = self.sos_arr.tolist()
+        from scipy.signal import sosfilt_zi
+
+        self._zi = sosfilt_zi(self.sos_arr)
+        self.z = [[0.0, 0.0] for _ in self.sos]
+
+    def start(self, x0: float) -> None:
+        self.z = (self._zi * float(x0)).tolist()
+
+    def step(self, x: float) -> float:
+        for (b0, b1, b2, _a0, a1, a2), z in zip(self.sos, self.z):
+            y = b0 * x + z[0]
+            z[0] = b1 * x - a1 * y + z[1]
+            z[1] = b2 * x - a2 * y
+            x = y
+        return x
+
+
+class LQGController(BundleController):
+    """``u[k] = mean + SOS(d[k - L] - mean)`` per axis, ``d`` held at ``d[0]`` before the start."""
+
+    def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
+        super().__init__(manifest, root)
+        spec = manifest["lqg"]
+        self.L = int(spec["dead_time_samples"])
+        self.mean = [float(ax["mean"]) for ax in spec["axes"]]
+        self.filters = [SOSFilter(ax["sos"]) for ax in spec["axes"]]
+        self.reset()
+
+    def reset(self):
+        self.hist: deque = deque(maxlen=self.L + 1)
+
+    def step(self, x, y):
+        if not self.hist:
+            for _ in range(self.L):
+                self.hist.append((x, y))
+            for f, v, mu in zip(self.filters, (x, y), self.mean):
+                f.start(v - mu)
+        self.hist.append((x, y))
+        zx, zy = self.hist[0]
+        return (self.filters[0].step(zx - self.mean[0]) + self.mean[0],
+                self.filters[1].step(zy - self.mean[1]) + self.mean[1], 0)
+
+
 #: manifest ``kind`` -> builder(manifest, bundle_dir, engine)
 BUILDERS: dict[str, Callable[..., BundleController]] = {
     "pid": ServoController,
     "predictive_pid": ServoController,
     "feedforward": FeedforwardController,
+    "lqg": LQGController,
 }
 
 
