@@ -452,6 +452,62 @@ def bench_adaptation(cfg: dict, n: int, seed: int = TWIN_SEED) -> dict:
             "per_sample_s": per, "fraction_of_ts": {k: v / ts for k, v in per.items()}}
 
 
+def bench_lqg(cfg: dict, n: int, steps: int, seed: int = TWIN_SEED) -> dict:
+    """Streaming cost of ``lqg`` (one axis, its state-space update per sample) next to the feedforward's FIR.
+
+    Both fitted on twin segment 0 (``n`` samples) with the config's mirror, timing and ``lqg``
+    section, streamed over ``steps`` samples of segment 1: wall time of each update
+    (``perf_counter_ns``), p50 / p99 against Ts; and the CPU of the whole-segment LTI
+    simulation (``sosfilt``) of both axes.
+    """
+    from .control.feedforward import _shift_hold, fit_feedforward
+    from .control.lqg import LQGSettings, design
+    from .control.mirror import mirror_tf
+    from .control.timing import TimingModel
+    from .data.synthetic import SyntheticParams, generate_segment
+
+    cfg = load_config(cfg)
+    ctl = cfg["control"]
+    ts_ms = SyntheticParams().ts_ms
+    params = SyntheticParams(seed=seed, n_segments=2, duration_s=n * ts_ms * 1e-3, ts_ms=ts_ms, novel_line_segments=[])
+    train, test = generate_segment(params, 0), generate_segment(params, 1)
+    ts = train.ts
+    L = TimingModel(ts=ts, delay_ms=ctl["delay_ms"], model_latency_ms=ctl["model_latency_ms"],
+                    horizon=cfg["model"]["horizon"], lead=ctl["lead"]).latency_samples
+    mirror = mirror_tf(ctl["mirror"]["f_hz"], ctl["mirror"]["zeta"], ts)
+    t0 = time.process_time()
+    d = design(train.xy, ts, L, mirror, LQGSettings.from_config(cfg))
+    t_design = time.process_time() - t0
+    fir = fit_feedforward(train.xy, mirror, L, ctl["feedforward"]["taps"], ctl["feedforward"]["ridge"])
+    z = _shift_hold(test.xy, L)[0, :steps]
+    step = d.streaming(0)
+    t_lqg = np.empty(z.size)
+    for k, v in enumerate(z):
+        t1 = time.perf_counter_ns()
+        step(v)
+        t_lqg[k] = time.perf_counter_ns() - t1
+    h, buf = fir.h[0], np.zeros(fir.taps)
+    t_ff = np.empty(z.size)
+    for k, v in enumerate(z):
+        t1 = time.perf_counter_ns()
+        buf[1:] = buf[:-1]
+        buf[0] = v
+        float(h @ buf)
+        t_ff[k] = time.perf_counter_ns() - t1
+    t0 = time.process_time()
+    d.command(test.xy)
+    t_sim = time.process_time() - t0
+
+    def stats(t):
+        return {"p50_us": float(np.percentile(t, 50) / 1e3), "p99_us": float(np.percentile(t, 99) / 1e3),
+                "p99_fraction_of_ts": float(np.percentile(t, 99) * 1e-9 / ts)}
+
+    return {"n_samples": int(test.xy.shape[1]), "steps": int(z.size), "ts_s": ts,
+            "lqg_states": int(d.axes[0].Ac.shape[0]), "lqg_modes": [len(a.model.modes) for a in d.axes],
+            "feedforward_taps": int(fir.taps), "lqg": stats(t_lqg), "feedforward": stats(t_ff),
+            "design_cpu_s": t_design, "segment_cpu_s": t_sim}
+
+
 def bench_round_trip(bundles_dir: str | os.PathLike, ts: float, n: int, pace: str = "ts") -> dict:
     """Round trip and service compute per exported bundle (``<bundles_dir>/<controller>/manifest.json``)."""
     from .deploy.replay import round_trip
@@ -625,6 +681,13 @@ def to_markdown(res: dict) -> str:
                 f"| adaptation ({ad['n_samples']} samples, one thread) | {name}: CPU per sample, us (static "
                 f"feedforward vs {name}) | {_fmt(ad['per_sample_s']['feedforward'] * 1e6)} | "
                 f"{_fmt(ad['per_sample_s'][name] * 1e6)} | {100 * ad['fraction_of_ts'][name]:.2f} % of Ts |")
+    lq = res.get("lqg")
+    if lq:
+        lines.append(
+            f"| lqg streaming ({lq['steps']} samples, one axis, {lq['lqg_states']} states) | per-sample update "
+            f"p50 / p99, us (feedforward FIR, {lq['feedforward_taps']} taps vs lqg) | {_fmt(lq['feedforward']['p50_us'])} / "
+            f"{_fmt(lq['feedforward']['p99_us'])} | {_fmt(lq['lqg']['p50_us'])} / {_fmt(lq['lqg']['p99_us'])} | "
+            f"{100 * lq['lqg']['p99_fraction_of_ts']:.1f} % of Ts (p99) |")
     sm = res.get("simulation")
     if sm:
         lines.append(
@@ -686,7 +749,7 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
     matmuls suffer most from other processes' load); ``None`` takes ``model.threads``.
     Streaming always runs on one thread. ``trainer_quality_s`` adds the plain-vs-fast
     training comparison on that many seconds of data (slow: minutes to an hour).
-    ``sections`` restricts the run to some of batch, training, streaming, controller, adaptation.
+    ``sections`` restricts the run to some of batch, training, streaming, controller, adaptation, lqg.
     """
     import torch
 
@@ -714,7 +777,7 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
         "model": {**mcfg.to_dict(), "n_parameters": model.n_parameters(), "weights": "random (seed 0)"},
         "machine": machine_facts(threads),
     }
-    want = set(sections or ("batch", "training", "streaming", "controller", "adaptation"))
+    want = set(sections or ("batch", "training", "streaming", "controller", "adaptation", "lqg"))
     if "batch" in want:
         log.info("bench: batch inference on %d samples", n_batch)
         res["batch_inference"] = bench_batch(model, n_batch, repeats)
@@ -739,6 +802,9 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
     if "adaptation" in want:
         log.info("bench: adaptive controllers and supervisor on %d samples", n_ctl)
         res["adaptation"] = bench_adaptation(cfg, n_ctl)
+    if "lqg" in want:
+        log.info("bench: lqg streaming on %d samples", min(steps, 20000))
+        res["lqg"] = bench_lqg(cfg, n_ctl, min(steps, 20000))
     if simulation_of:
         log.info("bench: simulation + evaluation of every test segment of %s", simulation_of)
         res["simulation"] = bench_simulation(simulation_of, cfg)
