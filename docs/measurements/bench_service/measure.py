@@ -6,6 +6,13 @@ Run from the repository root after the quick workflow and its export:
     nice snakemake --cores 1 --configfile config/quick.yaml -- export
     nice python docs/measurements/bench_service/measure.py > docs/measurements/bench_service/measure.log
 
+and for the LQG (not in the quick config's controllers; its config adds it):
+
+    predictive-pointing export --config docs/measurements/bench_service/quick_lqg.yaml --results results/quick \
+        --out results/quick/export_lqg --controllers lqg
+    nice python docs/measurements/bench_service/measure.py --config docs/measurements/bench_service/quick_lqg.yaml \
+        --export results/quick/export_lqg --controllers lqg --out results_lqg.json > docs/measurements/bench_service/measure_lqg.log
+
 The test minute is the quick config's twin with ``duration_s = 60`` (segment 2, a test segment
 of the same generator the quick models were trained on): the quick segments are 12 s long.
 Each controller: ``serve`` in a subprocess on tcp://127.0.0.1, the minute replayed one frame
@@ -13,6 +20,7 @@ per Ts, commands compared with ``simulate_controllers`` (forecasters live), roun
 the service's per-frame compute. Writes ``results.json`` beside this script.
 """
 
+import argparse
 import dataclasses
 import json
 import os
@@ -32,20 +40,27 @@ CONTROLLERS = ["traditional", "persistence", "linear", "feedforward", "patchmlp"
 
 
 def main():
-    cfg = load_config("config/quick.yaml")
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--config", default="config/quick.yaml")
+    ap.add_argument("--export", default=str(RES / "export"))
+    ap.add_argument("--controllers", nargs="*", default=CONTROLLERS)
+    ap.add_argument("--out", default="results.json")
+    args = ap.parse_args()
+    export = Path(args.export)
+    cfg = load_config(args.config)
     params = dataclasses.replace(syn.SyntheticParams.from_config(cfg["data"]["synthetic"]), duration_s=60.0)
     seg = syn.generate_segment(params, 2)
     xy, ts = seg.xy, seg.ts
     out = {"machine": {"cpus": os.cpu_count(), "load_average_start": list(os.getloadavg()),
                        "note": "2 cores shared by six agents working at the same time"},
            "minute": {"samples": int(xy.shape[1]), "ts_s": ts, "source": "quick twin, duration_s 60, segment 2"},
-           "export": json.loads((RES / "export" / "export.json").read_text()), "controllers": {}}
-    runs = [(c, "streaming") for c in CONTROLLERS] + [("patchmlp", "onnx")]
+           "export": json.loads((export / "export.json").read_text()), "controllers": {}}
+    runs = [(c, "streaming") for c in args.controllers] + ([("patchmlp", "onnx")] if "patchmlp" in args.controllers else [])
     for name, engine in runs:
         t0 = time.perf_counter()
         want = simulate_signal(cfg, RES, xy, ts, name)
         t_sim = time.perf_counter() - t0
-        rep = round_trip(RES / "export" / name, xy, ts, want, pace="ts", engine=engine)
+        rep = round_trip(export / name, xy, ts, want, pace="ts", engine=engine)
         key = name if engine == "streaming" else f"{name}_onnx"
         svc = rep["service"]
         row = {
@@ -62,7 +77,7 @@ def main():
         out["controllers"][key] = row
         print(key, json.dumps(row), flush=True)
     out["machine"]["load_average_end"] = list(os.getloadavg())
-    (HERE / "results.json").write_text(json.dumps(out, indent=2) + "\n")
+    (HERE / args.out).write_text(json.dumps(out, indent=2) + "\n")
     ts_ms = ts * 1e3
     print(f"\n| controller | max abs diff | max rel diff | round trip p50 / p99 / p99.9 ms | over Ts | "
           f"compute p99 ms (Ts = {ts_ms:.3f}) | compute over Ts | lost |")
