@@ -229,30 +229,50 @@ def test_flagged_frames_are_never_seen_and_unflagged_ones_are_detected(loop):
 
 
 def test_predictive_pid_bridges_with_its_own_forecast(loop, linear):
+    """The first ``horizon`` frames of a gap are the forecast made before it; the rest hold the last of them."""
     xy = signal(0, 5000)
     fr = F.inject(xy, [F.FaultSpec("blackout", 0.3, 30.0)], TS)
     c = PredictivePID("linear", linear)
     seen, valid = frames_seen(fr.truth, replace(loop, measured=fr.measured, valid=fr.valid))
     bridged = c.bridged(seen, valid)
-    bad = ~valid
-    np.testing.assert_allclose(bridged[bad], linear.predict(bridged)[bad], atol=1e-9)  # each gap frame = its forecast
+    _, a, b = fr.windows[0]
+    np.testing.assert_allclose(bridged[:, a:a + 5], linear.predict(seen)[:, a:a + 5], atol=1e-12)
+    np.testing.assert_array_equal(bridged[:, a + 5:b], np.broadcast_to(bridged[:, a + 4:a + 5], (2, b - a - 5)))
+    np.testing.assert_array_equal(bridged[:, :a], seen[:, :a])
+    np.testing.assert_array_equal(bridged[:, b:], seen[:, b:])
+
+
+def test_bridging_beats_holding_on_dropped_frames(loop, linear):
+    """Scattered dropped frames on a smooth signal: the linear forecast is closer than the held frame
+    (the feedforward's is not on the twin: docs/faults.md)."""
+    xy = signal(0, 5000)
+    fr = F.inject(xy, [F.FaultSpec("missing", 0.3, 200.0, rate=0.5, seed=3)], TS)
     faulty = replace(loop, measured=fr.measured, valid=fr.valid)
+    seen, valid = frames_seen(fr.truth, faulty)
     _, a, b = fr.windows[0]
     w = slice(a, b + int(0.1 / TS))
-    rms = {}
-    for name, lp in (("bridge", faulty), ("hold", loop)):
-        res = c.run(seen, replace(lp, measured=None), {}) if name == "hold" else simulate_controllers(fr.truth, lp, [c]).results["linear"]
-        rms[name] = float(np.sqrt(np.mean(res.residual(xy)[:, w] ** 2)))
-    assert rms["bridge"] < 0.5 * rms["hold"], rms
+    for c in (PredictivePID("linear", linear),):
+        bridged = simulate_controllers(fr.truth, faulty, [c]).results[c.name].residual(xy)
+        held = c.run(seen, loop, {}).residual(xy)  # the same controller on the held frames
+        rms = [float(np.sqrt(np.mean(r[:, w] ** 2))) for r in (bridged, held)]
+        assert rms[0] < rms[1], (c.name, rms)
 
 
 def test_feedforward_bridges_with_the_mirror_position_it_commanded(loop, feedforward):
+    """The first ``L + 1`` frames of a gap are ``G_model FIR(held)`` there; the rest hold the last of them."""
     xy = signal(0, 5000)
-    fr = F.inject(xy, [F.FaultSpec("missing", 0.3, 100.0, rate=0.4, seed=2)], TS)
+    fr = F.inject(xy, [F.FaultSpec("missing", 0.3, 100.0, rate=0.4, seed=2), F.FaultSpec("blackout", 0.6, 10.0)], TS)
     seen, valid = frames_seen(fr.truth, replace(loop, measured=fr.measured, valid=fr.valid))
     bridged = feedforward.bridged(seen, valid, loop.mirror_model)
-    m_model = mirror_filter(feedforward.fir.command(bridged), loop.mirror_model)
-    np.testing.assert_allclose(bridged[~valid], m_model[~valid], atol=1e-9)
+    m_model = mirror_filter(feedforward.fir.command(seen), loop.mirror_model)
+    L = feedforward.fir.L
+    _, a, b = fr.windows[1]
+    run = np.zeros(valid.shape, int)  # position of each invalid frame in its gap
+    for k in range(1, valid.shape[1]):
+        run[:, k] = np.where(valid[:, k], 0, np.where(valid[:, k - 1], 1, run[:, k - 1] + 1))
+    first = ~valid & (run <= L + 1)
+    np.testing.assert_allclose(bridged[first], m_model[first], atol=1e-12)
+    np.testing.assert_array_equal(bridged[:, a + L + 1:b], np.broadcast_to(bridged[:, a + L:a + L + 1], (2, b - a - L - 1)))
     np.testing.assert_array_equal(bridged[valid], seen[valid])
 
 

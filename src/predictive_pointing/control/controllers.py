@@ -24,7 +24,8 @@ then hands every controller the sanitised signal (each invalid frame replaced by
 one, causal) and, in its loop, ``valid`` = the frames it may trust. Controllers with
 ``fault_aware = True`` handle the rest themselves: the PIDs hold (they follow the held frame)
 and run the actuator inside their loop with anti-windup; the predictive PIDs and the
-feedforward bridge invalid frames with their own forecast. Every other controller's command
+feedforward bridge the first frames of a gap with their own forecast (made from the frames
+before it; the rest of a longer gap holds, :func:`bridge_gaps`). Every other controller's command
 passes through the actuator afterwards (exact for open-loop commands).
 """
 
@@ -230,33 +231,23 @@ class PredictivePID(PIDController):
         return np.asarray(self._forecast.predict(xy), dtype=float)
 
     def bridged(self, xy: np.ndarray, valid: np.ndarray) -> np.ndarray:
-        """``xy`` with each invalid frame replaced by this forecaster's own forecast of it (causal).
+        """``xy`` with the first ``horizon`` frames of each gap replaced by this forecaster's forecast of them.
 
-        The forecast of ``d[j]`` is made from data up to ``j - horizon``; a gap longer than the
-        horizon is bridged chunk by chunk, each chunk forecast from the data and the forecasts
-        before it (forecasts on a local window of ``warmup + horizon`` samples). Frames before
-        the forecaster has a full window keep the held value.
+        The forecast of ``d[j]`` is made from data up to ``j - horizon``, i.e. from before the gap
+        (where earlier frames were invalid, from their held values): causal, and never a forecast
+        of a forecast. Later frames of a longer gap hold the last bridged value: iterating the
+        forecast over a 30 ms blackout ran away on the twin (docs/faults.md). Frames before the
+        forecaster has a full window keep the held value.
         """
         xy = np.array(xy, dtype=float)
         bad = ~np.asarray(valid, dtype=bool)
-        cols = np.nonzero(bad.any(axis=0))[0]
-        if cols.size == 0:
+        if not bad.any():
             return xy
         if isinstance(self._forecast, np.ndarray):
             raise ConfigError(f"controller {self.name!r}: a precomputed forecast cannot bridge invalid frames "
                               "(load the forecaster; the faults stage does)")
-        h, w = int(self._forecast.horizon), int(self._forecast.warmup)
-        i = 0
-        while i < cols.size:
-            j0 = int(cols[i])
-            j1 = min(j0 + h, xy.shape[1])
-            s0 = j0 - w
-            if s0 >= 0:
-                f = np.asarray(self._forecast.predict(xy[:, s0:j1]), dtype=float)[:, j0 - s0:]
-                sel = bad[:, j0:j1] & np.isfinite(f)
-                xy[:, j0:j1][sel] = f[sel]
-            i = int(np.searchsorted(cols, j1))
-        return xy
+        f = np.asarray(self._forecast.predict(xy), dtype=float)
+        return bridge_gaps(xy, bad, f, int(self._forecast.horizon))
 
     def reference(self, xy, loop):
         timing = loop.timing
@@ -288,32 +279,19 @@ class Feedforward(Controller):
         return int(self.fir.L)
 
     def bridged(self, xy: np.ndarray, valid: np.ndarray, mirror_model) -> np.ndarray:
-        """``xy`` with its invalid frames replaced by ``(G_model u)[j]`` (per sample over the faults' span)."""
-        from .closed_loop import tf_coefficients
+        """``xy`` with the first ``L + 1`` frames of each gap replaced by ``(G_model u)[j]``, the mirror
+        position the FIR commanded for them from the frames before the gap (held where those were
+        invalid); the rest of a longer gap holds the last bridged frame. Feeding bridged frames
+        back (sequentially) was measured worse on the twin: the FIR, an inverse of the mirror with
+        large taps, amplifies each bridged frame's error (docs/faults.md)."""
         from .feedforward import mirror_filter
 
         xy = np.array(xy, dtype=float)
-        valid = np.asarray(valid, dtype=bool)
-        u = self.fir.command(xy)
-        m = mirror_filter(u, mirror_model)
-        bg, ag = tf_coefficients(mirror_model)
-        L, taps = int(self.fir.L), self.fir.taps
-        for r in range(xy.shape[0]):
-            bad = np.nonzero(~valid[r])[0]
-            if bad.size == 0:
-                continue
-            h = self.fir.h[r]
-            x, ur, mr = xy[r], u[r], m[r]
-            for k in range(int(bad[0]), int(bad[-1]) + 1):
-                mk = sum(bg[i] * (ur[k - i] if k >= i else ur[0]) for i in range(1, bg.size)) - sum(
-                    ag[i] * (mr[k - i] if k >= i else mr[0]) for i in range(1, ag.size))
-                mr[k] = mk
-                if not valid[r, k]:
-                    x[k] = mk
-                lo = k - L - taps + 1  # u[k] = sum_j h[j] x[k - L - j], x held at x[0] before the start
-                win = x[lo:k - L + 1][::-1] if lo >= 0 else x[np.maximum(np.arange(k - L, lo - 1, -1), 0)]
-                ur[k] = float(np.dot(h, win))
-        return xy
+        bad = ~np.asarray(valid, dtype=bool)
+        if not bad.any():
+            return xy
+        m = mirror_filter(self.fir.command(xy), mirror_model)
+        return bridge_gaps(xy, bad, m, int(self.fir.L) + 1)
 
     def run(self, xy, loop, done=None) -> Result:
         from .feedforward import mirror_filter
@@ -324,6 +302,26 @@ class Feedforward(Controller):
             return Result(command=u, mirror=mirror_filter(u, loop.mirror))
         v, sat = loop.actuator.apply(u, loop.ts)
         return Result(command=v, mirror=mirror_filter(v, loop.mirror), extra={"saturated": sat.astype(float)})
+
+
+def bridge_gaps(held: np.ndarray, bad: np.ndarray, forecast: np.ndarray, depth: int) -> np.ndarray:
+    """``held (rows, n)`` with the first ``depth`` invalid samples of each gap set to ``forecast``
+    (where finite) and the rest of the gap holding the last of them."""
+    out = held.copy()
+    n = held.shape[1]
+    for r in range(held.shape[0]):
+        idx = np.nonzero(bad[r])[0]
+        if idx.size == 0:
+            continue
+        starts = idx[np.r_[True, np.diff(idx) > 1]]
+        stops = idx[np.r_[np.diff(idx) > 1, True]] + 1
+        for a, b in zip(starts.tolist(), stops.tolist()):
+            c = min(b, a + depth, n)
+            seg = forecast[r, a:c]
+            ok = np.isfinite(seg)
+            out[r, a:c] = np.where(ok, seg, held[r, a:c])
+            out[r, c:b] = out[r, c - 1]
+    return out
 
 
 @dataclass

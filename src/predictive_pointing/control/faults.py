@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import _schema, schema_default
-from ..errors import ConfigError
+from ..errors import ConfigError, DataError
 
 #: fault kinds of ``faults.inject``
 KINDS = ("missing", "stale", "outlier", "blackout", "step", "stuck")
@@ -251,3 +251,206 @@ def specs_from_config(cfg: dict) -> list[FaultSpec]:
     """The ``faults.inject`` list as :class:`FaultSpec` (one at a time is how the faults stage runs them)."""
     items = (cfg.get("faults") or {}).get("inject", schema_default("faults.inject"))
     return [FaultSpec.from_dict(dict(d)) for d in items]
+
+
+# ---- the faults study (stage ``faults``, ``tables/faults.csv``) -------------------------------------
+
+#: columns of ``tables/faults.csv``
+COLUMNS = ["segment_id", "fault", "start_s", "duration_ms", "controller", "axis", "rms_fault", "p2v_fault", "rms_after",
+           "p2v_after", "rms_fault_clean", "rms_after_clean", "peak_command", "peak_command_clean", "recovery_ms",
+           "recovered", "saturated_fraction", "invalid_frames", "max_abs_residual", "bound", "bounded"]
+AXES = ("x", "y")
+
+
+def _running_rms(x: np.ndarray, win: int) -> np.ndarray:
+    from scipy.ndimage import uniform_filter1d
+
+    return np.sqrt(np.maximum(uniform_filter1d(x * x, max(int(win), 1), axis=-1, mode="nearest"), 0.0))
+
+
+def recovery_samples(r: np.ndarray, r0: np.ndarray, stop: int, tol: float, win: int) -> tuple[int, bool]:
+    """Samples after ``stop`` until the residual ``r`` is back within ``tol`` x its fault-free ``r0`` for good.
+
+    Both are compared through a centred running RMS of ``win`` samples: the deviation
+    ``rms(r - r0)`` against ``tol x rms(r0 - mean r0)``. Returns ``(samples, recovered)``; a
+    run that is still off at the segment's end is ``(n - stop, False)``.
+    """
+    dev = _running_rms(r - r0, win)
+    base = _running_rms(r0 - r0.mean(), win)
+    off = np.nonzero(dev[stop:] > tol * base[stop:])[0]
+    if off.size == 0:
+        return 0, True
+    last = int(off[-1]) + 1
+    tail = r.size - stop
+    return (last, True) if last < tail - win else (tail, False)
+
+
+def mirror_l1(mirror, n: int = 4096) -> float:
+    """``sum |g[k]|`` of the mirror's impulse response: ``max |G v| <= that x max |v|``."""
+    from scipy.signal import lfilter
+
+    from .closed_loop import tf_coefficients
+
+    b, a = tf_coefficients(mirror)
+    imp = np.zeros(n)
+    imp[0] = 1.0
+    return float(np.sum(np.abs(lfilter(b, a, imp))))
+
+
+def fault_rows(segment_id: str, label: str, spec_window, xy_true, sim, clean, seen_valid, actuator, ts: float,
+               cfg_faults: dict, l1: float, start_s: float, duration_ms: float) -> list[dict]:
+    """The table's rows of one fault on one segment: every controller and axis (see :data:`COLUMNS`)."""
+    a, b = spec_window
+    n = xy_true.shape[1]
+    after = int(round(cfg_faults["after_ms"] * 1e-3 / ts))
+    c_end = min(n, b + after)
+    win = max(1, int(round(cfg_faults["recovery_window_ms"] * 1e-3 / ts)))
+    tol = float(cfg_faults["recovery_tol"])
+    rows = []
+    centre = np.zeros(2) if actuator is None or actuator.centre is None else np.asarray(actuator.centre, float)
+    for c, res in sim.results.items():
+        r = res.residual(xy_true)
+        if not (np.all(np.isfinite(r)) and np.all(np.isfinite(res.command))):
+            raise DataError(f"faults: {c} on {segment_id} under {label}: non-finite residual or command")
+        ref = clean.results[c]
+        r0 = ref.residual(clean.xy)
+        sat = res.extra.get("saturated")
+        for i, axis in enumerate(AXES):
+            mu = float(np.mean(r0[i, sim.valid_from:]))
+            fw, aw = r[i, a:b] - mu, r[i, b:c_end] - mu
+            fw0, aw0 = r0[i, a:b] - mu, r0[i, b:c_end] - mu
+            steps, ok = recovery_samples(r[i], r0[i], b, tol, win)
+            span = slice(a, c_end)
+            bound = float(np.max(np.abs(xy_true[i] - centre[i])) + l1 * actuator.stroke / 2) \
+                if actuator is not None and actuator.stroke is not None else float("inf")
+            peak = float(np.max(np.abs(r[i])))
+            rows.append({
+                "segment_id": segment_id, "fault": label, "start_s": start_s, "duration_ms": duration_ms,
+                "controller": c, "axis": axis,
+                "rms_fault": float(np.sqrt(np.mean(fw**2))), "p2v_fault": float(np.ptp(r[i, a:b])),
+                "rms_after": float(np.sqrt(np.mean(aw**2))) if aw.size else 0.0,
+                "p2v_after": float(np.ptp(r[i, b:c_end])) if aw.size else 0.0,
+                "rms_fault_clean": float(np.sqrt(np.mean(fw0**2))),
+                "rms_after_clean": float(np.sqrt(np.mean(aw0**2))) if aw0.size else 0.0,
+                "peak_command": float(np.max(np.abs(res.command[i, span] - centre[i]))),
+                "peak_command_clean": float(np.max(np.abs(ref.command[i, span] - centre[i]))),
+                "recovery_ms": steps * ts * 1e3, "recovered": bool(ok),
+                "saturated_fraction": float(np.mean(sat[i, span])) if sat is not None else 0.0,
+                "invalid_frames": int(np.sum(~seen_valid[i])),
+                "max_abs_residual": peak, "bound": bound if np.isfinite(bound) else -1.0,
+                "bounded": bool(peak <= bound),
+            })
+    return rows
+
+
+@dataclass
+class _Clean:
+    """A fault-free run, with the signal it ran on."""
+
+    xy: np.ndarray
+    results: dict
+    valid_from: int
+
+
+def study_segment(xy: np.ndarray, ts: float, segment_id: str, loop, controllers, cfg: dict,
+                  windup_controllers=None, p2v=None) -> list[dict]:
+    """Every fault of ``faults.inject`` (one at a time) and the windup check on one segment: table rows.
+
+    ``loop`` is the tuned, ideal loop; the study adds the actuator (the configured one, or the
+    schema's default limits where ``actuator.enabled`` is false: the study is about a real
+    mirror) and the detector. ``windup_controllers`` (default: ``controllers``) run the windup
+    check (stroke ``windup.stroke_p2v`` x ``p2v``, the raw minute's P2V per axis, default this
+    segment's; a ``windup.step_p2v`` x P2V step held ``hold_ms``).
+    """
+    from dataclasses import replace
+
+    from .actuator import Actuator
+    from .controllers import frames_seen, simulate_controllers
+
+    fcfg = cfg["faults"]
+    act = Actuator.from_config(cfg) or Actuator()
+    det = Detector.from_config(cfg)
+    l1 = mirror_l1(loop.mirror)
+    xy = np.asarray(xy, dtype=float)
+    n = xy.shape[1]
+    ones = np.ones(xy.shape, dtype=bool)
+    act_c = act.centred(xy)
+
+    def run(truth, measured, valid, actuator, ctrls):
+        lp = replace(loop, measured=measured, valid=valid, detector=det, actuator=actuator)
+        return simulate_controllers(truth, lp, ctrls), frames_seen(truth, lp)[1]
+
+    clean_sim, _ = run(xy, xy, ones, act_c, controllers)
+    clean = _Clean(xy, clean_sim.results, clean_sim.valid_from)
+    rows = []
+    for spec in specs_from_config(cfg):
+        fr = inject(xy, [spec], ts)
+        sim, seen_valid = run(fr.truth, fr.measured, fr.valid, act_c, controllers)
+        rows += fault_rows(segment_id, spec.kind, fr.windows[0][1:], fr.truth, sim, clean, seen_valid, act_c, ts, fcfg,
+                           l1, spec.start_s, spec.duration_ms)
+    # the windup check: a stroke of stroke_p2v x P2V, a step of step_p2v x P2V held, then removed
+    w = fcfg["windup"]
+    p2v = np.ptp(xy, axis=1) if p2v is None else np.asarray(p2v, float)
+    stroke = float(w["stroke_p2v"] * np.max(p2v))
+    act_w = replace(act, stroke=stroke, dac_bits=act.dac_bits).centred(xy)
+    ctrls = list(windup_controllers or controllers)
+    step = FaultSpec("step", w["start_s"], w["hold_ms"], magnitude=w["step_p2v"])
+    a, b = step.window(ts, n)
+    truth = xy.copy()
+    truth[:, a:b] += w["step_p2v"] * p2v[:, None]
+    clean_w, _ = run(xy, xy, ones, act_w, ctrls)
+    sim, seen_valid = run(truth, truth, ones, act_w, ctrls)
+    rows += fault_rows(segment_id, "windup", (a, b), truth, sim, _Clean(xy, clean_w.results, clean_w.valid_from),
+                       seen_valid, act_w, ts, fcfg, l1, step.start_s, step.duration_ms)
+    return rows
+
+
+def summary(table):
+    """Mean over segments and axes per fault and controller (the README's numbers)."""
+    cols = ["rms_fault", "p2v_fault", "rms_after", "p2v_after", "rms_fault_clean", "rms_after_clean", "peak_command",
+            "recovery_ms", "saturated_fraction"]
+    g = table.groupby(["fault", "controller"], sort=False)
+    out = g[cols].mean()
+    out["recovered_share"] = g["recovered"].mean()
+    out["all_bounded"] = g["bounded"].all()
+    return out.reset_index()
+
+
+def study(cfg: dict, index, control_dir, models_dir) -> tuple[list[dict], bool]:
+    """The faults study on the selected segments (stage ``faults``): ``(rows, synthetic)``."""
+    import copy
+    import logging
+    import time
+    from pathlib import Path
+
+    from ..data.segments import read_index, read_segment
+    from ..realism import load_forecasters, select_segments
+    from .controllers import TraditionalPID
+    from .registry import Artefacts, build_controllers, load_loop
+
+    log = logging.getLogger(__name__)
+    fcfg = cfg["faults"]
+    if cfg["control"]["sensing"] != "upstream" or float(cfg["control"]["noise"]["level"]) > 0:
+        log.warning("faults: the study runs upstream without sensor noise (control.sensing / control.noise ignored)")
+    ccfg = copy.deepcopy(cfg)
+    if fcfg["controllers"] is not None:
+        ccfg["controllers"] = list(fcfg["controllers"])
+    idx = read_index(index)
+    forecasters = load_forecasters(cfg, models_dir)
+    warmup = max([f.warmup for f in forecasters.values()] + [0])
+    rows = []
+    for r in select_segments(idx, fcfg["segments"]):
+        seg = read_segment(r["path"], r)
+        p2v = np.ptp(seg.xy, axis=1)  # the raw minute's
+        n = seg.xy.shape[1] if fcfg["duration_s"] is None else min(seg.xy.shape[1], int(round(fcfg["duration_s"] / seg.ts)))
+        xy = seg.xy[:, :n]
+        loop = load_loop(control_dir, seg.ts, cfg)
+        art = Artefacts(control_dir=Path(control_dir), models_dir=Path(models_dir), forecasts=forecasters,
+                        warmup=warmup, segment_id=seg.segment_id)
+        ctrls = build_controllers(ccfg, art, loop)
+        windup = ctrls + [TraditionalPID("traditional_no_antiwindup", anti_windup=False)]
+        t0 = time.perf_counter()
+        rows += study_segment(xy, seg.ts, seg.segment_id, loop, ctrls, cfg, windup_controllers=windup, p2v=p2v)
+        log.info("faults: segment %s in %.1f s", seg.segment_id, time.perf_counter() - t0)
+    synthetic = bool((idx["source"].astype(str) == "synthetic").any())
+    return rows, synthetic
