@@ -323,3 +323,18 @@ def test_workflow_section_times_a_workflow(tmp_path):
     assert res["wall_s"] >= 0.2 and res["peak_rss_children_mb"] > 0
     with pytest.raises(ConfigError, match="no Snakefile"):
         bench.workflow_run(configfile, workdir=tmp_path / "empty")
+
+
+def test_round_trip_section(tmp_path_factory):
+    """Every exported bundle served and replayed: ordered percentiles, no frame lost, a markdown row each."""
+    from tiny_bundle import build
+
+    _, res = build(tmp_path_factory.getbasetemp() / "deploy")
+    rt = bench.bench_round_trip(res / "export", 2.44e-4, 300, pace="asap")
+    assert {"traditional", "feedforward"} <= set(rt["controllers"])
+    for r in rt["controllers"].values():
+        assert r["frames"] == 300 and r["lost"] == 0
+        assert 0 < r["rtt_p50_ms"] <= r["rtt_p99_ms"] <= r["rtt_p999_ms"] and r["compute_p99_ms"] > 0
+    machine = {**bench.machine_facts(1), "load_average_end": [0.0, 0.0, 0.0]}
+    md = bench.to_markdown({"round_trip": rt, "machine": machine, "repeats": 1, "quick": True})
+    assert md.count("round trip over loopback ZeroMQ") == len(rt["controllers"])
