@@ -80,6 +80,8 @@ def test_invalid_frame_is_held_and_stale_frame_changes_nothing(tiny):
             s.send(frame.pack_request(*a, **k))
             return frame.unpack_reply(s.recv())
 
+        z = send(0, 0.0, float("nan"), 2.0, valid=False, reset=True)  # no series starts on an invalid sample
+        assert z[3] & frame.HELD and np.isnan(z[1])
         a = send(0, 0.0, 1.0, 2.0, reset=True)
         b = send(1, TS, float("nan"), 5.0, valid=False)
         assert b[3] & frame.HELD

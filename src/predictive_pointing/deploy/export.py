@@ -173,6 +173,13 @@ def export_bundles(cfg: dict, results_dir: str | Path, out_dir: str | Path, cont
                    if name in PREDICTORS or name == "oracle"}
     forecasters.setdefault("oracle", load_forecaster("oracle", cfg, models_dir))
     warmup = predictor_warmup(cfg, forecasters)
+    stored = sorted((results_dir / "forecasts").glob("*.npz"))
+    if stored:  # what the simulation used (covers predictors without a bundle, e.g. patchmlp_retrained)
+        with np.load(stored[0], allow_pickle=False) as z:
+            if int(z["warmup"]) != warmup:
+                log.warning("%s: warmup %d, the configured predictors give %d; using the stored one",
+                            stored[0], int(z["warmup"]), warmup)
+                warmup = int(z["warmup"])
     wanted = ["traditional"] + [p for p in cfg["predictors"]] + list(cfg["controllers"])
     if controllers:
         unknown = sorted(set(controllers) - set(wanted))

@@ -138,6 +138,11 @@ def serve(bundle: str | Path, endpoint: str, log_path: str | Path | None = None,
                 continue
             seq, _t, x, y, flags = unpack(msg)
             status, skipped = 0, 0
+            valid = bool(flags & frame.VALID) and math.isfinite(x) and math.isfinite(y)
+            if (flags & frame.RESET or expected is None) and not valid:  # a series starts at a valid sample
+                sock.send(pack(seq, math.nan, math.nan, frame.HELD | frame.WARMUP, 0, clock() - t0))
+                expected = None
+                continue
             if flags & frame.RESET or expected is None:
                 ctl.reset()
                 flog.clear()
@@ -155,7 +160,7 @@ def serve(bundle: str | Path, endpoint: str, log_path: str | Path | None = None,
                 for _ in range(skipped):
                     ctl.step(*last)
                     ctl.background()
-            if flags & frame.VALID and math.isfinite(x) and math.isfinite(y):
+            if valid:
                 last = (x, y)
             else:
                 status |= frame.HELD
