@@ -238,8 +238,9 @@ lqg:                       # lqg / lqg_adaptive (control/lqg.py, docs/lqg_and_bo
 
 bound:                     # the minimum-variance h-step bound per test minute and axis (bound.py, tables/bound.csv)
   enabled: true            # false: no bound table, no attainable-reduction columns
-  order: 128               # lags of the least-squares h-step predictor (covariance method, on the minute itself)
-  tolerance: 0.01          # a controller's RMS below bound x (1 - tolerance) is flagged
+  order: 512               # lags of the least-squares h-step predictor (covariance method, on the minute itself);
+                           #   128 -> 256 -> 512 -> 1024 lowers it 4 / 3.5 / 1.2 % (twin; docs/lqg_and_bound.md)
+  tolerance: 0.02          # a controller's RMS below bound x (1 - tolerance) is flagged (the order's truncation)
 
 actuator:                  # the mirror's limits (control/actuator.py, docs/faults.md); off: an ideal mirror, as in the paper
   enabled: false           # true: every controller's command passes through the limits below

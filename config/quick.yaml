@@ -23,3 +23,6 @@ figures:
 
 record:
   decimate: 8
+
+workflow:
+  segments_per_job: 2      # three batches of two: exercises the batching

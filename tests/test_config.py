@@ -8,7 +8,7 @@ from predictive_pointing.errors import ConfigError
 def test_default_config_is_valid_and_has_paper_settings():
     cfg = load_config()
     assert cfg["model"]["window"] == 2000 and cfg["model"]["patch"] == 100
-    assert cfg["model"]["horizon"] == 5 and cfg["model"]["epochs"] == 6  # warm-started (docs/measurements/training_quality)
+    assert cfg["model"]["horizon"] == 5 and cfg["model"]["epochs"] == 0  # the LS warm start as it is (docs/measurements/fast_workflow)
     assert cfg["control"]["delay_ms"] == 0.6 and cfg["control"]["mirror"] == {"f_hz": 200.0, "zeta": 0.35}
     assert cfg["data"]["synthetic"]["n_segments"] == 111
     assert results_name(cfg) == "synthetic"
@@ -25,7 +25,7 @@ def test_partial_json_config_gets_defaults():
     [
         ('{"model": {"windw": 10}}', "key model:"),
         ('{"data": {"source": "ftp"}}', "key data.source:"),
-        ('{"model": {"epochs": 0}}', "key model.epochs:"),
+        ('{"model": {"epochs": -1}}', "key model.epochs:"),
         ('{"control": {"pid": {"kp": "big"}}}', "key control.pid.kp:"),
         ('{"predictors": ["patchmlp", "crystal_ball"]}', "key predictors.1:"),
     ],

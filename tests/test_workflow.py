@@ -91,6 +91,41 @@ def test_second_dry_run_has_nothing_to_do(workdir):
     assert _planned_rules(_snakemake(workdir, "-n")) == set()
 
 
+def _planned_counts(proc) -> dict[str, int]:
+    """Rule name -> job count of the 'Job stats' table of a dry run."""
+    text = proc.stdout + proc.stderr
+    if "Nothing to be done" in text:
+        return {}
+    stats = text.split("Job stats:")[1].split("total")[0]
+    return {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\w+)\s+(\d+)\s*$", stats, re.M)}
+
+
+def test_segments_are_simulated_in_batches(workdir):
+    """quick.yaml: 6 segments, workflow.segments_per_job 2 -> three batch manifests, every per-segment file."""
+    res = workdir / "results" / "quick"
+    manifests = sorted((res / "simulate" / "batches").glob("*.json"))
+    assert [m.stem for m in manifests] == ["000", "001", "002"]
+    import pandas as pd
+
+    ids = list(pd.read_csv(res / "data" / "index.csv", dtype={"segment_id": str})["segment_id"])
+    for seg in ids:
+        for rel in (f"forecasts/{seg}.npz", f"simulate/{seg}.npz", f"simulate/{seg}.csv", f"simulate/events/{seg}.csv"):
+            assert (res / rel).is_file(), rel
+
+
+def test_one_changed_segment_reruns_its_batch_only(workdir):
+    seg = workdir / "results" / "quick" / "data" / "segments" / "seg003.npz"
+    st = seg.stat()
+    try:
+        os.utime(seg, (st.st_atime + 3600, st.st_mtime + 3600))
+        planned = _planned_counts(_snakemake(workdir, "-n"))
+    finally:
+        os.utime(seg, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert planned.get("simulate") == 1
+    assert not set(planned) & {"prepare", "train_patchmlp", "train_linear", "tune", "realism"}
+    assert _planned_rules(_snakemake(workdir, "-n")) == set()
+
+
 def test_changed_value_reruns_only_dependent_stages(workdir):
     quick = workdir / "config" / "quick.yaml"
     original = quick.read_text()

@@ -2,6 +2,7 @@
 import json
 import os
 import shlex
+from types import SimpleNamespace
 
 import pandas as pd
 
@@ -13,6 +14,7 @@ BENCH = f"benchmarks/{NAME}"
 
 wildcard_constraints:
     seg="[A-Za-z0-9_-]+",
+    batch="[0-9]+",
 
 
 def cfg_json(*sections):
@@ -101,11 +103,45 @@ def segment_models(wildcards):
     return files
 
 
-def simulated(kind, role=None):
+def segment_batches():
+    """Batch id -> segment ids: the index's segments in its order, workflow.segments_per_job to a batch."""
+    ids = segment_ids()
+    n = int(config["workflow"]["segments_per_job"])
+    return {f"{k:03d}": ids[i:i + n] for k, i in enumerate(range(0, len(ids), n))}
+
+
+def batch_segments(wildcards):
+    return segment_batches()[wildcards.batch]
+
+
+def batch_manifest(batch):
+    return f"{RES}/simulate/batches/{batch}.json"
+
+
+def simulated(kind=None, role=None):
+    """Input function: the manifests of the simulate batches holding the segments (of ``role``).
+
+    One simulate job writes forecasts/<id>.npz, simulate/<id>.npz/.csv and simulate/events/<id>.csv
+    of every segment of its batch and then its manifest, so a rule that reads those per-segment
+    files depends on the manifests (``kind`` names the file it reads, for the reader).
+    """
     def files(wildcards):
-        return [f"{RES}/simulate/{s}.{kind}" for s in segment_ids(role)]
+        wanted = set(segment_ids(role))
+        return [batch_manifest(b) for b, ids in segment_batches().items() if wanted & set(ids)]
 
     return files
+
+
+def batch_inputs(wildcards):
+    """A batch's segment files (so a change to one segment's data reruns its batch only) and models."""
+    ids = batch_segments(wildcards)
+    index_path = checkpoints.prepare.get().output.index
+    index = pd.read_csv(index_path, dtype={"segment_id": str, "file": str}).set_index("segment_id")
+    paths = [os.path.join(os.path.dirname(index_path), f) for f in index.loc[ids, "file"]]
+    models = []
+    for seg in ids:
+        models += [m for m in segment_models(SimpleNamespace(seg=seg)) if m not in models]
+    return {"segments": paths, "models": models}
 
 
 

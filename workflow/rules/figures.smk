@@ -21,8 +21,7 @@ FIGURES = [
 rule figures:
     input:
         index=f"{RES}/data/index.csv",
-        sims=simulated("npz"),
-        forecasts=lambda wc: [f"{RES}/forecasts/{s}.npz" for s in segment_ids()],
+        sims=simulated("npz"),  # and forecasts/<id>.npz: the simulate batches write both
         segments=f"{RES}/tables/segments.csv",
         reductions=f"{RES}/tables/reductions.csv",
         failures=f"{RES}/diagnostics/failures.csv",

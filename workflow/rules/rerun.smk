@@ -4,8 +4,7 @@
 rule record:
     input:
         index=f"{RES}/data/index.csv",
-        sims=simulated("npz"),
-        forecasts=lambda wc: [f"{RES}/forecasts/{s}.npz" for s in segment_ids()],
+        sims=simulated("npz"),  # and forecasts/<id>.npz: the simulate batches write both
         segments=f"{RES}/tables/segments.csv",
         failures=f"{RES}/diagnostics/failures.csv",
     output:

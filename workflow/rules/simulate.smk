@@ -32,36 +32,41 @@ rule tune:
         "predictive-pointing tune --config {params.cfg} --index {input.index} --out-dir {params.outdir} {params.latency} > {log} 2>&1"
 
 
-# One process per segment forecasts with every predictor and simulates every controller
-# (Python start-up and imports dominate a segment's work; see README "Performance").
+# One process per batch of workflow.segments_per_job segments (in the index's order) forecasts
+# with every predictor and simulates every controller, loading the models once; it writes the
+# same per-segment files as one job per segment would (forecasts/<id>.npz, simulate/<id>.npz/.csv,
+# simulate/events/<id>.csv), then the batch's manifest, which the rules that read them depend on
+# (common.smk: simulated). Python start-up and imports are paid once per batch
+# (docs/measurements/fast_workflow/).
 rule simulate:
     input:
+        unpack(batch_inputs),
         index=f"{RES}/data/index.csv",
-        models=segment_models,
         pid=f"{RES}/control/pid.json",
         feedforward=f"{RES}/control/feedforward.npz",
     output:
-        forecasts=f"{RES}/forecasts/{{seg}}.npz",
-        npz=f"{RES}/simulate/{{seg}}.npz",
-        csv=f"{RES}/simulate/{{seg}}.csv",
-        events=f"{RES}/simulate/events/{{seg}}.csv",
+        manifest=f"{RES}/simulate/batches/{{batch}}.json",
     params:
+        segments=lambda wc: " ".join(shlex.quote(s) for s in batch_segments(wc)),
         control=lambda wc, input: os.path.dirname(input.pid),
-        models=lambda wc, output: sibling(output.forecasts, "models"),
+        models=lambda wc, input: sibling(input.pid, "models"),
+        simdir=lambda wc, input: sibling(input.pid, "simulate"),
+        forecasts=lambda wc, input: sibling(input.pid, "forecasts"),
         cfg=cfg_json("model", "linear", "predictors", "controllers", "control", "metrics", "adaptive", "supervisor",
                      "control_learning", "identification"),
     log:
-        f"{LOGS}/simulate/{{seg}}.log",
+        f"{LOGS}/simulate/batch_{{batch}}.log",
     benchmark:
-        f"{BENCH}/simulate/{{seg}}.tsv"
+        f"{BENCH}/simulate/batch_{{batch}}.tsv"
     threads: 1
     resources:
         mem_mb=3000,
-        runtime=10,
+        runtime=2 + 2 * int(config["workflow"]["segments_per_job"]),  # minutes
         cpus_per_task=1,
     conda:
         "../envs/pipeline.yaml"
     shell:
         "predictive-pointing simulate --config {params.cfg} --index {input.index} --forecast"
-        " --models-dir {params.models} --forecasts {output.forecasts} --threads {threads}"
-        " --control-dir {params.control} --segment {wildcards.seg} --out {output.npz} > {log} 2>&1"
+        " --models-dir {params.models} --forecasts-dir {params.forecasts} --sim-dir {params.simdir}"
+        " --threads {threads} --control-dir {params.control} --segments {params.segments}"
+        " --manifest {output.manifest} > {log} 2>&1"

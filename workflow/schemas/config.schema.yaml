@@ -357,8 +357,8 @@ properties:
     default: {}
     properties:
       enabled: {type: boolean, default: true}
-      order: {type: integer, minimum: 1, default: 128}
-      tolerance: {type: number, minimum: 0, default: 0.01}
+      order: {type: integer, minimum: 1, default: 512}
+      tolerance: {type: number, minimum: 0, default: 0.02}
   actuator:
     type: object
     additionalProperties: false

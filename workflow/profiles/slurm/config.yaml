@@ -29,7 +29,7 @@ set-resources:
   retrain_plan:         {mem_mb: 2000, runtime: 15, cpus_per_task: 1}
   retrain:              {mem_mb: 8000, runtime: 120}   # cpus_per_task: model.threads (the rule)
   tune:                 {mem_mb: 2000, runtime: 30, cpus_per_task: 1}
-  simulate:             {mem_mb: 3000, runtime: 10, cpus_per_task: 1}
+  simulate:             {mem_mb: 3000, runtime: 20, cpus_per_task: 1}   # one batch of workflow.segments_per_job segments
   evaluate:             {mem_mb: 4000, runtime: 30, cpus_per_task: 1}
   figures:              {mem_mb: 8000, runtime: 60, cpus_per_task: 1}
   record:               {mem_mb: 8000, runtime: 60, cpus_per_task: 1}
@@ -41,11 +41,11 @@ set-resources:
   sweep_point:          {mem_mb: 4000, runtime: 60, cpus_per_task: 1}
   sweep_summary:        {mem_mb: 2000, runtime: 15, cpus_per_task: 1}
 
-# The per-segment jobs (2-10 s each; 110 per dataset and per swept horizon) run 20 to a
-# SLURM job instead of flooding the queue: a group job takes 20 connected components.
+# simulate is batched by the workflow itself (workflow.segments_per_job segments per job, 14 jobs
+# for 111 segments at the default 8), so it needs no grouping: each batch is one SLURM job of a
+# minute or two. The sweep's per-segment forecast jobs (seconds each, 110 per swept horizon) run
+# 20 to a SLURM job instead of flooding the queue: a group job takes 20 connected components.
 groups:
-  simulate: per_segment
   sweep_forecast: sweep_forecasts
 group-components:
-  per_segment: 20
   sweep_forecasts: 20
