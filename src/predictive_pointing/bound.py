@@ -18,8 +18,8 @@ samples. Not Yule-Walker / Levinson on the biased autocovariance: its implied wi
 power into empty bands and overstates the error of band-limited signals several-fold.
 
 Estimation error: in-sample the fit is optimistic by about ``p / N`` of the error variance
-(``p / (2 N)`` of the RMS: 0.03 % at p = 128, N = 245k), and an IIR predictor may do better
-than order ``p`` (truncation; measured in docs/lqg_and_bound.md by doubling ``p``).
+(``p / (2 N)`` of the RMS: 0.1 % at p = 512, N = 245k), and an IIR predictor may do better
+than order ``p`` (truncation: on the twin 512 -> 1024 lowers the bound by ~1.2 %; docs/lqg_and_bound.md).
 
 Cost: the Gram matrix of the covariance method is computed exactly from one FFT correlation
 (its first row) and the recursion ``G[i+1, j+1] = G[i, j] + x[a-1-i] x[a-1-j] - x[b-i] x[b-j]``

@@ -33,6 +33,10 @@ segment costs a few ms. :meth:`LQGDesign.streaming` is the same controller as a 
 state-space update (the streaming cost, tested equal to the filter). The offset is handled as
 the feedforward handles it: the controller acts on ``z - mean(train)`` and adds the mean.
 
+The refit policy is the one of :mod:`~predictive_pointing.control.safe_refit` (hold out the newest
+targets, validate before acting, crossfade), applied in command space: its ``validate`` and
+trust region work on the Gram matrices of a linear-in-parameters model, which an LQG is not.
+
 ``lqg_adaptive`` (:class:`AdaptiveLQG`) re-identifies on the trailing ``lqg.adaptive.window_s``
 of the data it has seen, every ``lqg.adaptive.period_s`` and when a line appears (checked
 every ``lqg.adaptive.check_s`` on the newest second) that the model lacks; each candidate
@@ -44,14 +48,16 @@ run on the whole past, so its state is warm).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Sequence
+import logging
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..config import schema_default
 from ..errors import ConfigError
 from .controllers import Controller, Loop, Result
+
+log = logging.getLogger(__name__)
 
 #: the Hann window's 3 dB bandwidth in bins (Welch's default window)
 HANN_3DB_BINS = 1.44
@@ -60,6 +66,8 @@ MIN_LINE_BINS = 3
 #: the background model's spectrum is floored at this fraction of its peak (60 dB): a band-limited,
 #: noise-free background otherwise gives an AR with ~1e-10 innovation and an ill-posed Kalman DARE
 BG_FLOOR = 1e-6
+#: an ill-conditioned Kalman DARE is retried this many times, each with 10x the measurement noise
+DARE_RETRIES = 2
 #: lqg_adaptive: a line the model lacks triggers a refit when it holds this fraction of the newest variance
 NEW_LINE_POWER = 0.05
 
@@ -390,13 +398,21 @@ def design_axis(model: AxisModel, ts: float, L: int, mirror,
     """Kalman + LQR gains of one axis and the resulting controller (raises if it is not stable)."""
     from scipy.linalg import LinAlgError
 
-    ss = axis_state_space(model, ts, L, mirror, measurement_noise)
-    try:
-        M, _ = kalman_gain(ss)
-        K = lqr_gain_split(ss, control_weight)
-    except (LinAlgError, ValueError) as exc:
-        raise ConfigError(f"lqg: the Riccati equations have no usable solution (lqg.control_weight="
-                          f"{control_weight:g}, lqg.measurement_noise={measurement_noise:g}): {exc}") from None
+    noise = float(measurement_noise)
+    for attempt in range(DARE_RETRIES + 1):  # an ill-conditioned filter DARE: retry with 10x the noise
+        ss = axis_state_space(model, ts, L, mirror, noise)
+        try:
+            M, _ = kalman_gain(ss)
+            K = lqr_gain_split(ss, control_weight)
+            break
+        except (LinAlgError, ValueError) as exc:
+            if attempt == DARE_RETRIES:
+                raise ConfigError(f"lqg: the Riccati equations have no usable solution (lqg.control_weight="
+                                  f"{control_weight:g}, lqg.measurement_noise={measurement_noise:g} to {noise:g}): "
+                                  f"{exc}") from None
+            log.warning("lqg: Riccati equation ill-conditioned with measurement noise %g; retrying with %g",
+                        noise, 10 * noise)
+            noise *= 10.0
     Ac, Bc, Cc, Dc = controller_matrices(ss, M, K)
     r = float(np.max(np.abs(np.linalg.eigvals(Ac))))
     if not (np.isfinite(r) and r < 1.0):
@@ -639,7 +655,9 @@ class AdaptiveLQG(Controller):
                                "n_modes": len(model.modes)})
             u[i] = cmd
         self.last_events = events
-        ev = pd.DataFrame(events, columns=["axis", "sample", "event", "reason", "rms_old", "rms_new", "n_modes"])
+        for e in events:
+            e["time_s"] = e["sample"] * ts
+        ev = pd.DataFrame(events, columns=["sample", "time_s", "event", "axis", "reason", "rms_old", "rms_new", "n_modes"])
         return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=ev)
 
 
