@@ -209,7 +209,8 @@ supervisor:                # supervised (control/supervisor.py): traditional PID
   dwell_ms: 100.0          # minimum time between two switches of one axis
   blend_ms: 10.0           # bumpless transfer: the command crossfades over this time
   fallback_hold_ms: 0.0    # after a fallback to the PID stay at least this long (1000: failing static FF loses 5 % not 10 % after a line's onset, but the adaptive FF loses 7-20 %)
-  guard: 4.0              # per-sample guard: |u_learned - u_pid| above this x the signal's recent std hands the mirror to the PID on that sample
+  guard: 10.0             # per-sample guard: the learned command's next mirror position outside the recent signal range by more than
+                           #   this x its std hands the mirror to the PID on that sample (a step's FIR overshoot reaches ~5)
   guard_window_ms: 250.0   # the guard's recent std: over this window, causal
   guard_hold_ms: 250.0     # after a guard trip stay on the PID at least this long
   peaks: true              # switch to the learned controller only if its window peak |residual| is lower too (P2V, not only power)

@@ -75,7 +75,8 @@ def test_exact_model_changes_nothing_but_the_noise(adaptive):
     n_id = int(round(0.5 / TS))
     np.testing.assert_array_equal(b.command[:, :n_id], a.command[:, :n_id])
     assert np.max(np.abs(b.command - a.command)) < 1e-6 * np.abs(a.command).max()
-    assert b.events.iloc[0]["sample"] == n_id and "f 200.00 Hz" in b.events.iloc[0]["to"]
+    ident_row = b.events[b.events["event"] == "mirror identified"].iloc[0]
+    assert ident_row["sample"] == n_id and "f 200.00 Hz" in ident_row["to"]
     # extras are per axis, like every controller's (the recordings plot them per axis)
     assert {k: v.shape for k, v in b.extra.items()} == {"filter_change": xy.shape, "identified_f_hz": xy.shape}
     np.testing.assert_allclose(b.extra["identified_f_hz"], 200.0, rtol=1e-6)
@@ -133,3 +134,18 @@ def test_bad_settings_refused(adaptive):
         IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.0)
     with pytest.raises(ConfigError, match="readback_noise"):
         IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=1.0, readback_noise=-1.0)
+
+
+def test_refit_events_are_those_of_the_run_in_force(adaptive):
+    """The safe refits' events (control/safe_refit.py): one summary per axis (the second run's),
+    rejections before the identification from the first run, after it from the second."""
+    xy, loop = modes(12000, 6), _loop(190.0)
+    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.5, readback_noise=0.0)
+    ev = ident.run(xy, loop, {}).events
+    n_id = int(round(0.5 / TS))
+    assert sorted(ev[ev["event"] == "refits"]["axis"]) == ["x", "y"]
+    assert (ev["event"] == "mirror identified").sum() == 1
+    first = adaptive.run(xy, loop, {}).events
+    rej = ev[ev["event"] == "rejected refit"]
+    early = first[(first["event"] == "rejected refit") & (first["sample"] < n_id)]
+    np.testing.assert_array_equal(rej[rej["sample"] < n_id]["sample"].to_numpy(), early["sample"].to_numpy())

@@ -163,7 +163,7 @@ class Burst(Controller):
 
     name = "burst"
 
-    def __init__(self, at, size=100.0, length=6):
+    def __init__(self, at, size=1000.0, length=6):
         self.at, self.size, self.length = at, size, length
 
     def lag(self, loop):
@@ -176,7 +176,7 @@ class Burst(Controller):
 
 
 def test_guard_hands_the_mirror_to_the_pid_on_the_burst_sample(loop):
-    """A learned command that kicks by 100 std for 6 samples never reaches the mirror: the guard
+    """A learned command that kicks by 1000 std (about 40 std of beam motion a sample later) for 6 samples never reaches the mirror: the guard
     switches on that very sample (the windows alone let the whole burst through)."""
     xy = modes(12000, 21)
     at = 9000
@@ -186,7 +186,7 @@ def test_guard_hands_the_mirror_to_the_pid_on_the_burst_sample(loop):
         assert res["supervised"].extra["active"][:, at - 1].min() > 0.99  # on the learned one before
         u, up = res["supervised"].command, res["traditional"].command
         kick = np.abs(u - up)[:, at : at + 6].max() / xy.std()
-        assert (kick > 10) == expect_kick
+        assert (kick > 100) == expect_kick
     ev = res["supervised"].events
     trips = ev[ev["event"] == "guard trip"]
     assert sorted(trips["axis"]) == ["x", "y"] and np.all(trips["sample"] == at) and np.all(trips["departure"] > 4.0)

@@ -316,7 +316,7 @@ properties:
       dwell_ms: {type: number, minimum: 0, default: 100.0}
       blend_ms: {type: number, minimum: 0, default: 10.0}
       fallback_hold_ms: {type: number, minimum: 0, default: 0.0}
-      guard: {type: number, exclusiveMinimum: 0, default: 4.0}
+      guard: {type: number, exclusiveMinimum: 0, default: 10.0}
       guard_window_ms: {type: number, exclusiveMinimum: 0, default: 250.0}
       guard_hold_ms: {type: number, minimum: 0, default: 250.0}
       peaks: {type: boolean, default: true}

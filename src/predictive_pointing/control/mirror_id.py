@@ -170,13 +170,30 @@ class IdentifiedFeedforward(Controller):
         u[:, n_id:] = second.command[:, n_id:]
         extra = {k: np.where(np.arange(n) < n_id, v, second.extra[k]) for k, v in first.extra.items()
                  if k in second.extra}
-        events = pd.DataFrame([{
+        ident = pd.DataFrame([{
             "sample": n_id, "time_s": n_id * loop.ts, "event": "mirror identified", "axis": "both",
             "from": f"model f {self.f0_hz:.1f} Hz, zeta {self.zeta0:.3f}",
             "to": f"f {fit.f_hz:.2f} Hz, zeta {fit.zeta:.4f}, gain {fit.gain:.4f} (fit error {fit.rel_rms_error:.2e})",
         }])
+        events = _refit_events_around(first.events, second.events, n_id, ident)
         return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events,
                       extra={**extra, "identified_f_hz": np.full(xy.shape, fit.f_hz)})  # (2, n), as every extra
+
+
+def _refit_events_around(before, after, n_id: int, ident):
+    """The safe refits' events of the run in force: the first run's before ``n_id`` (its summary rows
+    dropped), the identification row, the second run's from ``n_id`` on (rejections) and its summaries."""
+    import pandas as pd
+
+    from .safe_refit import SUMMARY
+
+    parts = []
+    if before is not None and len(before):
+        parts.append(before[(before["sample"] < n_id) & (before["event"] != SUMMARY)])
+    parts.append(ident)
+    if after is not None and len(after):
+        parts.append(after[(after["sample"] >= n_id) | (after["event"] == SUMMARY)])
+    return pd.concat([p for p in parts if len(p)], ignore_index=True)
 
 
 def adaptive_sensitivity_commands(cfg: dict, fir, xy: np.ndarray, loop: Loop, f0_hz: float, zeta0: float) -> dict:

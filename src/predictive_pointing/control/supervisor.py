@@ -24,11 +24,15 @@ to whichever would have left the smaller residual recently:
   lower (power x ``ratio``, peak x ``sqrt(ratio)``), and the PID takes back when either is
   worse; a controller that is good on average but bursts does not win.
 * guard (issue 18: a burst of a few samples is over before any window reacts): on every
-  sample, if the learned command departs from the PID's by more than ``guard`` x the
-  signal's recent standard deviation (over ``guard_window_ms`` of measured samples, causal),
-  the mirror goes to the PID on that same sample (no crossfade: the learned command is the
-  fault), and stays there at least ``guard_hold_ms``. Both commands at ``k`` are known at
-  ``k``, so the guard is causal.
+  sample ``k``, the position the learned command would bring the mirror to at ``k + 1``
+  (model mirror, strictly proper: it depends on the commands up to ``k``) is compared with
+  the range the measured signal has covered recently (over ``guard_window_ms`` of samples
+  measured by ``k``); if it leaves that range by more than ``guard`` x the signal's recent
+  standard deviation, the mirror goes to the PID on that same sample (no crossfade: the
+  learned command is the fault) and stays there at least ``guard_hold_ms``. In beam units,
+  not command units (the mirror's inverse makes commands differ by several signal stds in
+  normal operation), and against the signal's own range, not the PID's command (after a
+  step the PID lags legitimately: handing over to it then would kick the beam).
 
 It starts on the PID. Events: one row per switch (``sample`` = first sample of the new
 target, ``time_s``, ``event`` = ``switch`` or ``guard trip``, ``axis``, ``from``, ``to``, both
@@ -126,7 +130,7 @@ class Supervisor(Controller):
         if self.peaks:
             pk_p, pk_l = sliding_p2v(r_p, window), sliding_p2v(r_l, window)
         lag = self.decision_lag(loop)
-        trips, departure = self.trips(xy, u_p, u_l, loop)
+        trips, departure = self.trips(xy, xy - r_l, loop)
         share = np.zeros((xy.shape[0], n))
         rows = []
         gh = int(round(self.guard_hold_ms / (loop.ts * 1e3)))
@@ -145,23 +149,29 @@ class Supervisor(Controller):
                                              "power_traditional", "power_learned", "departure"])
         return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events, extra={"active": share})
 
-    def trips(self, xy, u_p, u_l, loop: Loop) -> tuple[np.ndarray, np.ndarray]:
-        """``(trip (axes, n) bool, departure (axes, n))``: ``|u_l - u_p|`` in units of the signal's
-        recent std (sliding over ``guard_window_ms`` of samples measured by ``k``); trip where above ``guard``."""
+    def trips(self, xy, m_l, loop: Loop) -> tuple[np.ndarray, np.ndarray]:
+        """``(trip (axes, n) bool, departure (axes, n))``: at ``k``, how far the learned command's
+        model mirror position ``m_l[k + 1]`` (known at ``k``) lies outside the range of the signal
+        measured over the last ``guard_window_ms`` (samples up to ``k - ceil(delay / Ts)``), in
+        units of that window's std; trip where above ``guard``."""
         n = xy.shape[1]
         if not np.isfinite(self.guard):
             return np.zeros(xy.shape, dtype=bool), np.zeros(xy.shape)
+        from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
         w = max(int(round(self.guard_window_ms / (loop.ts * 1e3))), 2)
         lag = target_lag(loop)
-        std = sliding_rms(xy, w)
-        recent = np.empty_like(std)  # at k: the std of the window ending at the newest measured sample k - lag
-        recent[:, lag:] = std[:, : n - lag] if lag else std
-        recent[:, :lag] = np.inf
-        recent[:, : min(n, w + lag)] = np.inf  # no guard before a full window is measured
+        origin = (w - 1) // 2  # trailing windows
+        stats = (sliding_rms(xy, w), maximum_filter1d(xy, w, axis=-1, mode="nearest", origin=origin),
+                 minimum_filter1d(xy, w, axis=-1, mode="nearest", origin=origin))
+        std, hi, lo = (np.concatenate([np.zeros((xy.shape[0], lag)), a[:, : n - lag]], axis=1) for a in stats)
+        nxt = np.empty_like(xy)  # m_l[k + 1] at k
+        nxt[:, :-1] = m_l[:, 1:]
+        nxt[:, -1] = m_l[:, -1]
+        out = np.maximum(np.maximum(nxt - hi, lo - nxt), 0.0)
         floor = 1e-12 * (np.abs(xy).max(axis=1, keepdims=True) + 1e-300)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            dep = np.abs(u_l - u_p) / np.maximum(recent, floor)
-        dep = np.where(np.isfinite(dep), dep, 0.0)
+        dep = out / np.maximum(std, floor)
+        dep[:, : min(n, w + lag)] = 0.0  # no guard before a full window is measured
         return dep > self.guard, dep
 
     def _share(self, pw_p, pw_l, n, lag, window, dwell, blend, hold, pk_p=None, pk_l=None, trip=None, guard_hold=0):

@@ -1,0 +1,123 @@
+"""What every default controller must meet on every signal class (issue 18), not only on the twin.
+
+Classes: tests/helpers/signal_classes.py (twin, band-limited noise-free, transient, line
+starting mid-minute, other units). Controllers as the default config builds them (the schema's
+adaptive.* and supervisor.* defaults): traditional, linear, feedforward, feedforward_adaptive,
+linear_adaptive, supervised, feedforward_identified. Per class, minute and axis:
+
+* no residual sample further from the residual's median than the raw signal's peak-to-valley;
+* ``supervised`` never worse than the traditional PID on RMS or P2V;
+* no adaptive controller's P2V gain above the PID's;
+* and the safe refits keep every adaptive controller causal.
+"""
+
+import numpy as np
+import pytest
+import torch
+
+from predictive_pointing.config import load_config
+from predictive_pointing.control import PIDGains, TimingModel, fit_feedforward, mirror_tf
+from predictive_pointing.control.adaptive import (
+    AdaptiveFeedforward,
+    AdaptiveLinearForecaster,
+    AdaptiveLinearPID,
+    settings_from_config,
+)
+from predictive_pointing.control.controllers import (
+    Feedforward,
+    Loop,
+    PredictivePID,
+    TraditionalPID,
+    causality_violation,
+)
+from predictive_pointing.control.mirror_id import IdentifiedFeedforward
+from predictive_pointing.control.supervisor import Supervisor
+from predictive_pointing.forecast.linear import LinearForecaster
+from signal_classes import CLASSES, make, p2v, rms  # noqa: E402 (tests/helpers)
+
+torch.set_num_threads(1)
+DURATION_S = 6.0
+VALID = 2500  # samples counted from (the linear predictor's warm-up and the loops' settling)
+ADAPTIVE = ("feedforward_adaptive", "linear_adaptive", "feedforward_identified")
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    c = load_config(None)
+    c["control"]["mirror_readback"] = True
+    return c
+
+
+def build(cfg, s):
+    ts = s.ts
+    G = mirror_tf(200.0, 0.35, ts)
+    loop = Loop(ts=ts, timing=TimingModel(ts), mirror=G, gains=PIDGains(0.5, 0.23, 2.4e-4), mirror_readback=True)
+    fir = fit_feedforward(s.train, G, loop.timing.latency_samples, taps=64, ridge=1e-6)
+    lin = LinearForecaster(5, orders=(32, 64)).fit(s.train, ts)
+    warm = lin.warmup
+    la = cfg["adaptive"]["linear"]
+    sv = cfg["supervisor"]
+    ctrls = [
+        TraditionalPID(),
+        PredictivePID("linear", lin, warmup=warm),
+        Feedforward(fir),
+        AdaptiveFeedforward.from_config(fir, cfg),
+        AdaptiveLinearPID(AdaptiveLinearForecaster(lin, settings_from_config(cfg, "linear"), la["max_order"], ts,
+                                                   la["objective"]), warmup=warm),
+        IdentifiedFeedforward.from_config(AdaptiveFeedforward.from_config(fir, cfg), cfg, 200.0, 0.35),
+        Supervisor(sv["learned"], sv["window_ms"], sv["ratio"], sv["dwell_ms"], sv["blend_ms"], sv["fallback_hold_ms"]),
+    ]
+    return loop, ctrls
+
+
+@pytest.fixture(scope="module", params=CLASSES)
+def results(request, cfg):
+    s = make(request.param, duration_s=DURATION_S)
+    loop, ctrls = build(cfg, s)
+    done = {}
+    for c in ctrls:
+        done[c.name] = c.run(s.test, loop, done)
+    return s, done
+
+
+def _metrics(s, res):
+    r = res.residual(s.test)[:, VALID:]
+    return r, rms(r), p2v(r)
+
+
+def test_no_residual_sample_beyond_the_raw_peak_to_valley(results):
+    s, done = results
+    raw = p2v(s.test[:, VALID:])
+    for name, res in done.items():
+        r, _, _ = _metrics(s, res)
+        far = np.abs(r - np.median(r, axis=1, keepdims=True)).max(axis=1)
+        assert np.all(far <= raw), (s.name, name, far / raw)
+
+
+def test_supervised_never_worse_than_the_pid(results):
+    s, done = results
+    _, rms_p, p2v_p = _metrics(s, done["traditional"])
+    _, rms_s, p2v_s = _metrics(s, done["supervised"])
+    assert np.all(rms_s <= rms_p), (s.name, rms_s / rms_p)
+    assert np.all(p2v_s <= p2v_p), (s.name, p2v_s / p2v_p)
+
+
+def test_no_adaptive_p2v_gain_above_the_pids(results):
+    s, done = results
+    _, _, p2v_p = _metrics(s, done["traditional"])
+    for name in ADAPTIVE:
+        _, _, p2v_a = _metrics(s, done[name])
+        assert np.all(p2v_a <= p2v_p), (s.name, name, p2v_a / p2v_p)
+
+
+@pytest.mark.parametrize("name", ["feedforward_adaptive", "linear_adaptive", "feedforward_identified", "supervised"])
+def test_safe_refits_keep_the_contract(cfg, name):
+    """causality_violation on the band-limited class (where the safety steps act), with the defaults."""
+    s = make("bandlimited", duration_s=3.0)
+    loop, ctrls = build(cfg, s)
+    by = {c.name: c for c in ctrls}
+    c = by[name]
+    done = {r: by[r] for r in c.requires} or None
+    xy = s.test[:, :6000]
+    for k in (3000, 5200):
+        assert causality_violation(c, xy, loop, k, done=done) == 0.0
