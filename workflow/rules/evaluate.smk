@@ -19,6 +19,7 @@ rule evaluate:
         ),
         bound=f"{RES}/tables/bound.csv",
         under_bound=f"{RES}/diagnostics/under_bound.csv",
+        adaptation=f"{RES}/tables/adaptation_events.csv",
     params:
         simdir=lambda wc, input: sibling(input.index, "simulate"),
         outdir=lambda wc, input: dataset_dir(input.index),

@@ -6,7 +6,8 @@ segments (for the spectra), never the large ``simulate/<id>.npz``. Writes
 ``tables/segments.csv``, ``tables/reductions.csv`` + ``.md`` (beside the paper's table),
 ``tables/capture.csv``, ``tables/drift.csv``, ``diagnostics/failures.csv``,
 ``diagnostics/line_association.csv`` and ``diagnostics/failures_by_controller.csv``
-(the logic lives in :mod:`predictive_pointing.evaluation`). With ``--control-dir`` and
+(the logic lives in :mod:`predictive_pointing.evaluation`), and ``tables/adaptation_events.csv``
+from ``simulate/events/`` (:mod:`predictive_pointing.adaptation_events`). With ``--control-dir`` and
 ``bound.enabled``: ``tables/bound.csv`` (the minimum-variance h-step bound, h from
 ``pid.json``'s timing), the attainable-reduction columns of ``reductions.csv`` and
 ``diagnostics/under_bound.csv``.
@@ -30,6 +31,7 @@ OUTPUTS = {
     "failures": "diagnostics/failures.csv",
     "line_association": "diagnostics/line_association.csv",
     "failures_by_controller": "diagnostics/failures_by_controller.csv",
+    "adaptation_events": "tables/adaptation_events.csv",  # per segment: refits, guard trips, switches
 }
 #: written with the bound (``--control-dir``, ``bound.enabled``)
 BOUND_OUTPUTS = {"bound": "tables/bound.csv", "under_bound": "diagnostics/under_bound.csv"}
@@ -77,6 +79,9 @@ def main(cfg: dict, index: str | Path, sim_dir: str | Path, out_dir: str | Path,
         log.info("bound (h = %d, order %d) of %d segments in %.2f s CPU", latency + 1, cfg["bound"]["order"],
                  bound["segment_id"].nunique(), time.process_time() - t0)
     tables = evaluate_tables(cfg, index_df, load_segment_rows(index_df, sim_dir), bound=bound)
+    from ..adaptation_events import adaptation_table
+
+    tables["adaptation_events"] = adaptation_table(index_df, sim_dir)
     if control_dir is not None and bound is None:  # bound.enabled false: the rule's files, empty
         import pandas as pd
 
