@@ -108,6 +108,26 @@ def test_record_segment_logs_controller_state_and_switches(tmp_path):
     _verify(path)
 
 
+def test_record_segment_shows_rejected_refits_and_guard_trips(tmp_path):
+    """The adaptation's events (issue 18): text logs and cumulative counts per controller and kind."""
+    n, ts = 800, 0.000244
+    raw = np.vstack([np.sin(np.arange(n) / 10), np.cos(np.arange(n) / 10)])
+    res = {"traditional": raw * 0.5, "supervised": raw * 0.3}
+    events = pd.DataFrame({"controller": ["feedforward_adaptive"] * 3 + ["supervised"],
+                           "sample": [100, 300, 500, 510], "time_s": np.array([100, 300, 500, 510]) * ts,
+                           "event": ["rejected refit", "rejected refit", "refits", "guard trip"],
+                           "axis": ["x", "x", "x", "y"], "condition": [1e12, np.inf, 1e12, np.nan]})
+    path = tmp_path / "seg.rrd"
+    rows = recording.record_segment(path, "s1", ts, raw, res, {c: raw - r for c, r in res.items()}, {},
+                                    decimate=4, events=events)
+    assert rows["/events"] == 4
+    assert rows["/adaptation/feedforward_adaptive/rejected_refit"] == 2
+    assert rows["/adaptation/supervised/guard_trip"] == 1
+    got = _rows(path)
+    assert got["/adaptation/feedforward_adaptive/rejected_refit"] == 2
+    _verify(path)
+
+
 def test_keyword_defaults_are_the_schemas():
     from schema_defaults import assert_signature_defaults  # tests/helpers
 

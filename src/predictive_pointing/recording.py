@@ -79,9 +79,29 @@ def _send_events(rec, events) -> int:
     skip = {"segment_id", "time_s"}
     text = [", ".join(f"{k}={v}" for k, v in row.items() if k not in skip and str(v) != "nan")
             for row in events.to_dict("records")]
+    kinds = events["event"].astype(str).tolist()
     rec.send_columns("/events", indexes=[rr.TimeColumn(TIMELINE, duration=t)],
-                     columns=rr.TextLog.columns(text=text, level=["INFO"] * len(text)))
+                     columns=rr.TextLog.columns(text=text, level=[EVENT_LEVELS.get(e, "INFO") for e in kinds]))
     return len(text)
+
+
+#: text-log levels of the adaptation's events (issue 18): a refused refit warns, a guard trip is an error
+EVENT_LEVELS = {"rejected refit": "WARN", "guard trip": "ERROR"}
+#: events counted over time under ``/adaptation/<controller>/<event>`` (a step per event)
+COUNTED_EVENTS = ("rejected refit", "guard trip", "switch")
+
+
+def _send_event_counts(rec, events) -> dict:
+    """Cumulative counts of :data:`COUNTED_EVENTS` per controller as time series; ``{entity: rows}``."""
+    rows = {}
+    if "controller" not in events:
+        return rows
+    for (ctrl, kind), g in events[events["event"].isin(COUNTED_EVENTS)].groupby(["controller", "event"]):
+        t = np.sort(np.asarray(g["time_s"], dtype=float))
+        ent = f"/adaptation/{ctrl}/{kind.replace(' ', '_')}"
+        _series_line(rec, ent, str(ctrl), f"{ctrl}: {kind}s")
+        rows[ent] = _send(rec, ent, t, np.arange(1, len(t) + 1, dtype=float))
+    return rows
 
 
 def _new_stream(recording_id: str):
@@ -171,6 +191,10 @@ def record_segment(path: str | os.PathLike, segment_id: str, ts: float, raw, res
     if events is not None and len(events):
         rows["/events"] = _send_events(rec, events)
         tabs.append(rrb.TextLogView(origin="/events", name="switches and updates"))
+        counts = _send_event_counts(rec, events)
+        if counts:
+            rows.update(counts)
+            tabs.append(rrb.TimeSeriesView(origin="/adaptation", name="adaptation: rejected refits, guard trips, switches"))
     blueprint = rrb.Blueprint(
         rrb.Tabs(
             *tabs,
