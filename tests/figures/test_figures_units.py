@@ -269,34 +269,54 @@ def test_allan_and_cumulative_rms(tmp_path, saved_figures):
     assert legend_labels(fig.axes[1].get_legend()) == [_lab(n) for n in crms]
 
 
-def test_failure_spectra_lines_and_marked_peak(tmp_path, saved_figures):
+def test_failure_spectra_welch_excess_band_and_marked_line(tmp_path, saved_figures):
+    """White noise; the degraded minutes add a 67.7 Hz line: their excess over training peaks there."""
     from predictive_pointing.figures import failures
+    from predictive_pointing.spectra import welch_psd
 
-    f = np.linspace(0, 300, 301)
-    base = np.vstack([np.exp(-f / 50), np.exp(-f / 60)]) + 1e-3
-    bad = base.copy()
-    bad[:, 68] += 1.0
-    check_images(failures.plot_failure_spectra(f, base, {"s7": bad, "s9": bad * 1.1}, tmp_path / "fail",
-                                               fmax=250.0))
+    ts, n = 0.244e-3, 40_000
+    rng = np.random.default_rng(3)
+    t = np.arange(n) * ts
+    noise = lambda: rng.normal(size=(2, n))
+    line_ = np.vstack([np.sin(2 * np.pi * 67.7 * t), 0.5 * np.sin(2 * np.pi * 67.7 * t)])
+    train = noise()
+    degraded = {"s7": noise() + line_, "s9": noise() + 1.5 * line_}
+    good = {f"g{k}": noise() for k in range(3)}
+    spec = failures.failure_spectra(train, degraded, good, ts, nperseg=2048, fmax=250.0)
+    f_ref, p_ref = welch_psd(train, ts, nperseg=2048, fmax=250.0)
+    np.testing.assert_allclose(spec["f"], f_ref)
+    np.testing.assert_allclose(spec["train"], p_ref)
+    check_images(failures.plot_failure_spectra(spec, tmp_path / "fail", lines_hz=(67.7,), excess_db=10.0, fmax=250.0,
+                                               units="um"))
     fig = saved_figures["fail"]
-    keep = (f > 0) & (f <= 250.0)
-    for i, ax in enumerate(fig.axes):
-        assert [ln.get_label() for ln in lines(ax)] == ["segment s7", "segment s9", "training segment"]
-        np.testing.assert_allclose(xy(line(ax, "training segment"))[0], f[keep])
-        np.testing.assert_allclose(xy(line(ax, "training segment"))[1], base[i][keep])
-        np.testing.assert_allclose(xy(line(ax, "segment s9"))[1], 1.1 * bad[i][keep])
-        assert _hex(line(ax, "training segment")) == "#000000"
-        assert vlines_at(ax) == [pytest.approx(67.7)] and "67.7 Hz" in [t.get_text() for t in ax.texts]
-        assert ax.get_yscale() == "log" and ax.get_xlim() == (0.0, 250.0) and ax.get_title() == f"{'XY'[i]} axis"
-    assert fig.axes[0].get_ylabel() == "FFT amplitude (px)"
-    assert legend_labels(fig.axes[1].get_legend()) == ["segment s7", "segment s9", "training segment"]
-    # many failure segments: the legend keeps training + the first six
-    many = {f"a{k}": bad * (1 + k) for k in range(10)}
-    failures.plot_failure_spectra(f, base, many, tmp_path / "many", peaks_hz=(50.0, 120.0), log=False)
+    top, bottom = fig.axes[:2], fig.axes[2:4]
+    keep = (f_ref > 0) & (f_ref <= 250.0)
+    for i in range(2):
+        assert [ln.get_label() for ln in lines(top[i])] == ["training minute", "degraded s7", "degraded s9"]
+        np.testing.assert_allclose(xy(line(top[i], "training minute"))[1], p_ref[i][keep])
+        assert _hex(line(top[i], "training minute")) == "#000000"
+        band = [c for c in top[i].collections if c.get_label().startswith("good minutes")]
+        assert len(band) == 1 and band[0].get_label() == "good minutes (3, min-max)"
+        excess = [ln for ln in bottom[i].get_lines() if len(ln.get_xdata()) == keep.sum()]
+        assert len(excess) == 2
+        for ln in excess:
+            fx, dbs = xy(ln)
+            assert abs(fx[np.argmax(dbs)] - 67.7) < 1.0 and dbs.max() > 10.0
+            assert np.median(np.abs(dbs)) < 2.0  # noise like training elsewhere
+        assert 67.7 in vlines_at(top[i]) and 67.7 in vlines_at(bottom[i])
+        assert hlines_at(bottom[i]) == [0.0, 10.0]
+        assert top[i].get_yscale() == "log" and bottom[i].get_xlim() == (0.0, 250.0)
+        assert top[i].get_title() == f"{'XY'[i]} axis"
+    assert "67.7 Hz" in texts(fig) and fig.axes[0].get_ylabel() == "Welch PSD (um²/Hz)"
+    assert legend_labels(fig.legends[0]) == ["good minutes (3, min-max)", "training minute", "degraded s7", "degraded s9"]
+    assert fig.get_suptitle() == "Degraded minutes (2) vs the training minute"
+    # more degraded minutes than drawn: the title says how many in all
+    many = {**spec, "degraded": {f"a{k}": spec["degraded"]["s7"] for k in range(8)}, "n_degraded": 20}
+    failures.plot_failure_spectra(many, tmp_path / "many", lines_hz=(50.0, 120.0), fmax=250.0)
     fig = saved_figures["many"]
-    assert legend_labels(fig.axes[1].get_legend()) == (["training segment"] + [f"segment a{k}" for k in range(5)]
-                                                       + ["segment a5 (+4 more)"])
-    assert vlines_at(fig.axes[0]) == [50.0, 120.0] and fig.axes[0].get_yscale() == "linear"
+    assert len(lines(fig.axes[0])) == 1 + failures.MAX_DEGRADED_SHOWN
+    assert fig.get_suptitle() == f"Degraded minutes (20, {failures.MAX_DEGRADED_SHOWN} shown) vs the training minute"
+    assert vlines_at(fig.axes[0]) == [50.0, 120.0]
 
 
 def test_gains_over_time_panels_circles_and_bands(tmp_path, saved_figures):
@@ -485,8 +505,9 @@ def test_keyword_defaults_are_the_schemas():
     assert_signature_defaults(spectra_figs.compute_psds, {**fmax, "nperseg": "diagnostics.nperseg"})
     assert_signature_defaults(spectra_figs.plot_psd, fmax, not_config={"log", "units", "title", "synthetic"})
     assert_signature_defaults(spectra_figs.plot_cumulative_rms, fmax, not_config={"units", "synthetic"})
-    assert_signature_defaults(failures.plot_failure_spectra, fmax,
-                              not_config={"peaks_hz", "ylabel", "log", "synthetic"})
+    assert_signature_defaults(failures.plot_failure_spectra, {**fmax, "excess_db": "diagnostics.excess_db"},
+                              not_config={"lines_hz", "units", "synthetic"})
+    assert_signature_defaults(failures.failure_spectra, {**fmax, "nperseg": "diagnostics.nperseg"})
     assert_signature_defaults(prediction_error.plot_prediction_error,
                               {"delay_ms": "control.delay_ms", "name": "metrics.paper_controller"},
                               not_config={"valid_from", "window_s", "units", "synthetic"})

@@ -74,8 +74,9 @@ def test_make_figures_writes_every_figure(tmp_path, saved_figures):
 
     # failure spectra: the degraded segment s2 against the training segment, its novel line marked
     ax = figs["failure_spectra"].axes[0]
-    assert [ln.get_label() for ln in lines(ax)] == ["segment s2", "training segment"]
+    assert [ln.get_label() for ln in lines(ax)] == ["training minute", "degraded s2"]
     assert vlines_at(ax) == [pytest.approx(67.7)]
+    assert [c.get_label() for c in ax.collections] == ["good minutes (2, min-max)"]  # s1, s3
 
     # Bode: the gains of control/pid.json, the configured mirror
     ts = float(sim["ts"])

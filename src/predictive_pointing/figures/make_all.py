@@ -29,7 +29,7 @@ def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
     from ..control.mirror import step_response, mirror_tf
     from ..control.pid import PIDGains, pid_tf
     from ..data.segments import read_index, read_segment
-    from ..spectra import cumulative_rms, fft_amplitude
+    from ..spectra import cumulative_rms
     from . import adaptation, comparison, control_figs, distribution, failures as ffig, gains, prediction_error
     from . import spectra_figs, timeseries
 
@@ -97,17 +97,27 @@ def make_figures(results_dir: str | os.PathLike, index_csv: str | os.PathLike,
     bad = degraded_ids(fails)
     by_id = index.set_index("segment_id")
     train_row = index[index["role"] == "train"].iloc[0]
-    ftr, amp_train = fft_amplitude(read_segment(train_row["path"], train_row).xy, ts, fmax=fmax)
-    shown_fail = bad[:12] if bad else [sid]
-    amps = {}
-    for s in shown_fail:
+
+    def minute(s):
         r = by_id.loc[s]
-        seg = read_segment(r["path"], {**r.to_dict(), "segment_id": s})
-        fs_, a = fft_amplitude(seg.xy, ts, fmax=fmax)
-        amps[s] = np.vstack([np.interp(ftr, fs_, a[i]) for i in range(2)])
-    peaks = novel_peaks(fails, bad) or ([float(diag["line_hz"])] if diag["line_hz"] is not None else [])
-    paths += ffig.plot_failure_spectra(ftr, amp_train, amps, stem("failure_spectra"), peaks_hz=tuple(peaks),
-                                       fmax=fmax, ylabel=f"FFT amplitude ({units})", synthetic=synthetic)
+        return read_segment(r["path"], {**r.to_dict(), "segment_id": s}).xy
+
+    tests = [str(s) for s in index.loc[index["role"] == "test", "segment_id"]]
+    good_ids = [s for s in tests if s not in set(bad)]
+    good_ids = [good_ids[i] for i in np.unique(np.linspace(0, len(good_ids) - 1, min(len(good_ids), 24)).astype(int))] \
+        if good_ids else []  # at most 24 good minutes, evenly spread, make the band
+    # the degraded minutes; where none is, those with a novel line; else the showcase minute
+    with_line = [str(s) for s, v in zip(fails["segment_id"], fails.get("novel_peaks_hz", [None] * len(fails)))
+                 if pd.notna(v) and str(v).strip()]
+    shown_ids, kind = (bad, "degraded") if bad else (with_line, "novel-line") if with_line else ([sid], "showcase")
+    good_ids = [s for s in good_ids if s not in set(shown_ids)]
+    spectra = ffig.failure_spectra(read_segment(train_row["path"], train_row).xy,
+                                   {s: minute(s) for s in shown_ids[:ffig.MAX_DEGRADED_SHOWN]},
+                                   {s: minute(s) for s in good_ids}, ts, nperseg=nperseg, fmax=fmax)
+    spectra.update(n_degraded=len(shown_ids), kind=kind)
+    peaks = novel_peaks(fails, shown_ids) or ([float(diag["line_hz"])] if diag["line_hz"] is not None else [])
+    paths += ffig.plot_failure_spectra(spectra, stem("failure_spectra"), lines_hz=tuple(peaks),
+                                       excess_db=float(diag["excess_db"]), fmax=fmax, units=units, synthetic=synthetic)
 
     pid_path = results / "control" / "pid.json"
     if pid_path.is_file():

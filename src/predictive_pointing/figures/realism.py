@@ -28,7 +28,8 @@ def plot_realism(table, stem: str | os.PathLike, synthetic: bool = False) -> lis
     noises = list(dict.fromkeys(grid["noise"]))
     ctrls = [c for c in dict.fromkeys(grid["controller"]) if c != "traditional"]
     ncol = max(len(panels), 1)
-    fig, axes = plt.subplots(1, ncol, sharey=True, figsize=(min(style.PAGE_W, 2.4 * ncol + 0.6), 2.6), squeeze=False)
+    width = min(style.PAGE_W, 2.4 * ncol + 0.6)
+    fig, axes = plt.subplots(1, ncol, sharey=True, figsize=(width, 3.4), squeeze=False)
     x = np.arange(len(noises))
     for ax, (sensing, pct) in zip(axes[0], panels):
         sub = grid[(grid["sensing"] == sensing) & (grid["mirror_error_pct"] == pct)]
@@ -53,9 +54,16 @@ def plot_realism(table, stem: str | os.PathLike, synthetic: bool = False) -> lis
         ax.set_title(f"{sensing}, mirror {pct:+g} %")
     axes[0][0].set_ylabel("RMS reduction vs PID (%)")
     handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=min(len(labels), 3),
-               frameon=False)
-    fig.suptitle("How much survives a real loop (dashed: upstream, no noise, exact mirror; x at 0: unstable or "
-                 "not converging)", y=1.02)
+    ncol_legend = min(len(labels), 3) or 1
+    rows = -(-len(labels) // ncol_legend)
+    fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.05), ncol=ncol_legend, frameon=False,
+               fontsize=7)
+    # title and its key inside the canvas at any width (one panel: 3 inches); legend rows below the axes
+    fig.suptitle("How much survives a real loop", fontsize=9, y=0.985)
+    key = ("; " if width > 4 else "\n").join(["dashed: upstream, no noise, exact mirror",
+                                               "x at 0: unstable or not converging"])
+    fig.text(0.5, 0.92, key, ha="center", va="top", fontsize=7)
+    fig.subplots_adjust(top=0.78 if width > 4 else 0.72, bottom=0.24 + 0.055 * rows, left=0.6 / width + 0.04,
+                        right=0.97, wspace=0.08)
     style.mark_synthetic(fig, synthetic)
     return style.save(fig, stem)

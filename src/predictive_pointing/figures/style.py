@@ -5,12 +5,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import matplotlib
+from ..io import atomic_path
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from ..io import atomic_path  # noqa: E402
+# matplotlib is imported by the functions that draw, not here: the recording stage reads the
+# colours and labels below and needs no matplotlib. Files only, never a window.
+os.environ.setdefault("MPLBACKEND", "Agg")
 
 #: colours of the paper: raw blue, traditional PID orange, predictive PID green
 COLORS = {
@@ -70,7 +69,12 @@ RC = {
 
 
 def apply_style() -> None:
-    """Set the project's matplotlib style (idempotent)."""
+    """Set the project's matplotlib style and the file-only Agg backend (idempotent; call it first)."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # a no-op once it is the backend
+    import matplotlib.pyplot as plt
+
     plt.rcParams.update(RC)
 
 
@@ -92,6 +96,8 @@ def mark_synthetic(fig, synthetic: bool = True) -> None:
 
 def save(fig, stem: str | os.PathLike, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
     """Save ``fig`` as ``stem.png`` and ``stem.pdf`` atomically; close it; return the paths."""
+    import matplotlib.pyplot as plt
+
     stem = Path(stem)
     if stem.suffix in (".png", ".pdf"):
         stem = stem.with_suffix("")
