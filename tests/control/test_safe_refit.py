@@ -91,14 +91,15 @@ def test_crossfade_moves_linearly_from_the_old_to_the_new_output():
     np.testing.assert_allclose(out[0, F:], Psi[0, F:] @ new)
 
 
-def test_events_one_row_per_rejection_and_a_summary():
-    log = RefitLog.plain(5)
-    log.accepted[[1, 3]] = False
-    log.condition = np.array([1e3, 1e9, 2.0, 5.0, 7.0])
-    rows = refit_events(log, np.array([0, 10, 20, 30, 40, 50]), 0.5, "x")
+def test_events_one_row_per_notable_rejection_and_a_summary():
+    log = RefitLog.plain(6)
+    log.accepted[[1, 3, 4]] = False
+    log.condition = np.array([1e3, 1e9, 2.0, 5.0, 7.0, 3.0])
+    log.error_ratio = np.array([0.5, 3.0, 0.9, 2.5, 1.01, 0.8])  # block 4: lost by a hair, only counted
+    rows = refit_events(log, np.array([0, 10, 20, 30, 40, 50, 60]), 0.5, "x")
     assert [r["event"] for r in rows] == [REJECTED, REJECTED, SUMMARY]
     assert [r["sample"] for r in rows[:2]] == [20, 40] and rows[0]["time_s"] == 10.0
-    assert rows[-1]["accepted"] == 3 and rows[-1]["rejected"] == 2 and rows[-1]["condition"] == 1e9
+    assert rows[-1]["accepted"] == 3 and rows[-1]["rejected"] == 3 and rows[-1]["condition"] == 1e9
 
 
 def test_settings_errors():

@@ -42,9 +42,14 @@ import numpy as np
 
 from ..errors import ConfigError
 
-#: event names of the rows :func:`refit_events` writes (one per rejected refit, one summary per axis)
+#: event names of the rows :func:`refit_events` writes (one per notable rejected refit, one summary per axis)
 REJECTED = "rejected refit"
 SUMMARY = "refits"
+#: a rejected refit gets its own event row when it would have multiplied the held-out error by at
+#: least this, was scaled by the trust region, or its covariance was numerically singular; every
+#: rejection is counted in the summary row. (Once converged, about half of the refits on the twin
+#: lose to the filter in use by a hair on 64 targets: ~800 rows a minute that say nothing.)
+NOTABLE_RATIO = 2.0
 
 
 @dataclass(frozen=True)
@@ -145,29 +150,33 @@ def validate(candidates: np.ndarray, theta0: np.ndarray, Dv: np.ndarray, dv: np.
     its held-out squared error is below that of the solution in use.
     Returns ``(thetas (nb, p, m), accepted (nb,), scale (nb,), error_ratio (nb,))``.
     """
-    nb = candidates.shape[0]
+    nb, p, m = candidates.shape
     thetas = np.empty_like(candidates)
     accepted = np.zeros(nb, dtype=bool)
     scale = np.ones(nb)
     ratio = np.full(nb, np.nan)
-    theta = np.array(theta0, dtype=float)
     bound2 = trust * trust if math.isfinite(trust) else math.inf
     w = max(float(wsum), 1e-300)
+    # quadratic forms as flat dot products (p m values): the loop costs a few microseconds a block
+    C = candidates.reshape(nb, p, m)
+    theta = np.array(theta0, dtype=float).reshape(p, m)
+    dot = np.vdot
     for b in range(nb):
         D, dd = Dv[b], dv[b]
-        delta = blend * (candidates[b] - theta)
+        delta = blend * (C[b] - theta)
+        Dtheta = D @ theta
         Ddelta = D @ delta
-        change = float(np.sum(delta * Ddelta))  # |Phi delta|^2 on the held-out targets
+        change = dot(delta, Ddelta)  # |Phi delta|^2 on the held-out targets
         target = float(yy[b])
         s = 1.0
         if change > bound2 * target and change > 0:
             s = math.sqrt(bound2 * target / change)
         # error(theta + s delta) - error(theta) = s^2 |Phi delta|^2 - 2 s delta . (Phi^T Y - Phi^T Phi theta)
-        Dtheta = D @ theta
-        gain = float(np.sum(delta * (dd - Dtheta)))
-        err_use = max(target - 2.0 * float(np.sum(theta * dd)) + float(np.sum(theta * Dtheta)), 0.0)
+        gain = dot(delta, dd) - dot(delta, Dtheta)
+        err_use = max(target - 2.0 * dot(theta, dd) + dot(theta, Dtheta), 0.0)
         diff = s * s * change - 2.0 * s * gain
-        ratio[b] = (err_use + diff) / err_use if err_use > 1e-300 * w else np.nan
+        if err_use > 1e-300 * w:
+            ratio[b] = (err_use + diff) / err_use
         scale[b] = s
         if diff < 0:
             theta = theta + s * delta
@@ -185,7 +194,8 @@ def crossfade_correction(Psi: np.ndarray, delta: np.ndarray, fade: int) -> np.nd
 
 
 def refit_events(log: RefitLog, starts: np.ndarray, ts: float, axis: str):
-    """Event rows (list of dicts) of one axis: one per rejected refit and a summary row ``refits``.
+    """Event rows (list of dicts) of one axis: one per notable rejected refit (:data:`NOTABLE_RATIO`)
+    and a summary row ``refits``.
 
     ``starts``: the first output sample of each solution (``starts[0] = 0``: the offline one).
     Columns beyond the shared ``sample, time_s, event, axis, from, to``: ``condition``,
@@ -194,7 +204,8 @@ def refit_events(log: RefitLog, starts: np.ndarray, ts: float, axis: str):
     """
     rows = []
     st = np.asarray(starts)[1:]
-    for b in np.flatnonzero(~log.accepted):
+    notable = ~log.accepted & ((log.error_ratio >= NOTABLE_RATIO) | (log.scale < 1) | np.isinf(log.condition))
+    for b in np.flatnonzero(notable):
         k = int(st[b])
         rows.append({"sample": k, "time_s": k * ts, "event": REJECTED, "axis": axis, "from": "in use",
                      "to": "in use", "condition": float(log.condition[b]), "ridge": float(log.ridge[b]),
