@@ -225,6 +225,29 @@ def test_variants_line_onset_modes_and_units():
         SyntheticParams.from_config({**base, "mode_scale": 10.0})
 
 
+def test_bandlimited_noise_free_variant():
+    """data.synthetic.bandlimit / sensor_noise (issue 18): no power above the cut-off, no noise floor."""
+    from scipy.signal import welch
+
+    base = dict(seed=7, n_segments=3, duration_s=4.0, novel_line_segments=[])
+    p0 = SyntheticParams.from_config(base)
+    quiet = SyntheticParams.from_config({**base, "sensor_noise": 0.0})
+    bl = SyntheticParams.from_config({**base, "sensor_noise": 0.0, "bandlimit": 0.25})
+    a, q, b = (generate_segment(p, 1).xy for p in (p0, quiet, bl))
+    nyq = 0.5 / p0.ts_s
+    f, pa = welch(a, fs=2 * nyq, nperseg=4096)
+    _, pb = welch(b, fs=2 * nyq, nperseg=4096)
+    hi = f > 0.4 * nyq
+    assert np.all(pb[:, hi].sum(axis=1) < 1e-6 * pa[:, hi].sum(axis=1))  # above the cut-off: nothing left
+    lo = f < 0.2 * nyq
+    np.testing.assert_allclose(pb[:, lo].sum(axis=1), pa[:, lo].sum(axis=1), rtol=0.02)  # the pass band kept
+    assert 0.05 < np.std(a - q) < 0.07  # sensor noise is the only difference: the twin's 0.06 um
+    with pytest.raises(ConfigError, match="bandlimit"):
+        SyntheticParams.from_config({**base, "bandlimit": 1.5})
+    with pytest.raises(ConfigError, match="sensor_noise"):
+        SyntheticParams.from_config({**base, "sensor_noise": -1})
+
+
 def test_params_defaults_are_the_schemas():
     keys = {f: f"data.synthetic.{f}" for f in SyntheticParams.__dataclass_fields__}
     assert_schema_defaults(SyntheticParams, keys)
