@@ -149,7 +149,9 @@ record:
   decimate: 4              # keep every n-th sample in recordings
 
 workflow:                  # how the workflow cuts the work into jobs (never changes a result)
-  segments_per_job: 8      # segments forecast and simulated in one process (one simulate job per batch)
+  segments_per_job: 14     # minutes forecast and simulated in one process (one simulate job per batch): a process
+                           #   costs 11 s CPU before its first minute, a minute 8.6 s; 14 -> 8 even batches for 111
+                           #   minutes on 2 cores (docs/measurements/fast_workflow/README.md)
 
 sweep:                     # design-space sweep (snakemake sweep; not part of `all`)
   table: config/sweep.tsv  # one row per point, columns are dotted config keys (control.*, model.horizon)

@@ -217,7 +217,7 @@ properties:
     additionalProperties: false
     default: {}
     properties:
-      segments_per_job: {type: integer, minimum: 1, default: 8}
+      segments_per_job: {type: integer, minimum: 1, default: 14}
   sweep:
     type: object
     additionalProperties: false
