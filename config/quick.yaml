@@ -26,3 +26,7 @@ record:
 
 workflow:
   segments_per_job: 2      # three batches of two: exercises the batching
+
+faults:                    # the faults study on the quick segments (docs/faults.md): part of `all` here
+  enabled: true
+  segments: 1              # one test segment, its first 3 s

@@ -17,7 +17,7 @@ from .errors import PointingError
 #: stage modules (``stages/<name>.py``), in pipeline order; the subcommand is the name with
 #: ``-`` for ``_`` (``train_control`` -> ``train-control``)
 STAGES = ["fetch", "prepare", "summary", "train", "retrain", "forecast", "tune", "train_control", "simulate",
-          "evaluate", "realism", "figures", "record", "bench", "sweep", "export", "serve", "replay"]
+          "evaluate", "realism", "faults", "figures", "record", "bench", "sweep", "export", "serve", "replay"]
 
 
 def subcommand(stage: str) -> str:

@@ -246,7 +246,10 @@ class PredictivePID(PIDController):
         if isinstance(self._forecast, np.ndarray):
             raise ConfigError(f"controller {self.name!r}: a precomputed forecast cannot bridge invalid frames "
                               "(load the forecaster; the faults stage does)")
-        f = np.asarray(self._forecast.predict(xy), dtype=float)
+        cols = np.nonzero(bad.any(axis=0))[0]
+        s0, s1 = max(0, int(cols[0]) - int(self._forecast.warmup)), min(xy.shape[1], int(cols[-1]) + 1)
+        f = np.full(xy.shape, np.nan)
+        f[:, s0:s1] = np.asarray(self._forecast.predict(xy[:, s0:s1]), dtype=float)  # causal: the span is enough
         return bridge_gaps(xy, bad, f, int(self._forecast.horizon))
 
     def reference(self, xy, loop):
