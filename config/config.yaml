@@ -13,6 +13,10 @@ data:
   time_unit: auto          # auto (a unit in the name, "Time [ms]", else seconds; date-time text is parsed) | s | ms | us | ns | datetime
   time_format: null        # strftime format of date-time text that is not ISO 8601 or dd.mm.yyyy hh:mm:ss.f, e.g. "%m/%d/%Y %H:%M:%S.%f"
   decimal: auto            # auto (a decimal comma, 0,183, is recognised unless "," separates the columns) | "." | ","
+  gaps:                    # local/rodare: recordings with dropped frames (a missing timestamp step; docs/faults.md)
+    mode: fill             # fill (up to max_frames missing frames per recording, by method, masked) | refuse (any gap)
+    max_frames: 5          # more missing frames in one recording (in all) refuse it, naming file, time and length
+    method: linear         # linear (between the neighbouring frames) | hold (the frame before)
   rodare:
     url: https://rodare.hzdr.de   # Invenio site
     record: 4034                   # PHELIX pointing data (111 one-minute files)

@@ -7,7 +7,7 @@ import os
 import numpy as np
 import pytest
 
-from predictive_pointing.data.local import infer_ts, load_file, load_folder
+from predictive_pointing.data.local import ReadOptions, infer_ts, load_file, load_folder
 from predictive_pointing.errors import DataError
 
 from schema_defaults import assert_schema_defaults  # noqa: E402 (tests/helpers)
@@ -191,12 +191,62 @@ def test_infer_ts_gap_and_non_uniform():
         infer_ts(np.array([0.0]), "f.csv")
 
 
-def test_gap_in_a_file_is_an_error_of_load_folder(tmp_path):
+def test_gap_in_a_file_is_refused_with_gaps_refuse(tmp_path):
     t, x, y = _series()
     t[20:] += 3 * TS
     (tmp_path / "g.csv").write_text("\n".join(f"{a!r},{b!r},{c!r}" for a, b, c in zip(t.tolist(), x.tolist(), y.tolist())))
-    with pytest.raises(DataError, match=r"g\.csv: gap of"):
-        load_folder(tmp_path, min_samples=10)
+    with pytest.raises(DataError, match=r"g\.csv: 3 dropped frame\(s\) in 1 gap\(s\).*data\.gaps\.mode is refuse"):
+        load_folder(tmp_path, min_samples=10, options=ReadOptions(gaps={"mode": "refuse"}))
+    seg, = load_folder(tmp_path, min_samples=10)  # the default fills up to 5 frames
+    assert seg.n_samples == N + 3 and seg.filled.sum() == 3
+
+
+def _minute_with_drops(path, drops, seed=0):
+    """A minute at Ts with ``drops`` frames removed (one gap of 3 where drops == 3, else scattered)."""
+    n = int(round(60.0 / TS))
+    t = np.arange(n) * TS
+    rng = np.random.default_rng(seed)
+    x, y = np.sin(2 * np.pi * 7 * t) + 0.01 * rng.normal(size=n), np.cos(2 * np.pi * 11 * t)
+    if drops == 3:
+        gone = np.arange(100000, 100003)
+    else:
+        gone = np.sort(rng.choice(np.arange(10, n - 10), size=drops, replace=False))
+    keep = np.setdiff1d(np.arange(n), gone)
+    np.savez(path, t=t[keep], x=x[keep], y=y[keep])
+    return t, x, y, gone
+
+
+@pytest.mark.parametrize("drops", [1, 3])
+def test_a_minute_with_dropped_frames_loads_filled_with_its_mask(tmp_path, drops):
+    from predictive_pointing.data.segments import read_segment, write_segment
+    from predictive_pointing.data.statistics import summary_row
+
+    (tmp_path / "rec").mkdir()
+    t, x, y, gone = _minute_with_drops(tmp_path / "rec" / "m.npz", drops)
+    seg, = load_folder(tmp_path / "rec")
+    assert seg.n_samples == t.size and np.isclose(seg.ts, TS, rtol=1e-9)
+    assert np.array_equal(np.nonzero(seg.filled)[0], gone)
+    np.testing.assert_allclose(seg.xy[1, gone], y[gone], atol=1e-3)  # linear between the neighbours (curvature ~1e-4)
+    back = read_segment(tmp_path / "out" / write_segment(tmp_path / "out", seg))
+    assert np.array_equal(back.filled, seg.filled)  # the mask is in the segment file
+    assert summary_row(back)["filled_frames"] == drops
+    hold, = load_folder(tmp_path / "rec", options=ReadOptions(gaps={"method": "hold"}))
+    np.testing.assert_array_equal(hold.xy[:, gone], hold.xy[:, gone - 1])
+
+
+def test_a_minute_with_50_dropped_frames_is_refused_naming_file_time_length_and_option(tmp_path):
+    _minute_with_drops(tmp_path / "m50.npz", 50)
+    with pytest.raises(DataError, match=r"m50\.npz: 50 dropped frame\(s\) in \d+ gap\(s\); the longest, \d+ frame\(s\) "
+                                         r"\([\d.]+ ms\), after t = [\d.]+ s \(sample \d+\): more than "
+                                         r"data\.gaps\.max_frames = 5"):
+        load_folder(tmp_path)
+
+
+def test_unsegmented_recordings_have_no_mask(tmp_path):
+    t, x, y = _series()
+    np.savez(tmp_path / "a.npz", t=t, x=x, y=y)
+    seg, = load_folder(tmp_path, min_samples=10)
+    assert seg.filled is None
 
 
 def test_load_folder_orders_by_absolute_time_and_makes_ids(tmp_path):
@@ -438,5 +488,6 @@ def test_load_folder_orders_datetime_recordings_by_their_start(tmp_path):
 
 def test_read_options_defaults_are_the_schemas():
     assert_schema_defaults(ReadOptions, {"columns": "data.columns", "time_unit": "data.time_unit",
-                                         "time_format": "data.time_format", "decimal": "data.decimal"})
+                                         "time_format": "data.time_format", "decimal": "data.decimal",
+                                         "gaps": "data.gaps"})
     assert ReadOptions().column("x") is None

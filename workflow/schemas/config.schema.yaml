@@ -23,6 +23,14 @@ properties:
       time_unit: {type: string, enum: [auto, s, ms, us, ns, datetime], default: auto}
       time_format: {type: ["string", "null"], minLength: 1, default: null}
       decimal: {type: string, enum: [auto, ".", ","], default: auto}
+      gaps:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          mode: {type: string, enum: [fill, refuse], default: fill}
+          max_frames: {type: integer, minimum: 0, default: 5}
+          method: {type: string, enum: [linear, hold], default: linear}
       rodare:
         type: object
         additionalProperties: false

@@ -249,7 +249,7 @@ class PredictivePID(PIDController):
         cols = np.nonzero(bad.any(axis=0))[0]
         s0, s1 = max(0, int(cols[0]) - int(self._forecast.warmup)), min(xy.shape[1], int(cols[-1]) + 1)
         f = np.full(xy.shape, np.nan)
-        f[:, s0:s1] = np.asarray(self._forecast.predict(xy[:, s0:s1]), dtype=float)  # causal: the span is enough
+        f[:, s0:s1] = self.forecast(xy[:, s0:s1])  # causal: the span is enough
         return bridge_gaps(xy, bad, f, int(self._forecast.horizon))
 
     def reference(self, xy, loop):

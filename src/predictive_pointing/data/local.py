@@ -87,12 +87,13 @@ class ReadOptions:
     time_unit: str = schema_default("data.time_unit")
     time_format: str | None = schema_default("data.time_format")
     decimal: str = schema_default("data.decimal")
+    gaps: dict = field(default_factory=lambda: schema_default("data.gaps"))  # data.gaps: mode, max_frames, method
 
     @classmethod
     def from_config(cls, data: dict) -> "ReadOptions":
         """From the validated ``data`` section (the schema fills every key)."""
         return cls(columns=dict(data["columns"]), time_unit=data["time_unit"], time_format=data["time_format"],
-                   decimal=data["decimal"])
+                   decimal=data["decimal"], gaps=dict(data.get("gaps") or schema_default("data.gaps")))
 
     def column(self, key: str):
         return self.columns.get(key)
@@ -173,6 +174,63 @@ def infer_ts(t, path, *, rtol: float = RTOL) -> float:
     return float((t[-1] - t[0]) / (len(t) - 1))
 
 
+#: fill methods of ``data.gaps.method``
+GAP_METHODS = ("linear", "hold")
+
+
+def fill_gaps(t, xy, path, gaps: dict | None = None, *, rtol: float = RTOL):
+    """``(t, xy, filled)``: a recording with dropped frames made uniform, or a :class:`DataError`.
+
+    A spacing of ``k + 1`` sample periods (within ``rtol``, the median spacing being Ts) is ``k``
+    dropped frames. ``data.gaps`` (``gaps``): ``mode: refuse`` refuses any; ``fill`` inserts them
+    (``method: linear`` between the neighbouring frames, ``hold``: the frame before) as long as
+    the recording misses at most ``max_frames`` frames in all, and refuses it otherwise, naming
+    the file, the time and length of its longest gap and the option. ``filled (n,)`` is True
+    on inserted frames (saved in the segment, counted in ``data/summary.csv``). Spacings that are
+    no whole number of Ts are left to :func:`infer_ts` (non-uniform sampling).
+    """
+    g = schema_default("data.gaps") if gaps is None else {**schema_default("data.gaps"), **gaps}
+    t = np.asarray(t, dtype=np.float64)
+    xy = np.asarray(xy, dtype=np.float64)
+    none = np.zeros(t.size, dtype=bool)
+    if t.size < 3:
+        return t, xy, none
+    dt = np.diff(t)
+    if not np.isfinite(dt).all() or (dt <= 0).any():
+        return t, xy, none  # infer_ts names it
+    ts = float(np.median(dt))
+    steps = np.round(dt / ts)
+    gap = (steps >= 2) & (np.abs(dt - steps * ts) <= rtol * ts * steps)
+    if not gap.any():
+        return t, xy, none
+    missing = (steps[gap] - 1).astype(int)
+    where = np.nonzero(gap)[0]
+    longest = int(np.argmax(missing))
+    i, k = int(where[longest]), int(missing[longest])
+    desc = (f"{path}: {int(missing.sum())} dropped frame(s) in {where.size} gap(s); the longest, {k} frame(s) "
+            f"({k * ts * 1e3:.3g} ms), after t = {float(t[i])!r} s (sample {i})")
+    if g["mode"] == "refuse":
+        raise DataError(f"{desc}; data.gaps.mode is refuse (fill fills up to data.gaps.max_frames)")
+    if g["method"] not in GAP_METHODS:
+        raise DataError(f"data.gaps.method: expected one of {', '.join(GAP_METHODS)}, got {g['method']!r}")
+    if int(missing.sum()) > int(g["max_frames"]):
+        raise DataError(f"{desc}: more than data.gaps.max_frames = {int(g['max_frames'])} in all; raise it to fill "
+                        f"them ({g['method']}), or cut the recording")
+    reps = np.ones(t.size, dtype=int)
+    reps[where] += missing  # sample i is followed by its missing frames
+    src = np.repeat(np.arange(t.size), reps)  # index of the frame each output sample copies / starts from
+    pos = np.concatenate([np.arange(r) for r in reps])  # 0 on recorded frames, 1.. on inserted ones
+    filled = pos > 0
+    frac = pos / reps[src]
+    t_new = t[src] + pos * (dt[np.minimum(src, dt.size - 1)] / reps[src])
+    nxt = np.minimum(src + 1, t.size - 1)
+    if g["method"] == "linear":
+        xy_new = xy[:, src] + (xy[:, nxt] - xy[:, src]) * frac[None, :]
+    else:
+        xy_new = xy[:, src]
+    return t_new, xy_new, filled
+
+
 def load_folder(
     folder,
     *,
@@ -209,15 +267,16 @@ def load_folder(
     loaded = []
     for p in files:
         t, xy = load_file(p, min_samples=min_samples, options=options)
+        t, xy, filled = fill_gaps(t, xy, p, options.gaps, rtol=rtol)
         ts = infer_ts(t, p, rtol=rtol)
         if t[0] > EPOCH_MIN:
             start, basis = float(t[0]), "timestamps"
         else:
             start, basis = p.stat().st_mtime, "mtime"
-        loaded.append((start, p.relative_to(folder).as_posix(), p, xy, ts, basis))
+        loaded.append((start, p.relative_to(folder).as_posix(), p, xy, ts, basis, filled))
     loaded.sort(key=lambda r: (r[0], r[1]))
     segments, used = [], set()
-    for pos, (start, rel, p, xy, ts, basis) in enumerate(loaded):
+    for pos, (start, rel, p, xy, ts, basis, filled) in enumerate(loaded):
         sid = _unique(_sanitise(p.stem), used)
         segments.append(
             Segment(
@@ -229,6 +288,7 @@ def load_folder(
                 source=source,
                 provenance=f"{provenance_prefix}{rel}",
                 units=units,
+                filled=filled if filled.any() else None,
                 extra={"path": str(p), "start_from": basis},
             )
         )

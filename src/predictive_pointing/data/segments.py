@@ -57,6 +57,10 @@ class Segment:
         position units.
     novel_line_hz : float
         Synthetic ground truth: frequency of a line absent from training, NaN when none.
+    filled : ndarray of bool, shape (n,), or None
+        Frames the loader inserted for dropped ones (``data.gaps``); None: every frame was recorded.
+        Saved in the segment file; the metrics count filled frames like recorded ones (at most
+        ``data.gaps.max_frames`` per recording), ``data/summary.csv`` counts them.
     """
 
     segment_id: str
@@ -68,6 +72,7 @@ class Segment:
     provenance: str = ""
     units: str = "px"
     novel_line_hz: float = float("nan")
+    filled: np.ndarray | None = field(default=None, compare=False)
     extra: dict = field(default_factory=dict, compare=False)
 
     @property
@@ -102,7 +107,8 @@ class Segment:
 def write_segment(folder: str | os.PathLike, seg: Segment) -> str:
     """Write ``seg`` to ``folder/segments/<id>.npz`` atomically; return the relative file name."""
     rel = f"segments/{seg.segment_id}.npz"
-    write_npz(Path(folder) / rel, t=seg.t, x=seg.xy[0], y=seg.xy[1])
+    extra = {} if seg.filled is None else {"filled": np.asarray(seg.filled, dtype=bool)}
+    write_npz(Path(folder) / rel, t=seg.t, x=seg.xy[0], y=seg.xy[1], **extra)
     return rel
 
 
@@ -133,6 +139,7 @@ def read_segment(path: str | os.PathLike, row: pd.Series | dict | None = None) -
     try:
         with np.load(path, allow_pickle=False) as z:
             t, x, y = z["t"], z["x"], z["y"]
+            filled = np.asarray(z["filled"], dtype=bool) if "filled" in z.files else None
     except (OSError, KeyError, ValueError) as exc:
         raise DataError(f"{path}: not a segment file with arrays t, x, y ({exc})") from None
     row = dict(row) if row is not None else {}
@@ -148,6 +155,7 @@ def read_segment(path: str | os.PathLike, row: pd.Series | dict | None = None) -
         provenance=str(row.get("provenance", "")),
         units=str(row.get("units", "")),
         novel_line_hz=float(nov) if pd.notna(nov) and nov != "" else float("nan"),
+        filled=filled,
     )
 
 

@@ -20,7 +20,7 @@ from .segments import Segment, read_index, read_segment
 #: columns of ``summary.csv``, in order
 SUMMARY_COLUMNS = [
     "segment_id", "start_time", "role", "n_samples", "ts_s", "duration_s",
-    "rms_x", "rms_y", "p2v_x", "p2v_y",
+    "rms_x", "rms_y", "p2v_x", "p2v_y", "filled_frames",
 ]
 
 #: Welch settings of the PSD figure (the diagnostics' resolution: 0.5 Hz at 0.244 ms)
@@ -44,6 +44,7 @@ def summary_row(seg: Segment) -> dict:
         "rms_y": float(rms[1]),
         "p2v_x": float(p2v[0]),
         "p2v_y": float(p2v[1]),
+        "filled_frames": 0 if seg.filled is None else int(np.sum(seg.filled)),  # data.gaps: inserted for dropped frames
     }
 
 
