@@ -156,3 +156,36 @@ def test_matmul_levels_split_into_even_tasks():
 def test_rate_margin_below_one_rejected():
     with pytest.raises(ValueError, match="rate_margin"):
         StreamingPredictor(PatchMLP(**TINY), MinMaxScaler(np.zeros(2), np.ones(2)), rate_margin=0.5)
+
+
+@pytest.mark.parametrize("cls", [StreamingPredictor, PlainStreamingPredictor])
+def test_an_invalid_frame_is_bridged_not_written_into_the_window(cls):
+    """Dropped frames (NaN) and flagged ones: the window gets the forecast made horizon samples earlier
+    (the last valid frame before any forecast exists), so the series equals one with those values put in."""
+    torch.manual_seed(0)
+    model = PatchMLP(**TINY)
+    xy = physical_series(400)
+    scaler = MinMaxScaler.fit(xy[:, :300])
+    h = TINY["horizon"]
+    bad = [10, 11, 100, 101, 102, 103, 104, 105, 250]  # before a full window, a 6-frame blackout, one frame
+    sp = cls(model, scaler, horizon=h)
+    sp.reset()
+    out = np.empty(xy.shape)
+    for k in range(xy.shape[1]):
+        if k == 250:
+            out[:, k] = sp.push(float(xy[0, k]) + 1e3, float(xy[1, k]), valid=False)  # an absurd, flagged frame
+        elif k in bad:
+            out[:, k] = sp.push(float("nan"), float("nan"))
+        else:
+            out[:, k] = sp.push(float(xy[0, k]), float(xy[1, k]))
+        sp.background()
+    assert np.all(np.isfinite(out[:, TINY["window"] - 1:]))
+    filled = xy.copy()
+    last = None
+    for k in range(xy.shape[1]):
+        if k in bad:
+            f = out[:, k - h] if k - h >= 0 else np.full(2, np.nan)
+            filled[:, k] = f if np.all(np.isfinite(f)) else last
+        else:
+            last = xy[:, k].copy()
+    np.testing.assert_array_equal(cls(model, scaler, horizon=h).predict_series(filled), out)

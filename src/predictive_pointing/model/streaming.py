@@ -24,6 +24,11 @@ So the latency (time in :meth:`push`) is that of the direct part and the small M
 and the compute per sample (push + background) is about a tenth of the plain way's.
 The forecasts equal the batch path's within float32 rounding.
 
+An invalid frame (``push(x, y, valid=False)``, or a NaN / Inf value: a dropped frame, a
+blackout) never enters the window: it is replaced by the predictor's own forecast of that
+sample (made ``horizon`` samples earlier), or, where there is none, by the last valid frame
+(:class:`_FrameGuard`), so the window stays aligned in time and free of NaN.
+
 :class:`PlainStreamingPredictor` is the reference: the same API with the plain
 per-sample matrix-vector product (numpy or torch).
 """
@@ -171,7 +176,39 @@ class _Job:
         self.level, self.t0, self.deadline, self.done, self.u_f = level, t0, deadline, 0, None
 
 
-class StreamingPredictor:
+class _FrameGuard:
+    """``push(x, y, valid=True)``: an invalid or non-finite frame is replaced by this predictor's
+    forecast of it, else by the last valid frame (the middle of the training range before any),
+    before it enters the window (see the module docstring)."""
+
+    def _guard_reset(self) -> None:
+        k = self.horizon + 1
+        self._last_xy = None
+        self._fc_t = [-1] * k  # the sample each remembered forecast is for
+        self._fc = [None] * k
+
+    def push(self, x: float, y: float, valid: bool = True) -> np.ndarray:
+        """Take one sample (physical units); return the forecast ``(2,)`` of ``t + horizon``."""
+        t = self._t + 1
+        k = self.horizon + 1
+        if valid and math.isfinite(x) and math.isfinite(y):
+            self._last_xy = (x, y)
+        else:
+            slot = t % k
+            if self._fc_t[slot] == t:
+                x, y = self._fc[slot]
+            elif self._last_xy is not None:
+                x, y = self._last_xy
+            else:
+                x, y = (self.lo_scale + self.span_scale / 2).tolist()
+        z = self._push(x, y)
+        if math.isfinite(z[0]) and math.isfinite(z[1]):
+            slot = (t + self.horizon) % k
+            self._fc_t[slot], self._fc[slot] = t + self.horizon, (float(z[0]), float(z[1]))
+        return z
+
+
+class StreamingPredictor(_FrameGuard):
     """Exact zero-latency streaming Patch-MLP forecaster (see the module docstring).
 
     Parameters
@@ -248,10 +285,10 @@ class StreamingPredictor:
         self._jobs: list[_Job] = []
         self._credit = 0.0
         self._nan = np.full(c, np.nan)
+        self._guard_reset()
 
     # ----------------------------------------------------------- critical path
-    def push(self, x: float, y: float) -> np.ndarray:
-        """Take one sample (physical units); return the forecast ``(2,)`` of ``t + horizon``."""
+    def _push(self, x: float, y: float) -> np.ndarray:
         if self._bg_due:
             self.background()
         t = self._t = self._t + 1
@@ -369,7 +406,7 @@ class StreamingPredictor:
         return _stream(self, xy)
 
 
-class PlainStreamingPredictor:
+class PlainStreamingPredictor(_FrameGuard):
     """Reference streaming predictor: one ``H1 x C N`` matrix-vector product per sample.
 
     ``backend`` "numpy" (float32 BLAS) or "torch" (``torch.mv`` + the model's later
@@ -411,10 +448,11 @@ class PlainStreamingPredictor:
         self._t = -1
         self._h = np.empty(self.h1, dtype=np.float32)
         self._nan = np.full(c, np.nan)
+        self._guard_reset()
         if self.backend == "torch":
             self._tbuf = self._torch.from_numpy(self._buf)
 
-    def push(self, x: float, y: float) -> np.ndarray:
+    def _push(self, x: float, y: float) -> np.ndarray:
         self._t += 1
         self._row += 1
         n = self.n_taps
