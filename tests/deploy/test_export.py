@@ -41,6 +41,10 @@ def test_kinds_and_forms(tiny):
     lq = _m(res, "lqg")
     assert lq["kind"] == "lqg" and lq["lqg"]["dead_time_samples"] == lq["timing"]["latency_samples"]
     assert all(np.shape(ax["sos"])[1] == 6 and ax["max_pole_radius"] < 1 for ax in lq["lqg"]["axes"])
+    nf = _m(res, "feedforward_neural")
+    assert nf["kind"] == "neural_feedforward" and nf["predictor"]["horizon"] == nf["fir"]["dead_time_samples"]
+    assert set(nf["files"]) == {"feedforward_neural.onnx", "feedforward_neural_weights.npz"}
+    assert nf["predictor"]["onnx_check"]["max_rel_normwise"] < 1e-5
     pm = _m(res, "patchmlp")
     assert set(pm["files"]) == {"patchmlp.onnx", "patchmlp_weights.npz"}
     assert pm["predictor"]["onnx_check"]["max_rel_normwise"] < 1e-5

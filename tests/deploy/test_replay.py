@@ -14,7 +14,8 @@ def tiny(tmp_path_factory):
 
 
 @pytest.mark.parametrize("name,tol", [("traditional", 1e-9), ("linear", 1e-9), ("feedforward", 1e-9), ("lqg", 1e-9),
-                                      ("patchmlp", 1e-5)])
+                                      ("patchmlp", 1e-5),
+                                      ("feedforward_neural", 1e-5)])
 def test_replay_parity(tiny, name, tol):
     cfg, res = tiny
     xy, ts, want = simulated_commands(cfg, res, "seg001", name)

@@ -51,11 +51,12 @@ def test_float64_paths_equal_simulation(tiny, name):
 
 
 @pytest.mark.parametrize("engine", ["streaming", "onnx"])
-def test_patchmlp_equals_simulation(tiny, engine):
+@pytest.mark.parametrize("name", ["patchmlp", "feedforward_neural"])
+def test_networks_equal_simulation(tiny, name, engine):
     cfg, res = tiny
     xy = recorded_xy(res)
-    want = simulate_signal(cfg, res, xy, TS, "patchmlp")
-    got = runtime.load_controller(res / "export" / "patchmlp", engine=engine).run(xy)
+    want = simulate_signal(cfg, res, xy, TS, name)
+    got = runtime.load_controller(res / "export" / name, engine=engine).run(xy)
     assert np.max(np.abs(got - want) / np.abs(want).max(axis=1, keepdims=True)) <= 1e-5
 
 

@@ -13,10 +13,10 @@ CFG = {
               "batch_size": 64, "chunk": 256, "trainer": "fast", "device": "cpu", "threads": 1},
     "linear": {"orders": [4, 8], "ridge": 1e-6},
     "predictors": ["persistence", "linear", "patchmlp"],
-    "controllers": ["feedforward", "lqg"],
+    "controllers": ["feedforward", "lqg", "feedforward_neural"],
     "lqg": {"nperseg": 1024, "median_hz": 60.0},
 }
-CONTROLLERS = ["traditional", "persistence", "linear", "patchmlp", "feedforward", "lqg"]
+CONTROLLERS = ["traditional", "persistence", "linear", "patchmlp", "feedforward", "lqg", "feedforward_neural"]
 
 
 def signal(n: int, seed: int) -> np.ndarray:
@@ -46,9 +46,28 @@ def build(root: Path) -> tuple[dict, Path]:
     tune.main(cfg, index, res / "control")
     train.main(cfg, index, res / "models", model="linear", threads=1, progress=False)
     train.main(cfg, index, res / "models", model="patchmlp", threads=1, progress=False)
+    neural_feedforward(res)
     export_bundles(cfg, res, res / "export", check_windows=200)
     (res / "export" / "done").write_text("")
     return cfg, res
+
+
+def neural_feedforward(res: Path) -> None:
+    """``models/feedforward_neural.pt``: a small Patch-MLP with output offset L (random weights, seeded)
+    and the tuned linear feedforward as its warm start (what control_train would save)."""
+    import torch
+
+    from predictive_pointing.control.feedforward import FeedforwardFIR
+    from predictive_pointing.control.neural_feedforward import NeuralFeedforwardModel
+    from predictive_pointing.model.patch_mlp import MinMaxScaler, PatchMLP
+
+    ff = FeedforwardFIR.load(res / "control" / "feedforward.npz")
+    torch.manual_seed(3)
+    model = PatchMLP(window=200, patch=20, d_model=16, hidden=(32, 16), horizon=ff.L)
+    with torch.no_grad():
+        model.mlp[-1].weight.mul_(0.1)
+    scaler = MinMaxScaler.fit(signal(3000, 0))
+    NeuralFeedforwardModel(model, scaler, ff.L, ff.h, TS).save(res / "models" / "feedforward_neural.pt")
 
 
 def recorded_xy(res: Path) -> np.ndarray:

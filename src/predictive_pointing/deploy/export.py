@@ -27,6 +27,8 @@ log = logging.getLogger(__name__)
 
 #: predictors a predictive PID bundle can carry
 PREDICTORS = ("persistence", "linear", "patchmlp")
+#: the neural feedforwards (control/neural_feedforward.py): a Patch-MLP with output offset L
+NEURAL_FF = ("feedforward_neural", "feedforward_neural_robust")
 #: configured controllers without a bundle yet, and why
 NOT_EXPORTED = {
     "oracle": "needs the future signal",
@@ -210,6 +212,23 @@ def export_bundles(cfg: dict, results_dir: str | Path, out_dir: str | Path, cont
                           "form": "u[k] = sum_j taps[j] d[k - dead_time_samples - j], d[0] before the first sample"})
             for key in ("pid", "servo"):
                 m.pop(key, None)
+        elif name in NEURAL_FF:
+            from ..control.neural_feedforward import NeuralFeedforwardModel
+
+            net = NeuralFeedforwardModel.load(results_dir / "models" / f"{name}.pt")
+            if net.L != loop.timing.latency_samples:
+                raise ConfigError(f"{results_dir}/models/{name}.pt: L={net.L}, the timing needs {loop.timing.latency_samples}")
+            m.update(kind="neural_feedforward", reference={"type": "none"},
+                     description="neural feedforward: the Patch-MLP command from the window ending at k - L, trained "
+                                 "through the mirror; the linear warm-start FIR before the first full window",
+                     fir={"taps": net.warm_h.tolist(), "dead_time_samples": int(net.L),
+                          "form": "before predictor.window - 1 + L: u[k] = sum_j taps[j] d[k - L - j]"})
+            m["predictor"] = _network_spec(name, net.model, net.scaler, folder, m, index, check_segment,
+                                           check_windows, checks)
+            m["predictor"]["form"] = ("u[k] = network(window = d[k - L - window + 1 .. k - L]) for k >= window - 1 + L "
+                                      "(the streaming form: push(d[k]) returns u[k + L])")
+            for key in ("pid", "servo"):
+                m.pop(key, None)
         elif name == "lqg":
             m.update(kind="lqg", reference={"type": "none"}, lqg=_lqg_spec(cfg, results_dir, loop),
                      description="steady-state LQG on the identified vibration modes: a command straight to the mirror")
@@ -221,6 +240,37 @@ def export_bundles(cfg: dict, results_dir: str | Path, out_dir: str | Path, cont
         bundles[name] = str(_write_bundle(folder, m).parent)
         log.info("bundle %s -> %s", name, folder)
     return {"bundles": bundles, "skipped": skipped, "onnx_check": checks, "warmup": warmup}
+
+
+def _network_spec(name, model, scaler, folder: Path, manifest: dict, index, check_segment, check_windows,
+                  checks) -> dict:
+    """A Patch-MLP network as ONNX (scaler folded in) + state_dict, checked on real windows."""
+    import torch
+
+    from ..data.segments import read_segment
+    from .onnx_export import check_onnx, export_patchmlp_onnx, real_windows
+
+    model = model.cpu().eval()
+    state = {k: v.detach().cpu().numpy() for k, v in model.state_dict().items()}
+    write_npz(folder / f"{name}_weights.npz", **state)
+    export_patchmlp_onnx(model, scaler, folder / f"{name}.onnx")
+    rows = index[index["role"] == "test"] if (index["role"] == "test").any() else index
+    if check_segment is not None:
+        rows = index[index["segment_id"] == str(check_segment)]
+        if rows.empty:
+            raise DataError(f"export --check-segment: no segment {check_segment!r} in the index")
+    row = rows.iloc[0]
+    seg = read_segment(row["path"], row)
+    torch.set_num_threads(1)
+    check = check_onnx(folder / f"{name}.onnx", model, scaler, real_windows(seg.xy, model.cfg.window, check_windows))
+    check["segment"] = str(row["segment_id"])
+    checks[name] = check
+    manifest["files"][f"{name}.onnx"] = file_entry(folder / f"{name}.onnx", f"{name}, scaler folded in (ONNX)")
+    manifest["files"][f"{name}_weights.npz"] = file_entry(folder / f"{name}_weights.npz",
+                                                          f"{name} state_dict (streaming form)")
+    return {"type": "patchmlp", "horizon": int(model.cfg.horizon), "window": int(model.cfg.window),
+            "model_config": model.cfg.to_dict(), "scaler": scaler.to_dict(), "onnx": f"{name}.onnx",
+            "weights": f"{name}_weights.npz", "dtype": "float32", "onnx_check": check}
 
 
 def _lqg_spec(cfg: dict, results_dir: Path, loop) -> dict:
@@ -252,31 +302,7 @@ def _predictor_spec(name, f, folder: Path, manifest: dict, index, check_segment,
                     form="z = (d - lo) / (hi - lo); F_c[k] = inverse(coef[0, c] + sum_l sum_ci coef[1 + 2 l + ci, c] "
                          "z_ci[k - l]), l < order")
     elif name == "patchmlp":
-        import torch
-
-        from ..data.segments import read_segment
-        from .onnx_export import check_onnx, export_patchmlp_onnx, real_windows
-
-        model, scaler = f.model.cpu().eval(), f.scaler
-        state = {k: v.detach().cpu().numpy() for k, v in model.state_dict().items()}
-        write_npz(folder / "patchmlp_weights.npz", **state)
-        export_patchmlp_onnx(model, scaler, folder / "patchmlp.onnx")
-        rows = index[index["role"] == "test"] if (index["role"] == "test").any() else index
-        if check_segment is not None:
-            rows = index[index["segment_id"] == str(check_segment)]
-            if rows.empty:
-                raise DataError(f"export --check-segment: no segment {check_segment!r} in the index")
-        row = rows.iloc[0]
-        seg = read_segment(row["path"], row)
-        torch.set_num_threads(1)
-        check = check_onnx(folder / "patchmlp.onnx", model, scaler, real_windows(seg.xy, model.cfg.window, check_windows))
-        check["segment"] = str(row["segment_id"])
-        checks[name] = check
-        spec.update(window=int(model.cfg.window), model_config=model.cfg.to_dict(), scaler=scaler.to_dict(),
-                    onnx="patchmlp.onnx", weights="patchmlp_weights.npz", dtype="float32", onnx_check=check,
-                    form="F[k] = onnx(window = d[k - window + 1 .. k], raw units, oldest first); the weights file "
-                         "holds the PatchMLP state_dict for the exact streaming form")
-        manifest["files"]["patchmlp.onnx"] = file_entry(folder / "patchmlp.onnx", "Patch-MLP, scaler folded in (ONNX)")
-        manifest["files"]["patchmlp_weights.npz"] = file_entry(folder / "patchmlp_weights.npz",
-                                                               "Patch-MLP state_dict (streaming form)")
+        spec = _network_spec(name, f.model, f.scaler, folder, manifest, index, check_segment, check_windows, checks)
+        spec["form"] = ("F[k] = onnx(window = d[k - window + 1 .. k], raw units, oldest first); the weights file "
+                        "holds the PatchMLP state_dict for the exact streaming form")
     return spec

@@ -346,6 +346,39 @@ class FeedforwardController(BundleController):
         return float(u[0]), float(u[1]), 0
 
 
+class NeuralFeedforwardController(FeedforwardController):
+    """The neural feedforward: the network's output for the window ending at ``k - L`` (a Patch-MLP
+    with output offset ``L``, exact streaming or ONNX), the linear warm-start FIR (``fir``) before
+    ``switch_sample = window - 1 + L``."""
+
+    def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
+        super().__init__(manifest, root, engine)
+        spec = manifest["predictor"]
+        self.net = PatchMLPPredictor(spec, root, engine)
+        if int(spec["horizon"]) != self.L:
+            raise CheckpointError(f"{root}: predictor.horizon {spec['horizon']} != fir.dead_time_samples {self.L}")
+        self.switch = int(spec["window"]) - 1 + self.L
+        self.reset()
+
+    def reset(self):
+        super().reset()
+        if hasattr(self, "net"):
+            self.net.reset()
+            self.k = -1
+            self.out: deque = deque(maxlen=self.L + 1)
+
+    def step(self, x, y):
+        self.k += 1
+        ux, uy, _ = super().step(x, y)
+        self.out.append(self.net.push(x, y))
+        if self.k >= self.switch:
+            return self.out[0][0], self.out[0][1], 0
+        return ux, uy, frame.WARMUP
+
+    def background(self):
+        self.net.background()
+
+
 class SOSFilter:
     """Second-order sections per sample, in ``scipy.signal.sosfilt``'s operation order, steady start."""
 
@@ -403,6 +436,7 @@ BUILDERS: dict[str, Callable[..., BundleController]] = {
     "predictive_pid": ServoController,
     "feedforward": FeedforwardController,
     "lqg": LQGController,
+    "neural_feedforward": NeuralFeedforwardController,
 }
 
 
