@@ -40,3 +40,43 @@ def test_gains_dict_roundtrip_and_validation():
     assert PIDGains.from_dict({"kp": 1, "ki": 2}).kd == 0.0
     with pytest.raises(ConfigError, match="control.pid.kp"):
         PIDGains(float("nan"), 0.1)
+
+
+def test_servo_steps_without_limits_continue_the_lti_loop_exactly():
+    """From any sample on, the explicit loop (integrator written out) continues ServoLoop's lfilter result."""
+    from predictive_pointing.control import mirror_tf
+    from predictive_pointing.control.closed_loop import ServoLoop, tf_coefficients
+    from predictive_pointing.control.pid import servo_steps
+
+    ts = 0.244e-3
+    g, G = PIDGains(0.5, 0.2, 2e-4), mirror_tf(200.0, 0.35, ts)
+    ref = 3 + np.sin(2 * np.pi * 23 * np.arange(3000) * ts)
+    m, u = ServoLoop(G, pid_tf(g, ts)).simulate(ref)
+    bg, ag = tf_coefficients(G)
+    for k0 in (0, 1, 1700):
+        mm, uu, vv, sat, k1 = servo_steps(ref, m, u, u, k0, g, ts, bg, ag, -np.inf, np.inf, 0.0, np.inf, True, None)
+        assert k1 == ref.size and not sat.any()
+        np.testing.assert_allclose(mm, m[k0:], atol=1e-10)
+        np.testing.assert_allclose(uu, u[k0:], atol=1e-10)
+
+
+def test_clamping_freezes_the_integrator_while_the_command_is_on_a_limit():
+    """A constant reference beyond the stroke: with clamping the command stays Kp e + I (I frozen at the
+    limit), without it the integrator winds up without bound."""
+    from predictive_pointing.control import mirror_tf
+    from predictive_pointing.control.closed_loop import tf_coefficients
+    from predictive_pointing.control.pid import servo_steps
+
+    ts = 0.244e-3
+    g, G = PIDGains(0.5, 0.2, 0.0), mirror_tf(200.0, 0.35, ts)
+    ref = np.r_[np.zeros(10), np.full(2000, 5.0)]
+    bg, ag = tf_coefficients(G)
+    z = np.zeros_like(ref)
+    out = {}
+    for aw in (True, False):
+        m, u, v, sat, _ = servo_steps(ref, z, z, z, 0, g, ts, bg, ag, -1.0, 1.0, 0.0, np.inf, aw, None)
+        assert sat[20:].all() and np.allclose(v[20:], 1.0)
+        out[aw] = u
+    e = ref[-1] - 1.0
+    assert out[True][-1] < g.kp * e + 2.0  # the integrator stopped near the limit
+    assert out[False][-1] > 0.5 * g.ki * e * 1900  # wound up: Ki e per sample
