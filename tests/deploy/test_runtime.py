@@ -51,7 +51,7 @@ def test_float64_paths_equal_simulation(tiny, name):
 
 
 @pytest.mark.parametrize("engine", ["streaming", "onnx"])
-@pytest.mark.parametrize("name", ["patchmlp", "feedforward_neural"])
+@pytest.mark.parametrize("name", ["patchmlp", "feedforward_neural", "patchmlp_control"])
 def test_networks_equal_simulation(tiny, name, engine):
     cfg, res = tiny
     xy = recorded_xy(res)

@@ -13,10 +13,11 @@ CFG = {
               "batch_size": 64, "chunk": 256, "trainer": "fast", "device": "cpu", "threads": 1},
     "linear": {"orders": [4, 8], "ridge": 1e-6},
     "predictors": ["persistence", "linear", "patchmlp"],
-    "controllers": ["feedforward", "lqg", "feedforward_neural"],
+    "controllers": ["feedforward", "lqg", "feedforward_neural", "patchmlp_control"],
     "lqg": {"nperseg": 1024, "median_hz": 60.0},
 }
-CONTROLLERS = ["traditional", "persistence", "linear", "patchmlp", "feedforward", "lqg", "feedforward_neural"]
+CONTROLLERS = ["traditional", "persistence", "linear", "patchmlp", "feedforward", "lqg", "feedforward_neural",
+               "patchmlp_control"]
 
 
 def signal(n: int, seed: int) -> np.ndarray:
@@ -68,6 +69,13 @@ def neural_feedforward(res: Path) -> None:
         model.mlp[-1].weight.mul_(0.1)
     scaler = MinMaxScaler.fit(signal(3000, 0))
     NeuralFeedforwardModel(model, scaler, ff.L, ff.h, TS).save(res / "models" / "feedforward_neural.pt")
+    # patchmlp_control: a forecaster checkpoint (here the trained one, perturbed)
+    from predictive_pointing.model.checkpoint import load_checkpoint, save_checkpoint
+
+    fmodel, fscaler, meta = load_checkpoint(res / "models" / "patchmlp.pt")
+    with torch.no_grad():
+        fmodel.mlp[-1].bias.add_(0.01)
+    save_checkpoint(res / "models" / "patchmlp_control.pt", fmodel, fscaler, meta["ts"])
 
 
 def recorded_xy(res: Path) -> np.ndarray:

@@ -212,6 +212,14 @@ def export_bundles(cfg: dict, results_dir: str | Path, out_dir: str | Path, cont
                           "form": "u[k] = sum_j taps[j] d[k - dead_time_samples - j], d[0] before the first sample"})
             for key in ("pid", "servo"):
                 m.pop(key, None)
+        elif name == "patchmlp_control":  # the predictive PID fed by the control-aware forecaster, its own warm-up
+            from ..forecast.patchmlp_forecaster import PatchMLPForecaster
+
+            f = PatchMLPForecaster.from_checkpoint(models_dir / "patchmlp_control.pt", horizon=loop.timing.horizon)
+            m.update(kind="predictive_pid", reference=_reference(loop, "forecast", f.warmup),
+                     description="predictive PID following the Patch-MLP fine-tuned on the closed-loop residual")
+            m["predictor"] = _predictor_spec("patchmlp", f, folder, m, index, check_segment, check_windows, checks,
+                                             files_as=name)
         elif name in NEURAL_FF:
             from ..control.neural_feedforward import NeuralFeedforwardModel
 
@@ -292,7 +300,8 @@ def _lqg_spec(cfg: dict, results_dir: Path, loop) -> dict:
                     "every section started in the steady state of the first input (sosfilt_zi)"}
 
 
-def _predictor_spec(name, f, folder: Path, manifest: dict, index, check_segment, check_windows, checks) -> dict:
+def _predictor_spec(name, f, folder: Path, manifest: dict, index, check_segment, check_windows, checks,
+                    files_as: str | None = None) -> dict:
     spec = {"type": name, "horizon": int(f.horizon)}
     if name == "persistence":
         spec["form"] = "F[k] = d[k]"
@@ -302,7 +311,8 @@ def _predictor_spec(name, f, folder: Path, manifest: dict, index, check_segment,
                     form="z = (d - lo) / (hi - lo); F_c[k] = inverse(coef[0, c] + sum_l sum_ci coef[1 + 2 l + ci, c] "
                          "z_ci[k - l]), l < order")
     elif name == "patchmlp":
-        spec = _network_spec(name, f.model, f.scaler, folder, manifest, index, check_segment, check_windows, checks)
+        spec = _network_spec(files_as or name, f.model, f.scaler, folder, manifest, index, check_segment,
+                             check_windows, checks)
         spec["form"] = ("F[k] = onnx(window = d[k - window + 1 .. k], raw units, oldest first); the weights file "
                         "holds the PatchMLP state_dict for the exact streaming form")
     return spec
