@@ -78,6 +78,7 @@ def plot_adaptation(ts: float, raw, residuals: dict, stem: str | os.PathLike, ac
         for k in switches:
             axs[-1].axvline(k * ts, color="k", lw=0.6)
     axs[-1].set_xlabel("time in the minute (s)")
+    fig.subplots_adjust(right=0.75)  # room for the legends right of the panels, inside the figure
     fig.suptitle(title or "Residual RMS over the minute: static vs adaptive controllers", fontsize=9)
     style.mark_synthetic(fig, synthetic)
     return style.save(fig, stem)

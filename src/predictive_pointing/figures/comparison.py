@@ -54,10 +54,10 @@ def plot_predictor_comparison(reductions: pd.DataFrame, stem: str | os.PathLike,
         ax.set_xticks(range(2), [f"{a.upper()}" for a in AXES])
         ax.set_title(metric.upper(), fontsize=8)
     axs[0].set_ylabel("reduction vs traditional PID (%)")
-    fig.legend(loc="upper center", ncol=min(len(present) + 1, 4), bbox_to_anchor=(0.5, 1.12),
+    fig.legend(loc="upper center", ncol=min(len(present) + 1, 4), bbox_to_anchor=(0.5, 0.995),
                framealpha=0.9)
-    fig.subplots_adjust(bottom=0.16)
-    fig.text(0.45, 0.0, "mean over test segments, error bars: standard error of the mean; "
-             "positive = lower residual than the traditional PID", ha="center", fontsize=6)
+    fig.subplots_adjust(bottom=0.2, top=0.74)  # legend above, the note below the panels: inside the figure
+    fig.text(0.5, 0.01, "mean over test segments, error bars: standard error of the mean; "
+             "positive = lower residual than the traditional PID", ha="center", va="bottom", fontsize=6)
     style.mark_synthetic(fig, synthetic)
     return style.save(fig, stem)

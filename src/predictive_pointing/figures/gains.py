@@ -67,8 +67,9 @@ def plot_gains_over_time(segments: pd.DataFrame, stem: str | os.PathLike,
 
         handles.append(Patch(color="#d62728", alpha=0.15))
         labels.append("failure (all three worse)")
-    fig.legend(handles, labels, loc="upper center", ncol=len(labels), bbox_to_anchor=(0.5, 1.0),
+    fig.subplots_adjust(top=0.86)  # title and legend above the panels, inside the figure
+    fig.legend(handles, labels, loc="upper center", ncol=min(len(labels), 4), bbox_to_anchor=(0.5, 0.96),
                framealpha=0.9)
-    fig.suptitle("Per-segment gains (smaller is better)", y=1.04, fontsize=9)
+    fig.suptitle("Per-segment gains (smaller is better)", y=0.995, fontsize=9)
     style.mark_synthetic(fig, synthetic)
     return style.save(fig, stem)

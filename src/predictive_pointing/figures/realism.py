@@ -54,7 +54,7 @@ def plot_realism(table, stem: str | os.PathLike, synthetic: bool = False) -> lis
         ax.set_title(f"{sensing}, mirror {pct:+g} %")
     axes[0][0].set_ylabel("RMS reduction vs PID (%)")
     handles, labels = axes[0][0].get_legend_handles_labels()
-    ncol_legend = min(len(labels), 3) or 1
+    ncol_legend = max(1, min(len(labels), 3 if width > 4 else 1))
     rows = -(-len(labels) // ncol_legend)
     fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.05), ncol=ncol_legend, frameon=False,
                fontsize=7)
