@@ -4,8 +4,8 @@
 real-time service (or a real-time computer written in C) needs, in standard forms
 (:mod:`.manifest`, docs/bench.md). Exported: the traditional PID, one predictive PID per
 deployable predictor (``persistence``, ``linear``, ``patchmlp``; the oracle needs the
-future), and ``feedforward``. Other configured controllers are reported as skipped with
-the reason (:data:`NOT_EXPORTED`).
+future), ``feedforward``, ``lqg``, the neural feedforwards and ``patchmlp_control``. Other
+configured controllers are reported as skipped with the reason (:data:`NOT_EXPORTED`).
 """
 
 from __future__ import annotations
@@ -32,9 +32,10 @@ NEURAL_FF = ("feedforward_neural", "feedforward_neural_robust")
 #: configured controllers without a bundle yet, and why
 NOT_EXPORTED = {
     "oracle": "needs the future signal",
-    "feedforward_adaptive": "time-varying: no runtime yet (control/adaptive.py being rewritten)",
-    "linear_adaptive": "time-varying: no runtime yet (control/adaptive.py being rewritten)",
-    "supervised": "time-varying: no runtime yet (control/supervisor.py being rewritten)",
+    "feedforward_adaptive": "time-varying: control/adaptive.py has no per-sample (incremental) form yet",
+    "linear_adaptive": "time-varying: control/adaptive.py has no per-sample (incremental) form yet",
+    "supervised": "time-varying: its candidates (control/adaptive.py) have no per-sample form yet",
+    "lqg_adaptive": "time-varying: control/lqg.py's re-identification has no per-sample form yet",
 }
 
 
