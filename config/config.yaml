@@ -188,7 +188,7 @@ adaptive:                  # online adaptation (control/adaptive.py): exponentia
     blend: 1.0             # CACAO gain g: h <- (1-g) h + g h_ls per refit (g < 1 only slowed recovery)
     prior_samples: 4096    # the offline fit counts as this many samples of the segment's first block (forgotten); .inf freezes
     anchor: 0.0            # persistent pull to the offline fit, x trace(R)/taps (1e-6 and more cost 5-10 % RMS in tests)
-    max_condition: 1.0e+8    # safe refits (control/safe_refit.py): ridge to the offline fit capping the covariance's condition
+    max_condition: 1.0e+12   # safe refits (control/safe_refit.py): ridge to the offline fit capping the covariance's condition
     holdout: 64              # newest targets of each block held out: a refit acts only if it leaves less error on them
     trust: 3.0               # a refit may change the predicted output on them by at most this x their RMS (scaled down)
     crossfade: 32            # output samples (7.8 ms) over which a new filter's command fades in (bumpless)
@@ -201,7 +201,7 @@ adaptive:                  # online adaptation (control/adaptive.py): exponentia
     blend: 1.0             # CACAO gain
     prior_samples: 4096    # weight of the offline coefficients (forgotten); .inf freezes
     anchor: 0.0            # persistent pull to the offline coefficients
-    max_condition: 1.0e+8    # safe refits (control/safe_refit.py): ridge to the offline fit capping the covariance's condition
+    max_condition: 1.0e+12   # safe refits (control/safe_refit.py): ridge to the offline fit capping the covariance's condition
     holdout: 64              # newest targets of each block held out: a refit acts only if it leaves less error on them
     trust: 3.0               # a refit may change the predicted output on them by at most this x their RMS (scaled down)
     crossfade: 32            # output samples (7.8 ms) over which a new filter's command fades in (bumpless)
@@ -252,7 +252,7 @@ bound:                     # the minimum-variance h-step bound per test minute a
 actuator:                  # the mirror's limits (control/actuator.py, docs/faults.md); off: an ideal mirror, as in the paper
   enabled: false           # true: every controller's command passes through the limits below
   stroke: 100.0            # full range, peak to peak, in the signal's units (the twin: um; its minutes span ~20 um P2V)
-  slew_per_ms: 50.0        # fastest command change, units per ms (the twin moves at most ~3 um/ms)
+  slew_per_ms: 1000.0      # fastest command change, units per ms (the beam: ~3 um/ms; the FF commands ~50, the adaptive FF ~460)
   dac_bits: 16             # driver resolution over the stroke (0: continuous); 16 bits of 100 um: 1.5 nm steps
   anti_windup: true        # PID: conditional integration (clamping) while a limit acts
   centre: mean             # the stroke is centred on the segment's mean beam position (alignment) | start (its first sample)

@@ -290,7 +290,7 @@ properties:
           blend: {type: number, exclusiveMinimum: 0, maximum: 1, default: 1.0}
           prior_samples: {type: number, minimum: 0, default: 4096}
           anchor: {type: number, minimum: 0, default: 0.0}
-          max_condition: {type: number, exclusiveMinimum: 1, default: 1.0e+8}
+          max_condition: {type: number, exclusiveMinimum: 1, default: 1.0e+12}
           holdout: {type: integer, minimum: 0, default: 64}
           trust: {type: number, exclusiveMinimum: 0, default: 3.0}
           crossfade: {type: integer, minimum: 0, default: 32}
@@ -307,7 +307,7 @@ properties:
           blend: {type: number, exclusiveMinimum: 0, maximum: 1, default: 1.0}
           prior_samples: {type: number, minimum: 0, default: 4096}
           anchor: {type: number, minimum: 0, default: 0.0}
-          max_condition: {type: number, exclusiveMinimum: 1, default: 1.0e+8}
+          max_condition: {type: number, exclusiveMinimum: 1, default: 1.0e+12}
           holdout: {type: integer, minimum: 0, default: 64}
           trust: {type: number, exclusiveMinimum: 0, default: 3.0}
           crossfade: {type: integer, minimum: 0, default: 32}
@@ -374,7 +374,7 @@ properties:
     properties:
       enabled: {type: boolean, default: false}
       stroke: {type: ["number", "null"], exclusiveMinimum: 0, default: 100.0}
-      slew_per_ms: {type: ["number", "null"], exclusiveMinimum: 0, default: 50.0}
+      slew_per_ms: {type: ["number", "null"], exclusiveMinimum: 0, default: 1000.0}
       dac_bits: {type: integer, minimum: 0, maximum: 32, default: 16}
       anti_windup: {type: boolean, default: true}
       centre: {type: string, enum: [mean, start], default: mean}
