@@ -1,6 +1,7 @@
 """Issue 18: every default controller on every signal class (60 s minutes), before vs after the safe refits.
 
-Usage: python measure.py LABEL [DURATION_S]   (writes LABEL.csv next to this file)
+Usage: python measure.py LABEL [DURATION_S [CLASSES]]   (writes LABEL.csv next to this file; CLASSES
+comma-separated, default all)
 
 Signal classes: tests/helpers/signal_classes.py (twin, bandlimited, transient, line_onset, units),
 two test minutes each (segments 2 and 3 of seed 5; line_onset: 97 Hz line from mid-minute).
@@ -34,11 +35,12 @@ from predictive_pointing.forecast.linear import LinearForecaster  # noqa: E402
 _load_plugins()
 label = sys.argv[1]
 duration = float(sys.argv[2]) if len(sys.argv) > 2 else 60.0
+classes = sys.argv[3].split(",") if len(sys.argv) > 3 else sc.CLASSES
 cfg = load_config(None)
 cfg["control"]["mirror_readback"] = True
 V = 4000
 rows = []
-for cls in sc.CLASSES:
+for cls in classes:
     for number in (2, 3):
         s = sc.make(cls, duration_s=duration, number=number)
         ts = s.ts
