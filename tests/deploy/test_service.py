@@ -1,15 +1,10 @@
 """The service in a subprocess on a loopback socket: every frame answered, gaps detected, clean stop."""
 
-import os
-import signal
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
 from predictive_pointing.deploy import frame
-from predictive_pointing.deploy.replay import replay
+from predictive_pointing.deploy.replay import replay, start_service, stop_service
 from predictive_pointing.deploy.runtime import load_controller
 from predictive_pointing.deploy.service import check_endpoint
 from predictive_pointing.errors import ConfigError
@@ -21,23 +16,13 @@ def tiny(tmp_path_factory):
     return build(tmp_path_factory.getbasetemp() / "deploy")
 
 
-def start(bundle, log=None, endpoint="tcp://127.0.0.1:*"):
+def start(bundle, log=None):
     """``(process, bound endpoint)``: ``predictive-pointing serve`` on a free loopback port."""
-    cmd = [sys.executable, "-m", "predictive_pointing.cli", "serve", str(bundle), "--endpoint", endpoint]
-    if log:
-        cmd += ["--log", str(log)]
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         env={**os.environ, "OMP_NUM_THREADS": "1"})
-    line = p.stdout.readline()
-    if not line.startswith("ready "):
-        p.kill()
-        raise AssertionError(f"service did not start: {line}{p.stderr.read()}")
-    return p, line.split()[1]
+    return start_service(bundle, "tcp://127.0.0.1:*", log=log)
 
 
 def stop(p):
-    p.send_signal(signal.SIGTERM)
-    return p.wait(timeout=30)
+    return stop_service(p)
 
 
 def test_endpoints():
