@@ -272,14 +272,19 @@ def _block_grams(rows, first: int, nb: int, B: int, lam: float, p: int, m: int, 
         Ps = Phi.reshape(b1 - b0, B, p) * sw[None, :, None]
         Ys = Y.reshape(b1 - b0, B, m) * sw[None, :, None]
         PsT = Ps.transpose(0, 2, 1)
-        D[b0:b1] = PsT @ Ps
-        d[b0:b1] = PsT @ Ys
-        if V:
+        if V:  # the block's Gram matrix in two parts (no extra flops): older rows + the newest V
             Pv, Yv = Ps[:, B - V :], Ys[:, B - V :]
             PvT = Pv.transpose(0, 2, 1)
             Dv[b0:b1] = PvT @ Pv
             dv[b0:b1] = PvT @ Yv
             yy[b0:b1] = np.einsum("bij,bij->b", Yv, Yv)
+            D[b0:b1] = PsT[:, :, : B - V] @ Ps[:, : B - V]
+            D[b0:b1] += Dv[b0:b1]
+            d[b0:b1] = PsT[:, :, : B - V] @ Ys[:, : B - V]
+            d[b0:b1] += dv[b0:b1]
+        else:
+            D[b0:b1] = PsT @ Ps
+            d[b0:b1] = PsT @ Ys
     held = (Dv, dv, yy, float(np.sum(sw[B - V :] ** 2))) if V else None
     return D, d, held
 
