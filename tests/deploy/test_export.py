@@ -50,6 +50,8 @@ def test_kinds_and_forms(tiny):
     assert pm["predictor"]["onnx_check"]["max_rel_normwise"] < 1e-5
     assert pm["provenance"]["config"]["model"]["window"] == cfg["model"]["window"]
     assert pm["provenance"]["sources"]["models/patchmlp.pt"]
+    assert pm["provenance"]["training_segment"]["segment_id"] == "seg000"
+    assert len(pm["provenance"]["training_segment"]["sha256"]) == 64
 
 
 def test_state_space_is_the_servo_filter(tiny):

@@ -91,6 +91,19 @@ def common_parts(cfg: dict, results_dir: Path, units: str) -> tuple[dict, object
         p = results_dir / name
         if p.is_file():
             sources[name] = file_entry(p, "source")["sha256"]
+    for p in sorted((results_dir / "models").glob("*.pt")) + sorted((results_dir / "models").glob("*.npz")):
+        sources.setdefault(f"models/{p.name}", file_entry(p, "source")["sha256"])
+    training = {}
+    try:
+        from ..data.segments import read_index
+
+        row = read_index(results_dir / "data" / "index.csv").query("role == 'train'").iloc[0]
+        seg_path = Path(str(row["path"]))
+        training = {"segment_id": str(row["segment_id"]), "path": str(seg_path), "start_time": str(row["start_time"]),
+                    "source": str(row.get("source", "")), "provenance": str(row.get("provenance", "")),
+                    "sha256": file_entry(seg_path, "source")["sha256"] if seg_path.is_file() else None}
+    except (OSError, IndexError, KeyError, ValueError):
+        pass
     common = {
         "format": FORMAT,
         "schema_version": SCHEMA_VERSION,
@@ -132,6 +145,7 @@ def common_parts(cfg: dict, results_dir: Path, units: str) -> tuple[dict, object
             "config_sha256": hashlib.sha256(cfg_text.encode()).hexdigest(),
             "results_dir": str(results_dir),
             "sources": sources,
+            "training_segment": training,
         },
     }
     return common, loop
