@@ -27,14 +27,15 @@ def plot_faults(table, stem: str | os.PathLike, synthetic: bool = False) -> list
     x = np.arange(len(faults))
     w = 0.8 / max(len(ctrls), 1)
     for j, c in enumerate(ctrls):
-        col = color(c) if c in style.COLORS else plt.cm.tab10(j % 10)
+        col = color(c) if c in style.COLORS else "white"  # a name without a colour: hatched
+        hatch = None if c in style.COLORS else "////"
         xs = x - 0.4 + (j + 0.5) * w
         get = lambda col: np.array([g[col].get((f, c), np.nan) for f in faults], dtype=float)  # noqa: E731
         rms = np.sqrt((get("rms_fault") ** 2 + get("rms_after") ** 2) / 2)
         clean = np.sqrt((get("rms_fault_clean") ** 2 + get("rms_after_clean") ** 2) / 2)
-        axes[0].bar(xs, rms, w, color=col, label=label(c))
+        axes[0].bar(xs, rms, w, color=col, label=label(c), hatch=hatch, edgecolor="k" if hatch else None)
         axes[0].plot(xs, clean, ls="none", marker="_", ms=6, color="k")
-        axes[1].bar(xs, get("recovery_ms"), w, color=col)
+        axes[1].bar(xs, get("recovery_ms"), w, color=col, hatch=hatch, edgecolor="k" if hatch else None)
     axes[0].set_yscale("log")
     axes[0].set_ylabel("RMS, fault + after (log)")
     axes[1].set_ylabel("recovery (ms)")
