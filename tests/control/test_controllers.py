@@ -147,7 +147,8 @@ from predictive_pointing.forecast.linear import LinearForecaster  # noqa: E402
 
 
 class PlainCommand(Controller):
-    """A controller that knows nothing of faults: the simulation holds its input and applies the actuator."""
+    """A controller that knows nothing of faults: the simulation holds its input and applies the actuator
+    (it may read ``loop.valid``)."""
 
     name = "plain"
 
@@ -155,7 +156,7 @@ class PlainCommand(Controller):
         return 4
 
     def run(self, xy, loop, done):
-        assert loop.actuator is None and loop.valid is None and np.all(np.isfinite(xy))
+        assert loop.actuator is None and np.all(np.isfinite(xy))
         u = np.empty_like(xy)
         u[:, 4:], u[:, :4] = xy[:, :-4], xy[:, :1]
         return Result(command=u, mirror=mirror_filter(u, loop.mirror))

@@ -25,8 +25,9 @@ one, causal) and, in its loop, ``valid`` = the frames it may trust. Controllers 
 ``fault_aware = True`` handle the rest themselves: the PIDs hold (they follow the held frame)
 and run the actuator inside their loop with anti-windup; the predictive PIDs and the
 feedforward bridge the first frames of a gap with their own forecast (made from the frames
-before it; the rest of a longer gap holds, :func:`bridge_gaps`). Every other controller's command
-passes through the actuator afterwards (exact for open-loop commands).
+before it; the rest of a longer gap holds, :func:`bridge_gaps`). Every other controller sees
+``valid`` too (the adaptive feedforward leaves targets that saw an invalid frame out of its
+refits) but no actuator: its command passes through it afterwards (exact for open-loop commands).
 """
 
 from __future__ import annotations
@@ -437,7 +438,7 @@ def run_faulted(xy: np.ndarray, loop: Loop, controllers: Sequence[Controller]) -
     if act is not None and act.centre is None:
         act = act.centred(seen)
     aware = replace(loop, measured=None, valid=valid, detector=None, actuator=act)
-    plain = replace(loop, measured=None, valid=None, detector=None, actuator=None)
+    plain = replace(loop, measured=None, valid=valid, detector=None, actuator=None)  # may read valid (adaptive refits)
     results: dict = {}
     for c in run_order(controllers):
         if c.fault_aware:
