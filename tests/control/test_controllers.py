@@ -300,3 +300,63 @@ def test_faults_refuse_downstream_sensing(loop):
     with pytest.raises(ConfigError, match="upstream sensing"):
         simulate_controllers(signal(0, 3000), replace(loop, sensing="downstream", valid=np.ones((2, 3000), bool)),
                              [TraditionalPID()])
+
+
+# ---- the adaptive feedforward and the supervisor under faults --------------------------------------
+from predictive_pointing.config import load_config  # noqa: E402
+from predictive_pointing.control.adaptive import AdaptiveFeedforward  # noqa: E402
+from predictive_pointing.control.supervisor import Supervisor  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def adaptive_ff(feedforward):
+    return AdaptiveFeedforward.from_config(feedforward.fir, load_config())
+
+
+def supervisor():
+    return Supervisor("feedforward_adaptive", window_ms=50.0, ratio=1.2, dwell_ms=100.0, blend_ms=10.0, fallback_hold_ms=0.0)
+
+
+@pytest.mark.parametrize("kind", F.KINDS)
+def test_every_fault_kind_on_the_adaptive_feedforward_and_the_supervisor(loop, adaptive_ff, kind):
+    xy = signal(0, 5000).astype(np.float32)
+    fr = F.inject(xy, [fault_spec(kind)], TS)
+    act = Actuator(stroke=1.5 * float(np.ptp(xy, axis=1).min()), slew_per_ms=1000.0, dac_bits=16)
+    faulty = replace(loop, measured=fr.measured, valid=fr.valid, detector=F.Detector(), actuator=act)
+    sim = simulate_controllers(fr.truth, faulty, [TraditionalPID(), adaptive_ff, supervisor()])
+    seen, _ = frames_seen(fr.truth, faulty)
+    centre = seen.mean(axis=1, keepdims=True)
+    bound = np.max(np.abs(fr.truth - centre), axis=1) + mirror_l1(loop) * act.stroke / 2
+    for c, res in sim.results.items():
+        r = res.residual(fr.truth)
+        assert np.all(np.isfinite(r)) and np.all(np.max(np.abs(r), axis=1) <= bound), c
+        assert np.all(np.abs(res.command - centre) <= act.stroke / 2 + 1e-9), c
+
+
+def test_the_adaptive_feedforward_does_not_learn_from_invalid_frames(loop, adaptive_ff):
+    """Garbage inside frames marked invalid changes the adaptation after them (almost) not at all;
+    the same garbage in frames it trusts does."""
+    xy = signal(0, 6000)
+    valid = np.ones(xy.shape, bool)
+    valid[:, 2000:2300] = False
+    junk = xy.copy()
+    junk[:, 2000:2300] += np.random.default_rng(0).normal(0, 3.0, size=(2, 300))
+    after = slice(2300 + 400, None)
+    change = {}
+    for name, sig, v in (("clean", xy, valid), ("junk", junk, valid), ("trusted", junk, None)):
+        change[name] = adaptive_ff.run(sig, replace(loop, valid=v), {}).extra["filter_change"][:, after]
+    assert np.max(np.abs(change["junk"] - change["clean"])) < 1e-3 * np.max(np.abs(change["clean"]))
+    assert np.max(np.abs(change["trusted"] - change["clean"])) > 1e-2 * np.max(np.abs(change["clean"]))
+
+
+def test_the_supervisor_hands_the_mirror_to_the_pid_on_an_invalid_frame(loop, adaptive_ff):
+    xy = signal(0, 8000)
+    fr = F.inject(xy, [F.FaultSpec("blackout", 1.0, 5.0)], TS)
+    faulty = replace(loop, measured=fr.measured, valid=fr.valid)
+    sim = simulate_controllers(fr.truth, faulty, [TraditionalPID(), adaptive_ff, supervisor()])
+    active = sim.results["supervised"].extra["active"]
+    _, a, b = fr.windows[0]
+    lag = int(np.ceil(loop.timing.delay_samples - 1e-9))
+    assert np.all(active[:, a + lag:b + lag] == 0.0)  # on the PID from the first invalid frame it knows of
+    assert np.all(active[:, :a + lag] == simulate_controllers(xy, loop, [TraditionalPID(), adaptive_ff, supervisor()])
+                  .results["supervised"].extra["active"][:, :a + lag])  # causal: nothing changes before

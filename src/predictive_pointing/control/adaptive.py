@@ -394,6 +394,22 @@ def _lag_rows(x: np.ndarray, L: int, taps: int) -> np.ndarray:
     return _regressors(x, L, taps)
 
 
+#: samples a held frame stays in ``G_model d`` (the 200 Hz / 0.35 mirror's response decays to ~1e-5 by then)
+MIRROR_MEMORY = 128
+
+
+def invalid_targets(loop: Loop, shape, span: int):
+    """``(axes, n)`` bool: targets whose regressor window (``span`` samples back) holds a frame the
+    controllers may not trust (``loop.valid``, control/faults.py); None where every frame is valid."""
+    valid = getattr(loop, "valid", None)
+    if valid is None or np.all(valid):
+        return None
+    bad = (~np.asarray(valid, dtype=bool)).astype(np.int64)
+    c = np.concatenate([np.zeros((bad.shape[0], 1), np.int64), np.cumsum(bad, axis=1)], axis=1)
+    lo = np.maximum(np.arange(shape[1]) - span, 0)
+    return (c[:, 1:] - c[:, lo]) > 0
+
+
 class AdaptiveFeedforward(Controller):
     """The control-aware FIR feedforward, adapted online (see the module docstring)."""
 
@@ -427,6 +443,7 @@ class AdaptiveFeedforward(Controller):
         u = u_static.copy()
         change = np.zeros_like(xy)
         events = []
+        tainted = invalid_targets(loop, xy.shape, L + taps + MIRROR_MEMORY)
         for i in range(xy.shape[0]):
             d = xy[i]
             n = d.shape[0]
@@ -438,12 +455,16 @@ class AdaptiveFeedforward(Controller):
             err = d - phi_gd @ h0  # residual the offline filter leaves (model mirror)
             one = 1 if self.intercept else 0
 
-            def rows(j0, j1, phi_gd=phi_gd, err=err, c=c, one=one):
+            def rows(j0, j1, phi_gd=phi_gd, err=err, c=c, one=one, bad=None if tainted is None else tainted[i]):
                 Phi = np.empty((j1 - j0, taps + one))
                 if one:
                     Phi[:, 0] = 1.0
                 np.subtract(phi_gd[j0:j1], c, out=Phi[:, one:])
-                return Phi, err[j0:j1, None]
+                target = err[j0:j1, None]
+                if bad is not None and bad[j0:j1].any():  # targets that saw an invalid frame: left out (zero rows)
+                    Phi[bad[j0:j1]] = 0.0
+                    target = np.where(bad[j0:j1, None], 0.0, target)
+                return Phi, target
 
             def out_rows(k0, k1, psi_d=psi_d, c=c, one=one):
                 Psi = np.empty((k1 - k0, taps + one))

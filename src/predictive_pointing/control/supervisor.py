@@ -57,6 +57,9 @@ class Supervisor(Controller):
     """Traditional PID in shadow vs one learned controller, switched per axis (module docstring)."""
 
     lti = False
+    #: sensor faults (control/faults.py): a frame the controllers may not trust trips the guard; the
+    #: blended command goes through the actuator
+    fault_aware = True
 
     def __init__(self, learned: str, window_ms: float, ratio: float, dwell_ms: float, blend_ms: float,
                  fallback_hold_ms: float, name: str = "supervised",
@@ -131,6 +134,11 @@ class Supervisor(Controller):
             pk_p, pk_l = sliding_p2v(r_p, window), sliding_p2v(r_l, window)
         lag = self.decision_lag(loop)
         trips, departure = self.trips(xy, xy - r_l, loop)
+        if loop.valid is not None and not np.all(loop.valid):  # an invalid frame, known delay later: to the PID
+            lag_v = target_lag(loop)
+            known_bad = np.zeros(xy.shape, dtype=bool)
+            known_bad[:, lag_v:] = ~np.asarray(loop.valid, dtype=bool)[:, : n - lag_v]
+            trips = trips | known_bad.any(axis=0, keepdims=True)
         share = np.zeros((xy.shape[0], n))
         rows = []
         gh = int(round(self.guard_hold_ms / (loop.ts * 1e3)))
@@ -147,7 +155,11 @@ class Supervisor(Controller):
         u = (1.0 - share) * u_p + share * u_l
         events = pd.DataFrame(rows, columns=["sample", "time_s", "event", "axis", "from", "to",
                                              "power_traditional", "power_learned", "departure"])
-        return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events, extra={"active": share})
+        extra = {"active": share}
+        if loop.actuator is not None:  # the candidates' commands are within the limits; the blend's slew may not be
+            u, sat = loop.actuator.apply(u, loop.ts)
+            extra["saturated"] = sat.astype(float)
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events, extra=extra)
 
     def trips(self, xy, m_l, loop: Loop) -> tuple[np.ndarray, np.ndarray]:
         """``(trip (axes, n) bool, departure (axes, n))``: at ``k``, how far the learned command's
