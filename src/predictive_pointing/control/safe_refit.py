@@ -46,9 +46,10 @@ from ..errors import ConfigError
 REJECTED = "rejected refit"
 SUMMARY = "refits"
 #: a rejected refit gets its own event row when it would have multiplied the held-out error by at
-#: least this, was scaled by the trust region, or its covariance was numerically singular; every
-#: rejection is counted in the summary row. (Once converged, about half of the refits on the twin
-#: lose to the filter in use by a hair on 64 targets: ~800 rows a minute that say nothing.)
+#: least this or was scaled by the trust region; every rejection is counted in the summary row.
+#: (Once converged, about half of the refits lose to the filter in use by a hair on 64 targets:
+#: ~800 rows a minute that say nothing; on band-limited minutes every covariance is singular,
+#: which the summary's condition says once.)
 NOTABLE_RATIO = 2.0
 
 
@@ -204,7 +205,7 @@ def refit_events(log: RefitLog, starts: np.ndarray, ts: float, axis: str):
     """
     rows = []
     st = np.asarray(starts)[1:]
-    notable = ~log.accepted & ((log.error_ratio >= NOTABLE_RATIO) | (log.scale < 1) | np.isinf(log.condition))
+    notable = ~log.accepted & ((log.error_ratio >= NOTABLE_RATIO) | (log.scale < 1))
     for b in np.flatnonzero(notable):
         k = int(st[b])
         rows.append({"sample": k, "time_s": k * ts, "event": REJECTED, "axis": axis, "from": "in use",
