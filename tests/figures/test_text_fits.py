@@ -22,7 +22,7 @@ from tiny_results import CFG, build_tiny_results  # noqa: E402
 TOL_PX = 1.0  # rounding of the renderer
 SYNTHETIC_MARK = "SYNTHETIC DATA (PHELIX twin)"
 #: figures known not to fit yet, with where the fix belongs (the test fails once one fits: remove it here)
-PENDING = {"bound": "figures/bound.py: suptitle, its subtitle and the figure legend above the canvas"}
+PENDING: dict[str, str] = {}
 
 
 def outside(fig) -> list[str]:

@@ -15,6 +15,7 @@ FIGURES = [
     "prediction_error",
     "predictor_comparison",
     "adaptation",
+    "bound",
 ]
 
 
@@ -25,6 +26,7 @@ rule figures:
         segments=f"{RES}/tables/segments.csv",
         reductions=f"{RES}/tables/reductions.csv",
         failures=f"{RES}/diagnostics/failures.csv",
+        bound=f"{RES}/tables/bound.csv",
         pid=f"{RES}/control/pid.json",
     output:
         png=[

@@ -53,7 +53,7 @@ rule simulate:
         simdir=lambda wc, input: sibling(input.pid, "simulate"),
         forecasts=lambda wc, input: sibling(input.pid, "forecasts"),
         cfg=cfg_json("model", "linear", "predictors", "controllers", "control", "metrics", "adaptive", "supervisor",
-                     "control_learning", "identification"),
+                     "control_learning", "identification", "lqg"),
     log:
         f"{LOGS}/simulate/batch_{{batch}}.log",
     benchmark:

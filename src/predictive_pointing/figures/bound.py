@@ -32,7 +32,7 @@ def plot_bound(segments: pd.DataFrame, bound: pd.DataFrame | None, stem: str | o
     names += [c for c in pd.unique(seg["controller"]) if c not in names and c not in NOT_SHOWN]
     hours = seg.drop_duplicates("segment_id").set_index("segment_id")["hours"]
     have_bound = bound is not None and len(bound) > 0
-    fig, axs = plt.subplots(1, 2, sharey=True, figsize=(style.PAGE_W, 3.0))
+    fig, axs = plt.subplots(1, 2, sharey=True, figsize=(style.PAGE_W, 3.0 + 0.18 * 4))
     for ax, axis in zip(axs, AXES):
         sub = seg[seg["axis"] == axis]
         wide = sub.pivot_table(index="segment_id", columns="controller", values="g_rms")
@@ -52,10 +52,14 @@ def plot_bound(segments: pd.DataFrame, bound: pd.DataFrame | None, stem: str | o
         ax.set_xlabel("time since training segment (h)")
     axs[0].set_ylabel("RMS gain (residual / raw)")
     handles, labels = axs[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=min(len(labels), 4), bbox_to_anchor=(0.5, 1.12),
-               framealpha=0.9)
+    ncol = min(len(labels), 4)
+    rows = -(-len(labels) // ncol)
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, bbox_to_anchor=(0.5, 0.01), frameon=False,
+               fontsize=7)
     title = ("RMS gain per minute, the h-step bound under them (smaller is better)" if have_bound
              else "RMS gain per minute (no bound table: bound.enabled false)")
-    fig.suptitle(title, y=1.18, fontsize=9)
+    fig.suptitle(title, y=0.98, fontsize=9)
+    # title and legend inside the canvas: the legend's rows below the axes' labels
+    fig.subplots_adjust(top=0.86, bottom=0.2 + 0.055 * rows, left=0.09, right=0.98, wspace=0.08)
     style.mark_synthetic(fig, synthetic)
     return style.save(fig, stem)
