@@ -302,3 +302,27 @@ def test_keyword_defaults_are_the_schemas():
             "tol": "control.relaxation.tol", "max_iter": "control.relaxation.max_iter",
             "servo_gains": "control.servo_gains", "readback": "control.mirror_readback"}
     assert_signature_defaults(ds.sensed_loop, keys)
+
+
+def test_lqg_takes_the_lti_path_at_a_10pct_mirror_error():
+    """``lqg`` has its own ``lti_rows()``: downstream it is closed by one lfilter per axis (its offset
+    included), the per-sample loop's answer, where the relaxation does not contract."""
+    from damped_modes import TS as TS_L, modes
+
+    from predictive_pointing.control import lqg
+
+    G = mirror_tf(200.0, 0.35, TS_L)
+    L = TimingModel(TS_L).latency_samples
+    c = lqg.LQG(lqg.design(modes(20000, 0), TS_L, L, G, lqg.LQGSettings(nperseg=4096)))
+    assert ds.lti_rows(c) is not None and len(ds.lti_rows(c)) == 2
+    lp = Loop(TS_L, TimingModel(TS_L), mirror_tf(220.0, 0.35 * 1.1, TS_L), PIDGains(0.5, 0.23, 2.4e-4),
+              mirror_model=G, sensing="downstream", residual_gains=PIDGains(0.15, 0.08, 1e-4))
+    d = modes(400, 4)  # offset (3, -1): the affine part matters
+    res = ds.sense_one(c, d, lp, {c.name: c})
+    assert res.iterations == 0 and np.all(np.isfinite(res.command))
+    m, u = ds.simulate_per_sample(c, d, None, lp)
+    # the rows are a 20th-order transfer function (LQG's lti_rows): agreement to ~1e-5 of the command
+    np.testing.assert_allclose(res.command, u, rtol=0, atol=1e-4 * np.max(np.abs(u)))
+    np.testing.assert_allclose(res.mirror, m, rtol=0, atol=1e-4 * np.max(np.abs(m)))
+    with pytest.raises(ds.LoopDivergence, match="does not contract|did not converge"):
+        ds.relax(c, d, None, lp)  # what sense_one used to do

@@ -560,9 +560,14 @@ def simulate_lti(b_k, a_k, xy: np.ndarray, noise: np.ndarray | None, loop) -> tu
 def lti_rows(controller) -> list | None:
     """Per-row ``(b, a)`` (powers of ``z^-1``) of an LTI controller on ``d_hat`` where known, else ``None``.
 
-    The control-aware feedforward: ``u_i = z^-L h_i(z) d_hat_i``. (Predictive PIDs switch
-    reference at their warm-up, so they are not LTI over a segment.)
+    The control-aware feedforward: ``u_i = z^-L h_i(z) d_hat_i``; a controller with its own
+    ``lti_rows()`` method (``lqg``) gives its rows (an affine one, ``u = K d_hat + u0``: its
+    offset is added by :func:`simulate_lti_rows`). (Predictive PIDs switch reference at their
+    warm-up, so they are not LTI over a segment.)
     """
+    own = getattr(controller, "lti_rows", None)
+    if callable(own):
+        return own()
     if type(controller) is Feedforward:
         fir = controller.fir
         return [(np.concatenate([np.zeros(int(fir.L)), np.asarray(h, float)]), np.ones(1)) for h in fir.h]
@@ -570,24 +575,61 @@ def lti_rows(controller) -> list | None:
 
 
 def simulate_lti_rows(controller, rows, xy, noise, loop) -> SensedResult:
-    """The downstream loop of an LTI controller by one ``lfilter`` per row (unstable: :class:`LoopDivergence`)."""
+    """The downstream loop of an LTI controller by one ``lfilter`` per row (unstable: :class:`LoopDivergence`).
+
+    A controller with its own ``lti_rows()`` may be affine (``lqg`` acts on ``d_hat`` minus its
+    model's mean) and high-order with poles near ``z = 1``, where the steady start of a
+    transfer function in powers of ``z^-1`` is ill-conditioned. So the loop is taken about
+    the first sample ``s0``: ``u0`` = the controller's own command on ``s0`` held (its steady
+    state), ``u = u0 + CL (s - s0 - (G - G_model) u0)`` from rest, ``CL = K / (1 + K (G - G_model))``
+    (exact for an affine ``K``; the mirrors' DC gains are equal, so ``(G - G_model) u0 = 0``).
+    Such rows are closed in state space (:func:`_closed_loop_ss`): multiplying out the
+    polynomials of a 20th-order LQG loses about 1 % of the command near its lines.
+    """
     from .feedforward import mirror_filter
 
     d = np.atleast_2d(np.asarray(xy, dtype=float))
     s = d if noise is None else d + noise
+    u0 = None
+    if callable(getattr(controller, "lti_rows", None)):
+        s0 = np.repeat(s[:, :1], s.shape[1], axis=1)
+        u0 = np.asarray(controller.run(s0, view_loop(loop)).command, dtype=float)
+        s = s - s0 - (0.0 if reconstruction_exact(loop) else _model_error(u0, loop))
     u = np.empty_like(d)
     for i, (b_k, a_k) in enumerate(rows):
-        b, a = lti_closed_loop(b_k, a_k, loop)
-        r = _max_radius(a)
+        if u0 is not None:
+            r, u[i] = _closed_loop_ss(b_k, a_k, loop, s[i])
+        else:
+            b, a = lti_closed_loop(b_k, a_k, loop)
+            r = _max_radius(a)
         if not r < 1.0:
             raise LoopDivergence(
                 f"controller {controller.name!r}: the downstream loop through d_hat is unstable (axis {i}: largest "
                 f"closed-loop pole radius {r:.4f}; the mirror model is too far off for this controller)"
             )
-        u[i] = _filter(b / a[0], a / a[0], s[i : i + 1], "steady")[0]
+        if u0 is None:
+            u[i] = _filter(b / a[0], a / a[0], s[i : i + 1], "steady")[0]
+    if u0 is not None:
+        u = u + u0
     m = mirror_filter(u, loop.mirror)
     _check_growth(controller.name, d, m)
     return SensedResult(command=u, mirror=m, iterations=0)
+
+
+def _closed_loop_ss(b_k, a_k, loop, x: np.ndarray) -> tuple[float, np.ndarray]:
+    """``(largest pole radius, u)`` of ``u = K (x - (G - G_model) u)`` from rest, ``K = b_k / a_k``, in state space."""
+    import control as ct
+
+    n = max(len(b_k), len(a_k))
+    b = np.concatenate([np.asarray(b_k, float), np.zeros(n - len(b_k))])  # powers of z^-1 -> of z
+    a = np.concatenate([np.asarray(a_k, float), np.zeros(n - len(a_k))])
+    k = ct.ss(ct.tf(b, a, loop.ts))
+    dg = ct.ss(loop.mirror) - ct.ss(loop.mirror_model) if not reconstruction_exact(loop) else None
+    cl = k if dg is None else ct.feedback(k, dg)
+    r = float(np.max(np.abs(np.linalg.eigvals(cl.A)))) if cl.nstates else 0.0
+    if not r < 1.0:
+        return r, np.zeros_like(x)
+    return r, np.asarray(ct.forced_response(cl, U=x).outputs, dtype=float).reshape(-1)
 
 
 # ---- the simulation branch -------------------------------------------------------------
