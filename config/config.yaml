@@ -101,6 +101,11 @@ control:
   mirror_readback: false   # the mirror reports its position (strain gauge / capacitive sensor): downstream,
                            # d_hat = y + the measured m for every controller (exact whatever the model);
                            # feedforward_identified needs it (it fits the mirror to it)
+  readback:                # the readback is a sensor too (used with mirror_readback, downstream; docs/faults.md)
+    noise: 0.0             # white readback noise, std as a fraction of the training raw RMS (the mirror follows d)
+    seed: 0                # drawn from (seed, crc32(<id>:readback)): independent of the beam sensor's noise
+    dropout_start_s: 0.0   # a window where the readback is missing: d_hat = y + G_model u there
+    dropout_s: 0.0         # its length (0: no dropout)
   relaxation:              # downstream loop through d_hat, closed by waveform relaxation (control/downstream.py)
     tol: 1.0e-5            # stop when max |F(d_hat) - d_hat| <= tol x std(d + noise) (fixed-point residual)
     max_iter: 30           # controller runs before the loop is reported as diverging
@@ -132,6 +137,8 @@ realism:                   # robustness table tables/realism.csv (snakemake real
   duration_s: 5.0          # first seconds of each (null: the whole segment); keeps the job near a minute
   controllers: [feedforward]   # beyond the PIDs (null: the top-level list; the adaptive ones and the supervisor
                                #   add ~85 s CPU per segment: each relaxation run reruns their adaptation)
+  readback: null           # readback dimension: false (none), true (control.readback), a noise level (readback with it);
+                           #   null: control.mirror_readback and control.readback as set (one value, today's grid)
 
 metrics:
   fwhm_bins: 200           # histogram bins over [min, max] for FWHM (half-max crossings interpolated)

@@ -125,7 +125,8 @@ def test_loop_defaults_are_the_schemas():
     """sensing and the relaxation settings default to the schema's; the other defaults are no config keys."""
     assert_schema_defaults(Loop, {"sensing": "control.sensing", "relax_tol": "control.relaxation.tol",
                                   "relax_max_iter": "control.relaxation.max_iter", "mirror_readback": "control.mirror_readback"},
-                           not_config={"mirror_model", "noise", "residual_gains", "measured", "valid", "detector", "actuator"})
+                           not_config={"mirror_model", "noise", "residual_gains", "measured", "valid", "detector", "actuator",
+                                       "readback_noise", "readback_valid"})
 
 
 def test_result_refuses_an_extra_that_is_not_per_axis():

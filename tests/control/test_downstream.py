@@ -300,7 +300,9 @@ def test_keyword_defaults_are_the_schemas():
     keys = {"level": "control.noise.level", "floor": "control.noise.floor", "seed": "control.noise.seed",
             "f_pct": "control.mirror_error.f_pct", "zeta_pct": "control.mirror_error.zeta_pct",
             "tol": "control.relaxation.tol", "max_iter": "control.relaxation.max_iter",
-            "servo_gains": "control.servo_gains", "readback": "control.mirror_readback"}
+            "servo_gains": "control.servo_gains", "readback": "control.mirror_readback",
+            "readback_level": "control.readback.noise", "readback_seed": "control.readback.seed",
+            "dropout_start_s": "control.readback.dropout_start_s", "dropout_s": "control.readback.dropout_s"}
     assert_signature_defaults(ds.sensed_loop, keys)
 
 
@@ -326,3 +328,70 @@ def test_lqg_takes_the_lti_path_at_a_10pct_mirror_error():
     np.testing.assert_allclose(res.mirror, m, rtol=0, atol=1e-4 * np.max(np.abs(m)))
     with pytest.raises(ds.LoopDivergence, match="does not contract|did not converge"):
         ds.relax(c, d, None, lp)  # what sense_one used to do
+
+
+# ---- the readback is a sensor too ----------------------------------------------------------
+def _readback(lp, noise=None, valid=None):
+    from dataclasses import replace
+
+    return replace(lp, mirror_readback=True, readback_noise=noise, readback_valid=valid)
+
+
+def test_readback_noise_zero_is_the_exact_readback_and_defaults_are_off(fir):
+    d = signal(1500)
+    lp = loop(true=OFF)
+    exact = simulate_controllers(d, _readback(lp), [Feedforward(fir), TraditionalPID()]).results
+    zero = simulate_controllers(d, _readback(lp, np.zeros_like(d), np.ones(d.shape[1], bool)),
+                                [Feedforward(fir), TraditionalPID()]).results
+    for name in ("feedforward", "traditional"):
+        np.testing.assert_array_equal(zero[name].command, exact[name].command)
+    # the config's defaults: no readback noise, no dropout (today's loop)
+    info = {"mirror": {"f_hz": 230.0, "zeta": 0.3}, "raw_rms": [2.0, 1.0], "noise_floor": [0.01, 0.02], "by_sensing": {}}
+    on = ds.sensed_loop(loop(sensing="upstream"), info, "s1", 500, "downstream", readback=True)
+    assert on.mirror_readback and on.readback_noise is None and on.readback_valid is None
+    noisy = ds.sensed_loop(loop(sensing="upstream"), info, "s1", 20000, "downstream", readback=True,
+                           readback_level=0.1, dropout_start_s=0.01, dropout_s=0.005)
+    np.testing.assert_allclose(np.std(noisy.readback_noise, axis=1), [0.2, 0.1], rtol=0.05)
+    assert (~noisy.readback_valid).sum() == round(0.005 / TS) and not noisy.readback_valid[round(0.01 / TS)]
+    plain = ds.sensed_loop(loop(sensing="upstream"), info, "s1", 20000, "downstream", level=0.1)
+    assert abs(np.corrcoef(noisy.readback_noise[0], plain.noise[0])[0, 1]) < 0.05  # independent of the sensor's
+    off = ds.sensed_loop(loop(sensing="upstream"), info, "s1", 500, "downstream", readback_level=0.1, dropout_s=1.0)
+    assert off.readback_noise is None and off.readback_valid is None  # no readback: its settings do nothing
+    with pytest.raises(ConfigError, match="control.readback"):
+        ds.readback_valid(100, TS, -1.0, 0.1)
+
+
+def test_readback_noise_enters_d_hat_and_costs_monotonically(fir):
+    """d_hat = d + n + n_r: the feedforward's command is its open-loop one on d + n_r (known answer),
+    the PID on the residual does not see it, and the residual grows with the readback's noise."""
+    d = signal(3000)
+    z = ds.readback_noise(d.shape, [1.0, 1.0], 0, "s1")
+    lp = loop(true=OFF)
+    rms_by_level = []
+    for level in (0.0, 0.02, 0.05, 0.1, 0.2):
+        res = simulate_controllers(d, _readback(lp, level * z), [Feedforward(fir), TraditionalPID()])
+        np.testing.assert_allclose(res.results["feedforward"].command, fir.command(d + level * z), atol=1e-12)
+        np.testing.assert_array_equal(res.results["traditional"].command,
+                                      simulate_controllers(d, lp, [TraditionalPID()]).results["traditional"].command)
+        r = res.residuals(d)["feedforward"][:, res.valid_from:]
+        rms_by_level.append(float(np.sqrt(np.mean((r - r.mean(axis=1, keepdims=True)) ** 2))))
+    assert all(a < b for a, b in zip(rms_by_level, rms_by_level[1:])), rms_by_level
+
+
+def test_readback_dropout_falls_back_to_the_model_path(fir):
+    d = signal(1500)
+    lp = loop(true=mirror_tf(230.0 * 0.98, 0.3 * 1.02, TS))  # a mirror error the model path can carry
+    ff = Feedforward(fir)
+    model_path = simulate_controllers(d, lp, [ff]).results["feedforward"].command
+    exact = simulate_controllers(d, _readback(lp), [ff]).results["feedforward"].command
+    assert np.max(np.abs(model_path - exact)) > 1e-3 * np.max(np.abs(exact))  # the two paths differ
+    # a readback missing throughout is the model path
+    gone = simulate_controllers(d, _readback(lp, valid=np.zeros(d.shape[1], bool)), [ff]).results["feedforward"]
+    np.testing.assert_allclose(gone.command, model_path, rtol=0, atol=1e-6 * np.max(np.abs(model_path)))
+    # a window: the readback's answer before it, the per-sample loop's throughout
+    valid = ds.readback_valid(d.shape[1], TS, 400 * TS, 200 * TS)
+    win = ds.relax(ff, d, None, _readback(lp, valid=valid), tol=1e-12, max_iter=200, stall_runs=0)
+    np.testing.assert_array_equal(win.command[:, :400], exact[:, :400])
+    assert np.max(np.abs(win.command[:, 400:600] - exact[:, 400:600])) > 0
+    m, u = ds.simulate_per_sample(ff, d[:, :700], None, _readback(lp, valid=valid[:700]))
+    np.testing.assert_allclose(win.command[:, :700], u, rtol=0, atol=1e-9 * np.max(np.abs(u)))

@@ -140,6 +140,15 @@ properties:
           f_pct: {type: number, exclusiveMinimum: -100, default: 0.0}
           zeta_pct: {type: number, exclusiveMinimum: -100, default: 0.0}
       mirror_readback: {type: boolean, default: false}
+      readback:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          noise: {type: number, minimum: 0, default: 0.0}
+          seed: {type: integer, minimum: 0, default: 0}
+          dropout_start_s: {type: number, minimum: 0, default: 0.0}
+          dropout_s: {type: number, minimum: 0, default: 0.0}
       relaxation:
         type: object
         additionalProperties: false
@@ -189,6 +198,11 @@ properties:
       segments: {type: integer, minimum: 1, default: 3}
       duration_s: {type: ["number", "null"], exclusiveMinimum: 0, default: 5.0}
       controllers: {type: ["array", "null"], items: {type: string, pattern: "^[a-z][a-z0-9_]*$"}, uniqueItems: true, default: [feedforward]}
+      readback:
+        type: ["array", "null"]
+        minItems: 1
+        items: {anyOf: [{type: boolean}, {type: number, minimum: 0}]}
+        default: null
   metrics:
     type: object
     additionalProperties: false

@@ -68,6 +68,8 @@ class Loop:
     relax_max_iter: int = schema_default("control.relaxation.max_iter")  # downstream relaxation: controller runs before LoopDivergence
     residual_gains: PIDGains | None = None  # downstream traditional PID (delay inside its loop); None -> gains
     mirror_readback: bool = schema_default("control.mirror_readback")  # the mirror reports its position m = G u
+    readback_noise: np.ndarray | None = None  # (2, n) noise of that readback (control.readback.noise), or None
+    readback_valid: np.ndarray | None = None  # (n,) bool: False where the readback drops out (d_hat = y + G_model u)
     measured: np.ndarray | None = None  # (2, n) what the sensor delivered (NaN: no frame); None: the signal itself
     valid: np.ndarray | None = None  # (2, n) bool: the camera's flag (simulate_controllers: the frames to trust)
     detector: object | None = None  # faults.Detector of the faults the camera does not flag, or None

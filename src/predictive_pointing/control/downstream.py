@@ -37,6 +37,12 @@ reading ``j`` reaches the controller ``delay`` later, exactly as ``d[j]`` does u
 
 Upstream with noise: the controllers see ``d + n`` (a noisy sensor before the mirror); the
 residual is still ``d - G u``.
+
+**The position readback is a sensor too** (``control.mirror_readback`` with ``control.readback``):
+``d_hat = y + m_measured = d + n + n_r`` where the readback works (white noise ``n_r``,
+:func:`readback_noise`), and ``d_hat = y + G_model u`` (the model path) in a dropout window
+(:func:`readback_valid`): ``d_hat = d + n + v n_r - (1 - v) (G - G_model) u`` with ``v`` the
+readback's validity. The PID on the residual never uses the readback.
 """
 
 from __future__ import annotations
@@ -364,6 +370,24 @@ def sensor_noise(shape, std, seed: int, segment_id: str) -> np.ndarray:
     return z * np.asarray(std, dtype=float).reshape(-1, 1)
 
 
+def readback_noise(shape, std, seed: int, segment_id: str) -> np.ndarray:
+    """The readback's white noise: :func:`sensor_noise` of ``(seed, "<segment_id>:readback")``, so it is
+    independent of the beam sensor's noise even with the same seed."""
+    return sensor_noise(shape, std, seed, f"{segment_id}:readback")
+
+
+def readback_valid(n: int, ts: float, start_s: float, duration_s: float) -> np.ndarray | None:
+    """``(n,)`` bool, False in ``[start_s, start_s + duration_s)`` (clipped to the segment); ``None`` if no dropout."""
+    if not (np.isfinite(start_s) and start_s >= 0 and np.isfinite(duration_s) and duration_s >= 0):
+        raise ConfigError(f"control.readback.dropout_start_s / dropout_s: expected non-negative seconds, "
+                          f"got {start_s} / {duration_s}")
+    if duration_s <= 0:
+        return None
+    v = np.ones(int(n), bool)
+    v[int(round(start_s / ts)) : int(round((start_s + duration_s) / ts))] = False
+    return v
+
+
 # ---- the loop through d_hat ---------------------------------------------------------------
 def mirrors_equal(a, b) -> bool:
     """True when two discrete mirrors have the same ``(b, a)`` coefficients."""
@@ -387,9 +411,29 @@ def view_loop(loop):
 
 
 def reconstruction_exact(loop) -> bool:
-    """``d_hat = d + n`` exactly: the model is the true mirror, or the mirror's position is read back
-    (``d_hat = y + m_measured``; readback noise neglected)."""
-    return bool(loop.mirror_readback) or mirrors_equal(loop.mirror, loop.mirror_model)
+    """``d_hat`` does not depend on the commands: the model is the true mirror, or the mirror's position
+    is read back without a dropout (``d_hat = y + m_measured = d + n + n_r``)."""
+    if loop.mirror_readback and (loop.readback_valid is None or bool(np.all(loop.readback_valid))):
+        return True
+    return mirrors_equal(loop.mirror, loop.mirror_model)
+
+
+def _readback_terms(loop, s: np.ndarray) -> tuple[np.ndarray, object]:
+    """``(s + v n_r, w)``: the command-free part of ``d_hat`` and the weight of ``(G - G_model) u`` in it.
+
+    ``w`` is 1 (no readback: the model path everywhere), 0 (a readback that works throughout) or
+    ``(1, n)`` with 1 in a dropout window.
+    """
+    if not loop.mirror_readback:
+        return s, 1.0
+    v = np.ones(s.shape[1], bool) if loop.readback_valid is None else np.asarray(loop.readback_valid, bool)
+    if v.shape != (s.shape[1],):
+        raise DataError(f"readback validity has shape {v.shape}, expected ({s.shape[1]},)")
+    if loop.readback_noise is not None:
+        if np.shape(loop.readback_noise) != s.shape:
+            raise DataError(f"readback noise has shape {np.shape(loop.readback_noise)}, the signal {s.shape}")
+        s = s + np.where(v[None, :], loop.readback_noise, 0.0)
+    return s, (0.0 if v.all() else (~v).astype(float)[None, :])
 
 
 def _model_error(u: np.ndarray, loop) -> np.ndarray:
@@ -446,6 +490,7 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
     view = view_loop(loop)
     exact = reconstruction_exact(loop)
     scale = _scale(s)
+    s, w = _readback_terms(loop, s)
     x = s
     change, res, converged, it, history = float("inf"), None, False, 0, []
     fs, gs = [], []  # Anderson histories of F(x) - x and F(x)
@@ -457,7 +502,7 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
         if exact:  # d_hat = d + n exactly, whatever u is
             converged, change = True, 0.0
             break
-        g = s - _model_error(u, loop)
+        g = s - w * _model_error(u, loop)
         f = g - x
         change = float(np.max(np.abs(f))) / scale
         if change <= tol:
@@ -510,6 +555,8 @@ def simulate_per_sample(controller, xy: np.ndarray, noise: np.ndarray | None, lo
 
     d = np.atleast_2d(np.asarray(xy, dtype=float))
     s = d if noise is None else d + noise
+    s, w = _readback_terms(loop, s)
+    w = np.broadcast_to(np.asarray(w, float).reshape(1, -1), (1, d.shape[1]))
     view = view_loop(loop)
     n = d.shape[1]
     u = np.zeros_like(d)
@@ -517,7 +564,7 @@ def simulate_per_sample(controller, xy: np.ndarray, noise: np.ndarray | None, lo
     for k in range(n):
         trial = u.copy()
         trial[:, k:] = u[:, [k - 1]] if k else 0.0
-        if k == 0 or loop.mirror_readback:
+        if k == 0 or w[0, k] == 0.0:
             d_hat[:, k] = s[:, k]  # readback: y + m measured; k = 0: steady start, (G - G_model) u0 = 0 (DC gain 1)
         else:
             d_hat[:, k] = s[:, k] - _model_error(trial[:, : k + 1], loop)[:, k]
@@ -696,8 +743,8 @@ def sense_one(c, xy: np.ndarray, loop, by_name: Mapping) -> Result:
     rows = lti_rows(c)
     if isinstance(c, ResidualPID):
         return c.direct(d, noise, loop)
-    if rows is not None and not exact:  # exact model: relax() needs one run, same numbers
-        return simulate_lti_rows(c, rows, d, noise, loop)
+    if rows is not None and not exact and not loop.mirror_readback:  # exact: relax() needs one run, same numbers
+        return simulate_lti_rows(c, rows, d, noise, loop)  # (a readback's dropout makes the loop time-varying)
     return relax(c, d, noise, loop, _transitive(c, by_name))
 
 
@@ -720,7 +767,9 @@ def configure_loop(loop, cfg: dict, info: Mapping, segment_id: str, n: int):
                        floor=ctl["noise"]["floor"], seed=ctl["noise"]["seed"],
                        f_pct=ctl["mirror_error"]["f_pct"], zeta_pct=ctl["mirror_error"]["zeta_pct"],
                        tol=ctl["relaxation"]["tol"], max_iter=ctl["relaxation"]["max_iter"],
-                       servo_gains=ctl["servo_gains"], readback=ctl["mirror_readback"])
+                       servo_gains=ctl["servo_gains"], readback=ctl["mirror_readback"],
+                       readback_level=ctl["readback"]["noise"], readback_seed=ctl["readback"]["seed"],
+                       dropout_start_s=ctl["readback"]["dropout_start_s"], dropout_s=ctl["readback"]["dropout_s"])
 
 
 def sensed_loop(loop, info: Mapping, segment_id: str, n: int, sensing: str,
@@ -732,8 +781,17 @@ def sensed_loop(loop, info: Mapping, segment_id: str, n: int, sensing: str,
                 tol: float = schema_default("control.relaxation.tol"),
                 max_iter: int = schema_default("control.relaxation.max_iter"),
                 servo_gains: str = schema_default("control.servo_gains"),
-                readback: bool = schema_default("control.mirror_readback")):
-    """A copy of ``loop`` for one realism condition (see :func:`configure_loop`)."""
+                readback: bool = schema_default("control.mirror_readback"),
+                readback_level: float = schema_default("control.readback.noise"),
+                readback_seed: int = schema_default("control.readback.seed"),
+                dropout_start_s: float = schema_default("control.readback.dropout_start_s"),
+                dropout_s: float = schema_default("control.readback.dropout_s")):
+    """A copy of ``loop`` for one realism condition (see :func:`configure_loop`).
+
+    With ``readback``: its noise has std ``readback_level`` x the training raw RMS (per axis:
+    the mirror follows the disturbance, so that is its position's scale), and it drops out
+    over ``[dropout_start_s, dropout_start_s + dropout_s)``.
+    """
     from .mirror import mirror_tf
     from .pid import PIDGains
 
@@ -759,5 +817,14 @@ def sensed_loop(loop, info: Mapping, segment_id: str, n: int, sensing: str,
         fl = info["noise_floor"] if floor else None
         std = noise_std(level, info["raw_rms"], fl)
         noise = sensor_noise((len(info["raw_rms"]), n), std, seed, segment_id)
+    if not (np.isfinite(readback_level) and readback_level >= 0):
+        raise ConfigError(f"control.readback.noise: expected a non-negative fraction, got {readback_level}")
+    rb_noise = rb_valid = None
+    if readback:
+        if readback_level > 0:
+            rb_noise = readback_noise((len(info["raw_rms"]), n), float(readback_level) * np.asarray(info["raw_rms"], float),
+                                      readback_seed, segment_id)
+        rb_valid = readback_valid(n, loop.ts, float(dropout_start_s), float(dropout_s))
     return replace(loop, mirror=true, mirror_model=model, gains=gains, residual_gains=residual, sensing=sensing,
-                   noise=noise, relax_tol=float(tol), relax_max_iter=int(max_iter), mirror_readback=bool(readback))
+                   noise=noise, relax_tol=float(tol), relax_max_iter=int(max_iter), mirror_readback=bool(readback),
+                   readback_noise=rb_noise, readback_valid=rb_valid)
