@@ -56,3 +56,30 @@ def test_summary_reductions_retained_and_flags():
     bad = t[(t["controller"] == "feedforward") & ~t["reference"]]
     assert (bad["status"].str.startswith("diverged")).all() and bad["n_segments"].eq(0).all()
     assert bad["reduction_pct"].isna().all()  # no number made up for a diverging loop
+
+
+def test_readback_dimension():
+    """null: one value, the control section's readback; a list: false (none), true (control.readback), levels."""
+    base = {"sensing": ["downstream", "upstream"], "noise_levels": [0.0], "mirror_error_pct": [0, 10]}
+    ctl = {"mirror_readback": False, "readback": {"noise": 0.05}}
+    conds = realism.conditions({**base, "readback": None}, ctl)
+    assert len(conds) == 1 + 2 * 2 and {c.readback_label for c in conds} == {"no"}
+    assert realism.conditions({**base, "readback": None}) == conds  # no control section: no readback
+    assert {c.readback for c in realism.conditions(base, {**ctl, "mirror_readback": True})[1:]} == {0.05, False}
+    conds = realism.conditions({**base, "readback": [False, True, 0.0, 0.2]}, ctl)
+    down = [c for c in conds[1:] if c.sensing == "downstream"]
+    assert len(conds) == 1 + 4 * 2 + 2  # upstream has no readback dimension
+    assert [c.readback_label for c in down[::2]] == ["no", "0.05", "0", "0.2"]
+    with pytest.raises(realism.ConfigError, match="realism.readback"):
+        realism.conditions({**base, "readback": ["yes"]}, ctl)
+
+
+def test_summary_keeps_readback_conditions_apart():
+    rows = _rows()
+    extra = [{**r, "readback": "0.1", "rms": r["rms"] * (1.1 if r["controller"] != "traditional" else 1.0)}
+             for r in rows if not r["reference"]]
+    t = realism.summarise([{**r, "readback": "no"} for r in rows] + extra)
+    lin = t[(t["controller"] == "linear") & (t["axis"] == "x") & ~t["reference"]].set_index("readback")
+    assert lin.loc["no", "reduction_pct"] == pytest.approx(10.0)
+    assert lin.loc["0.1", "reduction_pct"] == pytest.approx((1.2 - 1.08 * 1.1) / 1.2 * 100)
+    assert set(realism.summarise(rows)["readback"]) == {"no"}  # rows without the key: no readback

@@ -19,6 +19,12 @@ condition's. A loop that is unstable or whose relaxation does not converge is a 
 Noise levels: a number is the std as a fraction of the training segment's raw RMS (per
 axis); ``floor`` is the recording's own white-noise floor (``pid.json`` ``noise_floor``).
 Mirror error ``p``: the true mirror's f and zeta are ``(1 + p/100)`` x the model's.
+
+Readback (``realism.readback``, downstream only): ``false`` no position readback (``d_hat = y +
+G_model u``), ``true`` the readback of ``control.readback`` (its noise level and dropout), a
+number the readback with that noise level (a fraction of the training raw RMS; 0: exact).
+``null`` (default): one value, ``control.mirror_readback`` and ``control.readback`` as set.
+The column ``readback`` says ``no`` or the readback's noise level.
 """
 
 from __future__ import annotations
@@ -35,7 +41,7 @@ from .errors import ConfigError, DataError
 log = logging.getLogger(__name__)
 
 #: columns of ``tables/realism.csv``
-COLUMNS = ["sensing", "noise", "noise_std_x", "noise_std_y", "mirror_error_pct", "reference", "controller", "axis",
+COLUMNS = ["sensing", "noise", "noise_std_x", "noise_std_y", "mirror_error_pct", "readback", "reference", "controller", "axis",
            "rms", "rms_traditional", "reduction_pct", "std_pct", "retained_pct", "n_segments", "iterations", "status"]
 AXES = ("x", "y")
 
@@ -48,20 +54,47 @@ class Condition:
     noise: object  # float fraction of the raw RMS, or "floor"
     mirror_error_pct: float
     reference: bool = False
+    readback: object = False  # False: no position readback; a float: the readback's noise level
 
     @property
     def noise_label(self) -> str:
         return "floor" if self.noise == "floor" else f"{float(self.noise):g}"
 
+    @property
+    def readback_label(self) -> str:
+        return "no" if self.readback is False else f"{float(self.readback):g}"
 
-def conditions(realism_cfg: dict) -> list[Condition]:
-    """The reference (upstream, no noise, exact mirror) and the grid sensing x noise x mirror error."""
+
+def readback_values(realism_cfg: dict, control_cfg: dict | None = None) -> list:
+    """``realism.readback`` as a list of ``False`` (none) or readback noise levels (see the module docstring)."""
+    rb = (control_cfg or {}).get("readback", {})
+    level = float(rb.get("noise", 0.0))
+    values = realism_cfg.get("readback")
+    if values is None:
+        return [level if (control_cfg or {}).get("mirror_readback", False) else False]
+    out = []
+    for v in values:
+        if isinstance(v, bool):
+            out.append(level if v else False)
+        elif isinstance(v, (int, float)) and np.isfinite(v) and v >= 0:
+            out.append(float(v))
+        else:
+            raise ConfigError(f"realism.readback: expected false, true or a non-negative noise level, got {v!r}")
+    unique = {(v is False, v): v for v in out}  # False == 0.0 in Python: keep "none" and "exact" apart
+    return list(unique.values())
+
+
+def conditions(realism_cfg: dict, control_cfg: dict | None = None) -> list[Condition]:
+    """The reference (upstream, no noise, exact mirror, no readback) and the grid sensing x readback x
+    noise x mirror error (the readback only downstream: upstream the controllers see ``d + n``)."""
     out = [Condition("upstream", 0.0, 0.0, reference=True)]
+    readbacks = readback_values(realism_cfg, control_cfg)
     for s in realism_cfg["sensing"]:
-        for noise in realism_cfg["noise_levels"]:
-            for pct in realism_cfg["mirror_error_pct"]:
-                noise = noise if noise == "floor" else float(noise)
-                out.append(Condition(str(s), noise, float(pct)))
+        for rb in (readbacks if str(s) == "downstream" else [False]):
+            for noise in realism_cfg["noise_levels"]:
+                for pct in realism_cfg["mirror_error_pct"]:
+                    noise = noise if noise == "floor" else float(noise)
+                    out.append(Condition(str(s), noise, float(pct), readback=rb))
     return out
 
 
@@ -102,11 +135,13 @@ def condition_loop(base, info: dict, cond: Condition, segment_id: str, n: int, c
     from .control.downstream import sensed_loop
 
     level, floor = (0.0, True) if cond.noise == "floor" else (float(cond.noise), False)
-    rel = cfg["control"]["relaxation"]
+    rel, rb = cfg["control"]["relaxation"], cfg["control"]["readback"]
     return sensed_loop(base, info, segment_id, n, sensing=cond.sensing, level=level, floor=floor,
                        seed=cfg["control"]["noise"]["seed"], f_pct=cond.mirror_error_pct,
                        zeta_pct=cond.mirror_error_pct, tol=rel["tol"], max_iter=rel["max_iter"],
-                       servo_gains=cfg["control"]["servo_gains"], readback=cfg["control"]["mirror_readback"])
+                       servo_gains=cfg["control"]["servo_gains"], readback=cond.readback is not False,
+                       readback_level=0.0 if cond.readback is False else float(cond.readback),
+                       readback_seed=rb["seed"], dropout_start_s=rb["dropout_start_s"], dropout_s=rb["dropout_s"])
 
 
 def simulate_condition(xy: np.ndarray, loop, controllers) -> tuple[dict, dict]:
@@ -188,7 +223,7 @@ def realism_segment(cfg: dict, seg, info: dict, control_dir: str | Path, forecas
         std = np.zeros(2) if loop.noise is None else np.std(loop.noise, axis=1)
         head = {"segment_id": seg.segment_id, "sensing": cond.sensing, "noise": cond.noise_label,
                 "noise_std_x": float(std[0]), "noise_std_y": float(std[1]),
-                "mirror_error_pct": cond.mirror_error_pct, "reference": cond.reference}
+                "mirror_error_pct": cond.mirror_error_pct, "readback": cond.readback_label, "reference": cond.reference}
         try:
             if cond.sensing == "downstream":
                 settle_samples(loop, 1e-3, n)  # raises if the traditional PID is unstable downstream
@@ -206,8 +241,8 @@ def realism_segment(cfg: dict, seg, info: dict, control_dir: str | Path, forecas
             for i, axis in enumerate(AXES):
                 rows.append({**head, "controller": c.name, "axis": axis, "rms": float(rms[i]),
                              "iterations": meta["iterations"].get(c.name, 0), "status": meta["status"][c.name]})
-        log.info("segment %s, %s noise %s, mirror %+g %%: %.1f s (relaxation runs %s)", seg.segment_id, cond.sensing,
-                 cond.noise_label, cond.mirror_error_pct, time.perf_counter() - t0,
+        log.info("segment %s, %s noise %s, mirror %+g %%, readback %s: %.1f s (relaxation runs %s)", seg.segment_id,
+                 cond.sensing, cond.noise_label, cond.mirror_error_pct, cond.readback_label, time.perf_counter() - t0,
                  ", ".join(f"{k} {v}" for k, v in meta["iterations"].items()))
     return rows
 
@@ -217,7 +252,9 @@ def summarise(rows):
     import pandas as pd
 
     seg = pd.DataFrame(rows)
-    keys = ["sensing", "noise", "mirror_error_pct", "reference"]
+    if "readback" not in seg:
+        seg["readback"] = "no"
+    keys = ["sensing", "noise", "mirror_error_pct", "readback", "reference"]
     trad = seg[seg["controller"] == "traditional"][["segment_id", *keys, "axis", "rms", "status"]]
     trad = trad.rename(columns={"rms": "rms_traditional", "status": "status_traditional"})
     seg = seg.merge(trad, on=["segment_id", *keys, "axis"], how="left")
@@ -266,7 +303,7 @@ def realism_table(cfg: dict, index: str | Path, control_dir: str | Path, models_
         if key not in info:
             raise DataError(f"{Path(control_dir) / 'pid.json'}: lacks {key!r} (rerun the tune stage)")
     forecasters = load_forecasters(cfg, models_dir)
-    conds = conditions(cfg["realism"])
+    conds = conditions(cfg["realism"], cfg["control"])
     rows = []
     for r in select_segments(idx, cfg["realism"]["segments"]):
         seg = read_segment(r["path"], r)

@@ -53,3 +53,23 @@ def test_downstream_exact_model_no_noise_equals_the_reference(built):
             assert dn[(c, axis)] == pytest.approx(ref[(c, axis)], rel=1e-9)
     # the PID on the measured residual has its own loop (the delay inside it)
     assert dn[("traditional", "x")] != pytest.approx(ref[("traditional", "x")], rel=1e-6)
+
+
+def test_readback_dimension_when_configured(tmp_path):
+    """realism.readback [false, 0, 0.2]: an exact readback with an exact model is the model path's answer;
+    its noise costs the controllers on d_hat, not the PID on the residual."""
+    index = make_dataset(tmp_path / "data")
+    cfg = config(noise_levels=[0.0], mirror_error_pct=[0], readback=[False, 0.0, 0.2])
+    tune.main(cfg, index, tmp_path / "control")
+    out = realism.main(cfg, index, tmp_path / "control", tmp_path / "models", tmp_path / "realism.csv",
+                       tmp_path / "realism.png")
+    t = pd.read_csv(out["table"], dtype={"readback": str})
+    assert len(t) == (1 + 3) * 4 * 2
+    dn = t[~t["reference"]].set_index(["readback", "controller", "axis"])["rms"]
+    for c in ("traditional", "persistence", "oracle", "feedforward"):
+        for axis in ("x", "y"):
+            assert dn[("0", c, axis)] == pytest.approx(dn[("no", c, axis)], rel=1e-9)
+            if c == "traditional":
+                assert dn[("0.2", c, axis)] == pytest.approx(dn[("no", c, axis)], rel=1e-9)
+            else:
+                assert dn[("0.2", c, axis)] > dn[("0", c, axis)]

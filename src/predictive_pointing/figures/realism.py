@@ -12,7 +12,8 @@ from ._common import color, label
 
 
 def plot_realism(table, stem: str | os.PathLike, synthetic: bool = False) -> list[Path]:
-    """One panel per sensing x mirror error: reduction (mean of x and y) over the noise levels.
+    """One panel per sensing x mirror error (x readback, where the table has several): reduction
+    (mean of x and y) over the noise levels.
 
     ``table`` is ``tables/realism.csv`` (a DataFrame). Dashed lines: the reference condition
     (upstream, no noise, exact mirror). Crosses at 0: unstable or diverging loops.
@@ -23,16 +24,18 @@ def plot_realism(table, stem: str | os.PathLike, synthetic: bool = False) -> lis
     t = table.copy()
     t["noise"] = t["noise"].astype(str)
     ref = t[t["reference"].astype(bool)]
+    t["readback"] = t["readback"].astype(str) if "readback" in t else "no"
     grid = t[~t["reference"].astype(bool)]
-    panels = list(dict.fromkeys(zip(grid["sensing"], grid["mirror_error_pct"])))
+    panels = list(dict.fromkeys(zip(grid["sensing"], grid["mirror_error_pct"], grid["readback"])))
+    several = len(set(grid["readback"])) > 1
     noises = list(dict.fromkeys(grid["noise"]))
     ctrls = [c for c in dict.fromkeys(grid["controller"]) if c != "traditional"]
     ncol = max(len(panels), 1)
     width = min(style.PAGE_W, 2.4 * ncol + 0.6)
     fig, axes = plt.subplots(1, ncol, sharey=True, figsize=(width, 3.4), squeeze=False)
     x = np.arange(len(noises))
-    for ax, (sensing, pct) in zip(axes[0], panels):
-        sub = grid[(grid["sensing"] == sensing) & (grid["mirror_error_pct"] == pct)]
+    for ax, (sensing, pct, rb) in zip(axes[0], panels):
+        sub = grid[(grid["sensing"] == sensing) & (grid["mirror_error_pct"] == pct) & (grid["readback"] == rb)]
         for c in ctrls:
             cs = sub[sub["controller"] == c]
             y, bad = [], []
@@ -51,7 +54,7 @@ def plot_realism(table, stem: str | os.PathLike, synthetic: bool = False) -> lis
         ax.axhline(0.0, color="k", lw=0.6)
         ax.set_xticks(x, noises)
         ax.set_xlabel("sensor noise (fraction of raw RMS)")
-        ax.set_title(f"{sensing}, mirror {pct:+g} %")
+        ax.set_title(f"{sensing}, mirror {pct:+g} %" + (f"\nreadback {rb}" if several else ""))
     axes[0][0].set_ylabel("RMS reduction vs PID (%)")
     handles, labels = axes[0][0].get_legend_handles_labels()
     ncol_legend = max(1, min(len(labels), 3 if width > 4 else 1))
