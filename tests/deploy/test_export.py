@@ -68,9 +68,9 @@ def test_state_space_is_the_servo_filter(tiny):
 
 def test_unexportable_controllers_are_listed(tiny, tmp_path):
     cfg, res = tiny
-    out = export_bundles({**cfg, "controllers": ["feedforward", "supervised"]}, res, tmp_path / "e",
-                         controllers=["traditional", "supervised"], check_windows=10)
+    out = export_bundles({**cfg, "controllers": ["feedforward", "linear_adaptive"]}, res, tmp_path / "e",
+                         controllers=["traditional", "linear_adaptive"], check_windows=10)
     assert list(out["bundles"]) == ["traditional"]
-    assert "supervised" in out["skipped"] and out["skipped"]["supervised"]
+    assert "linear_adaptive" in out["skipped"] and out["skipped"]["linear_adaptive"]
     assert sorted(p.name for p in (tmp_path / "e").iterdir()) == ["traditional"]
     assert set(CONTROLLERS) <= {p.name for p in (res / "export").iterdir()}

@@ -94,3 +94,38 @@ def test_bundle_loads_without_training_or_control_code(tiny):
             "sys.exit(1 if bad else 0)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+@pytest.fixture(scope="session")
+def adaptive(tiny, tmp_path_factory):
+    """Bundles of the time-varying default controllers from the tiny run (a guard tight enough to trip)."""
+    from predictive_pointing.config import load_config
+    from predictive_pointing.deploy.export import export_bundles
+    from tiny_bundle import CFG
+
+    _, res = tiny
+    cfg = load_config({**CFG, "controllers": ["feedforward", "feedforward_adaptive", "supervised"],
+                       "adaptive": {"feedforward": {"block": 128}}, "supervisor": {"guard": 1.0}})
+    out = tmp_path_factory.mktemp("adaptive_export")
+    export_bundles(cfg, res, out, controllers=["feedforward_adaptive", "supervised"])
+    return cfg, res, out
+
+
+@pytest.mark.parametrize("signal", ["recorded", "transient"])
+@pytest.mark.parametrize("name", ["feedforward_adaptive", "supervised"])
+def test_time_varying_bundles_equal_simulation(adaptive, name, signal):
+    import signal_classes as sc
+
+    cfg, res, out = adaptive
+    xy = recorded_xy(res) if signal == "recorded" else sc.make("transient", duration_s=1.5).test
+    want = simulate_signal(cfg, res, xy, TS, name)
+    ctl = runtime.load_controller(out / name)
+    got = ctl.run(xy)
+    assert np.max(np.abs(got - want)) <= 1e-9
+    refits = ctl.ff.log
+    assert len(refits) >= 2 * (xy.shape[1] // 128 - 2)  # across refits
+    if signal == "transient":
+        assert not all(e["accepted"] for e in refits)  # a rejected refit too
+    if name == "supervised" and signal == "transient":
+        kinds = {e["event"] for e in ctl.sup.events}
+        assert kinds == {"switch", "guard trip"}  # switches and a guard trip, reproduced

@@ -32,9 +32,8 @@ NEURAL_FF = ("feedforward_neural", "feedforward_neural_robust")
 #: configured controllers without a bundle yet, and why
 NOT_EXPORTED = {
     "oracle": "needs the future signal",
-    "feedforward_adaptive": "time-varying: control/adaptive.py has no per-sample (incremental) form yet",
-    "linear_adaptive": "time-varying: control/adaptive.py has no per-sample (incremental) form yet",
-    "supervised": "time-varying: its candidates (control/adaptive.py) have no per-sample form yet",
+    "linear_adaptive": "time-varying: its adaptive predictor (control/adaptive.py) has no per-sample form yet",
+    "supervised": "the per-sample supervisor covers supervisor.learned: feedforward_adaptive only",
     "lqg_adaptive": "time-varying: control/lqg.py's re-identification has no per-sample form yet",
 }
 
@@ -227,6 +226,24 @@ def export_bundles(cfg: dict, results_dir: str | Path, out_dir: str | Path, cont
                           "form": "u[k] = sum_j taps[j] d[k - dead_time_samples - j], d[0] before the first sample"})
             for key in ("pid", "servo"):
                 m.pop(key, None)
+        elif name == "feedforward_adaptive" or (name == "supervised" and cfg["supervisor"]["learned"] == "feedforward_adaptive"):
+            from ..control.feedforward import FeedforwardFIR
+
+            ff = FeedforwardFIR.load(results_dir / "control" / "feedforward.npz")
+            m["fir"] = {"taps": ff.h.tolist(), "dead_time_samples": int(ff.L),
+                        "form": "the offline FIR: u_static[k] = sum_j taps[j] d[k - dead_time_samples - j]"}
+            m["adaptive"] = {"feedforward": _adaptive_feedforward_spec(cfg, loop)}
+            if name == "feedforward_adaptive":
+                m.update(kind="feedforward_adaptive", reference={"type": "none"},
+                         description="control-aware FIR feedforward adapted online (safe block refits, "
+                                     "control/adaptive.py): a command straight to the mirror, no PID")
+                for key in ("pid", "servo"):
+                    m.pop(key, None)
+            else:
+                m.update(kind="supervised", reference=_reference(loop, "delayed"),
+                         description="supervisor: the traditional PID (pid, servo, reference) in shadow vs the "
+                                     "adaptive feedforward (fir, adaptive.feedforward), switched per axis")
+                m["adaptive"]["supervisor"] = _supervisor_spec(cfg, loop)
         elif name == "patchmlp_control":  # the predictive PID fed by the control-aware forecaster, its own warm-up
             from ..forecast.patchmlp_forecaster import PatchMLPForecaster
 
@@ -294,6 +311,58 @@ def _network_spec(name, model, scaler, folder: Path, manifest: dict, index, chec
     return {"type": "patchmlp", "horizon": int(model.cfg.horizon), "window": int(model.cfg.window),
             "model_config": model.cfg.to_dict(), "scaler": scaler.to_dict(), "onnx": f"{name}.onnx",
             "weights": f"{name}_weights.npz", "dtype": "float32", "onnx_check": check}
+
+
+def _num(v) -> float | None:
+    """A float for JSON: ``None`` for infinity (the manifest's convention)."""
+    v = float(v)
+    return None if np.isinf(v) else v
+
+
+def _model_mirror(loop) -> dict:
+    from ..control.closed_loop import tf_coefficients
+
+    return _filt(*tf_coefficients(loop.mirror_model), "m = G_model u: the mirror model the controller was designed with")
+
+
+def _adaptive_feedforward_spec(cfg: dict, loop) -> dict:
+    """``adaptive.feedforward``: the settings of ``control/adaptive.py``'s safe block refits, as it runs them."""
+    from ..control.adaptive import AdaptiveFeedforward, target_lag
+
+    s = cfg["adaptive"]["feedforward"]
+    if s["mode"] != "block":
+        raise ConfigError(f"adaptive.feedforward.mode: export covers mode block, got {s['mode']!r}")
+    return {"enabled": bool(s["enabled"]), "mode": "block", "memory_ms": float(s["memory_ms"]),
+            "block": int(s["block"]), "blend": float(s["blend"]), "prior_samples": _num(s["prior_samples"]),
+            "anchor": float(s["anchor"]), "max_condition": _num(s["max_condition"]), "holdout": int(s["holdout"]),
+            "trust": _num(s["trust"]), "crossfade": int(s["crossfade"]), "intercept": bool(s["intercept"]),
+            "update_lag": int(target_lag(loop) + 1), "mirror_model": _model_mirror(loop),
+            "form": "u[k] = u_static[k] + psi[k] . theta, psi[k] = [1, d[k - L - j] - d[0]]; every `block` targets "
+                    "(from j = L + taps) the safe refit of control/adaptive.py (forgetting exp(-Ts/memory), prior, "
+                    "conditioning ridge, hold-out validation, trust region) on rows [1, (G_model d)[j - L - i] - d[0]] "
+                    "and targets d[j] - sum_i taps[i] (G_model d)[j - L - i]; in force update_lag samples after its "
+                    "last target, crossfaded over `crossfade` samples (control/adaptive_streaming.py)"}
+
+
+def _supervisor_spec(cfg: dict, loop) -> dict:
+    """``adaptive.supervisor``: ``control/supervisor.py``'s settings in samples."""
+    from ..control.adaptive import target_lag
+    from ..control.registry import FACTORIES, _load_plugins
+
+    _load_plugins()
+    sup = FACTORIES["supervised"](cfg, None, loop)
+    window, dwell, blend = sup.samples(loop)
+    ms = loop.ts * 1e3
+    return {"learned": sup.learned, "window": int(window), "dwell": int(dwell), "blend": int(blend),
+            "hold": int(sup.hold_samples(loop)), "guard_hold": int(round(sup.guard_hold_ms / ms)),
+            "ratio": float(sup.ratio), "peaks": bool(sup.peaks), "guard": _num(sup.guard),
+            "guard_window": max(int(round(sup.guard_window_ms / ms)), 2), "decision_lag": int(sup.decision_lag(loop)),
+            "guard_lag": int(target_lag(loop)), "mirror_model": _model_mirror(loop),
+            "form": "per axis: residual powers (about the window mean) and peak-to-valley of d - G_model u_c over "
+                    "`window`, compared decision_lag samples late with hysteresis `ratio`, `dwell`, `hold`; the guard "
+                    "trips to the PID when G_model u_learned at k + 1 leaves the range of d over `guard_window` "
+                    "(guard_lag samples late) by more than `guard` stds; u = (1 - a) u_pid + a u_learned, a ramping "
+                    "1/blend per sample (control/supervisor_streaming.py)"}
 
 
 def _lqg_spec(cfg: dict, results_dir: Path, loop) -> dict:

@@ -57,6 +57,9 @@ def simulate_signal(cfg: dict, results_dir: str | Path, xy: np.ndarray, ts: floa
     art = Artefacts(control_dir=control_dir, models_dir=results_dir / "models", forecasts=preds, warmup=warmup,
                     segment_id=segment_id)
     ctls = build_controllers({**cfg, "controllers": extra}, art, loop)
+    needed = [r for c in ctls for r in getattr(c, "requires", ()) if r not in {x.name for x in ctls}]
+    if needed:  # a supervisor's candidates run before it
+        ctls = build_controllers({**cfg, "controllers": list(dict.fromkeys(needed + extra))}, art, loop)
     sim = simulate_controllers(xy, loop, ctls)
     if controller not in sim.results:
         raise ConfigError(f"replay --controller {controller!r}: not simulated (have {', '.join(sim.results)})")

@@ -430,6 +430,71 @@ class LQGController(BundleController):
                 self.filters[1].step(zy - self.mean[1]) + self.mean[1], 0)
 
 
+def _inf(v) -> float:
+    """The manifest's ``null`` number: infinity."""
+    return math.inf if v is None else float(v)
+
+
+def adaptive_feedforward(manifest: dict):
+    """The package's per-sample adaptive feedforward (``control/adaptive_streaming.py``) from a manifest."""
+    from ..control.adaptive import AdaptSettings
+    from ..control.adaptive_streaming import StreamingAdaptiveFeedforward
+
+    fir, a = manifest["fir"], manifest["adaptive"]["feedforward"]
+    settings = AdaptSettings(enabled=bool(a["enabled"]), mode=str(a["mode"]), memory_ms=float(a["memory_ms"]),
+                             block=int(a["block"]), blend=float(a["blend"]), prior_samples=_inf(a["prior_samples"]),
+                             anchor=float(a["anchor"]), max_condition=_inf(a["max_condition"]),
+                             holdout=int(a["holdout"]), trust=_inf(a["trust"]), crossfade=int(a["crossfade"]))
+    mm = a["mirror_model"]
+    return StreamingAdaptiveFeedforward(np.asarray(fir["taps"], dtype=float), int(fir["dead_time_samples"]), mm["b"],
+                                        mm["a"], settings, bool(a["intercept"]), int(a["update_lag"]),
+                                        float(manifest["sample_period_s"]))
+
+
+class AdaptiveFeedforwardController(BundleController):
+    """``feedforward_adaptive``: the offline FIR plus the online safe block refits, one sample at a time.
+    On a refit's sample the step does the refit's solve (both axes) before it answers."""
+
+    def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
+        super().__init__(manifest, root)
+        self.ff = adaptive_feedforward(manifest)
+
+    def reset(self):
+        self.ff.reset()
+
+    def step(self, x, y):
+        u = self.ff.step((x, y))
+        return float(u[0]), float(u[1]), 0
+
+
+class SupervisedController(BundleController):
+    """``supervised``: the traditional PID (``ServoController`` on the manifest's delayed reference) and the
+    adaptive feedforward side by side, blended per axis by the package's per-sample supervisor."""
+
+    def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
+        from ..control.supervisor_streaming import StreamingSupervisor
+
+        super().__init__(manifest, root)
+        self.pid = ServoController(manifest, root, engine)
+        self.ff = adaptive_feedforward(manifest)
+        s = manifest["adaptive"]["supervisor"]
+        mm = s["mirror_model"]
+        self.sup = StreamingSupervisor(s["learned"], s["window"], s["dwell"], s["blend"], s["hold"], s["guard_hold"],
+                                       s["ratio"], s["peaks"], _inf(s["guard"]), s["guard_window"], s["decision_lag"],
+                                       s["guard_lag"], mm["b"], mm["a"], self.ts)
+
+    def reset(self):
+        self.pid.reset()
+        self.ff.reset()
+        self.sup.reset()
+
+    def step(self, x, y):
+        upx, upy, _ = self.pid.step(x, y)
+        ul = self.ff.step((x, y))
+        u = self.sup.step((x, y), (upx, upy), ul)
+        return float(u[0]), float(u[1]), 0
+
+
 #: manifest ``kind`` -> builder(manifest, bundle_dir, engine)
 BUILDERS: dict[str, Callable[..., BundleController]] = {
     "pid": ServoController,
@@ -437,6 +502,8 @@ BUILDERS: dict[str, Callable[..., BundleController]] = {
     "feedforward": FeedforwardController,
     "lqg": LQGController,
     "neural_feedforward": NeuralFeedforwardController,
+    "feedforward_adaptive": AdaptiveFeedforwardController,
+    "supervised": SupervisedController,
 }
 
 
