@@ -22,7 +22,10 @@ to whichever would have left the smaller residual recently:
 * peaks (``peaks: true``): the windowed comparison also compares the residuals' window
   peak-to-valley: the learned controller takes over only if its power *and* its peak are
   lower (power x ``ratio``, peak x ``sqrt(ratio)``), and the PID takes back when either is
-  worse; a controller that is good on average but bursts does not win.
+  worse by the full ``ratio`` (a PID window peak only ``sqrt(ratio)`` below the learned one's
+  handed the mirror back twice a minute on the twin, and each return exposes the PID's larger
+  residual: supervised P2V gain 0.234 / 0.235 vs 0.170 / 0.151 on twin minutes seg033 / seg055, x);
+  a controller that is good on average but bursts does not win.
 * guard (issue 18: a burst of a few samples is over before any window reacts): on every
   sample ``k``, the position the learned command would bring the mirror to at ``k + 1``
   (model mirror, strictly proper: it depends on the commands up to ``k``) is compared with
@@ -200,7 +203,7 @@ class Supervisor(Controller):
             q_p, q_l = pk_p[jj], pk_l[jj]
             root = float(np.sqrt(self.ratio))
             want_l &= q_l * root < q_p
-            want_p |= ok & (q_p * root < q_l)
+            want_p |= ok & (q_p * self.ratio < q_l)
         if trip is None:
             trip = np.zeros(n, dtype=bool)
         state, last, k, wait = 0, -(10**18), 0, 0
