@@ -75,8 +75,9 @@ retrain:                   # predictor patchmlp_retrained: the paper's "retrain 
 #   feedforward (control-aware FIR), feedforward_adaptive and linear_adaptive (adapted online, section
 #   adaptive), supervised (PID in shadow vs a learned one, section supervisor); control-aware learning:
 #   feedforward_robust, feedforward_neural, feedforward_neural_robust, patchmlp_control (section control_learning);
-#   feedforward_identified (the mirror fitted from its position readback, section identification)
-controllers: [feedforward, feedforward_adaptive, linear_adaptive, supervised]   # see above
+#   feedforward_identified (the mirror fitted from its position readback, section identification);
+#   lqg (identified vibration modes, Kalman + LQR, section lqg; ~0.1 s CPU a minute), lqg_adaptive (opt-in: ~1.4 s a minute)
+controllers: [feedforward, feedforward_adaptive, linear_adaptive, supervised, lqg]   # see above
 
 linear:                    # least-squares (Wiener) predictor on the same window
   orders: [8, 16, 32, 64, 128, 256]   # candidate orders per axis, chosen by validation MSE

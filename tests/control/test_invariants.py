@@ -3,13 +3,15 @@
 Classes: tests/helpers/signal_classes.py (twin, band-limited noise-free, transient, line
 starting mid-minute, other units). Controllers as the default config builds them (the schema's
 adaptive.* and supervisor.* defaults): traditional, linear, feedforward, feedforward_adaptive,
-linear_adaptive, supervised, feedforward_identified. Per class, minute and axis:
+linear_adaptive, supervised, feedforward_identified, lqg and lqg_adaptive. Per class, minute and axis:
 
 * no residual sample further from the residual's median than the raw signal's peak-to-valley;
 * ``supervised`` never worse than the traditional PID on RMS or P2V;
-* no adaptive controller's P2V gain above the PID's;
+* no adaptive controller's P2V gain above the PID's (lqg_adaptive included);
 * and the safe refits keep every adaptive controller causal.
 """
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -30,6 +32,7 @@ from predictive_pointing.control.controllers import (
     TraditionalPID,
     causality_violation,
 )
+from predictive_pointing.control.lqg import LQG, AdaptiveLQG, AdaptSettings, LQGSettings, design
 from predictive_pointing.control.mirror_id import IdentifiedFeedforward
 from predictive_pointing.control.supervisor import Supervisor
 from predictive_pointing.forecast.linear import LinearForecaster
@@ -38,7 +41,7 @@ from signal_classes import CLASSES, make, p2v, rms  # noqa: E402 (tests/helpers)
 torch.set_num_threads(1)
 DURATION_S = 6.0
 VALID = 2500  # samples counted from (the linear predictor's warm-up and the loops' settling)
-ADAPTIVE = ("feedforward_adaptive", "linear_adaptive", "feedforward_identified")
+ADAPTIVE = ("feedforward_adaptive", "linear_adaptive", "feedforward_identified", "lqg_adaptive")
 
 
 @pytest.fixture(scope="module")
@@ -57,6 +60,9 @@ def build(cfg, s):
     warm = lin.warmup
     la = cfg["adaptive"]["linear"]
     sv = cfg["supervisor"]
+    lqg_design = design(s.train, ts, loop.timing.latency_samples, G, LQGSettings.from_config(cfg))
+    # lqg_adaptive re-identifies over the (short) test signal: periods scaled to its 6 s
+    lqg_adapt = dataclasses.replace(AdaptSettings.from_config(cfg), period_s=2.0, window_s=2.0)
     ctrls = [
         TraditionalPID(),
         PredictivePID("linear", lin, warmup=warm),
@@ -66,6 +72,8 @@ def build(cfg, s):
                                                    la["objective"]), warmup=warm),
         IdentifiedFeedforward.from_config(AdaptiveFeedforward.from_config(fir, cfg), cfg, 200.0, 0.35),
         Supervisor(sv["learned"], sv["window_ms"], sv["ratio"], sv["dwell_ms"], sv["blend_ms"], sv["fallback_hold_ms"]),
+        LQG(lqg_design),
+        AdaptiveLQG(lqg_design, G, lqg_adapt, LQGSettings.from_config(cfg)),
     ]
     return loop, ctrls
 

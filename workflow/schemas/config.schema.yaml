@@ -101,7 +101,7 @@ properties:
     type: array
     items: {type: string, pattern: "^[a-z][a-z0-9_]*$"}
     uniqueItems: true
-    default: [feedforward, feedforward_adaptive, linear_adaptive, supervised]
+    default: [feedforward, feedforward_adaptive, linear_adaptive, supervised, lqg]
   linear:
     type: object
     additionalProperties: false

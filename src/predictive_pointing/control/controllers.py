@@ -185,8 +185,9 @@ class TraditionalPID(PIDController):
 
     name = "traditional"
 
-    def __init__(self, name: str = "traditional", anti_windup: bool | None = None):
-        self.name = str(name)
+    def __init__(self, name: str | None = None, anti_windup: bool | None = None):
+        if name is not None:  # else the class's name (a subclass keeps its own)
+            self.name = str(name)
         self.anti_windup = anti_windup
 
     def lag(self, loop):
