@@ -13,6 +13,16 @@ and for the LQG (not in the quick config's controllers; its config adds it):
     nice python docs/measurements/bench_service/measure.py --config docs/measurements/bench_service/quick_lqg.yaml \
         --export results/quick/export_lqg --controllers lqg --out results_lqg.json > docs/measurements/bench_service/measure_lqg.log
 
+and for the time-varying controllers (issue 21; no forecaster needed, so ``quick_adaptive.yaml``
+configures persistence only):
+
+    predictive-pointing export --config docs/measurements/bench_service/quick_adaptive.yaml --results results/quick \
+        --out results/quick/export_adaptive --controllers feedforward_adaptive supervised
+    OPENBLAS_NUM_THREADS=1 nice python docs/measurements/bench_service/measure.py \
+        --config docs/measurements/bench_service/quick_adaptive.yaml --export results/quick/export_adaptive \
+        --controllers feedforward_adaptive supervised --out results_adaptive.json \
+        > docs/measurements/bench_service/measure_adaptive.log
+
 The test minute is the quick config's twin with ``duration_s = 60`` (segment 2, a test segment
 of the same generator the quick models were trained on): the quick segments are 12 s long.
 Each controller: ``serve`` in a subprocess on tcp://127.0.0.1, the minute replayed one frame

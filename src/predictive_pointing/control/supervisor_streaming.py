@@ -29,49 +29,60 @@ from .supervisor import SHADOW, SWITCH, TRIP
 class _Window:
     """Running ``sliding_rms`` (about the window mean) of one series, by the batch's cumulative sums."""
 
+    __slots__ = ("w", "c1", "c2", "h1", "h2", "k")
+
     def __init__(self, window: int):
         self.w = int(window)
         self.c1 = self.c2 = 0.0
-        self.hist: deque = deque(maxlen=self.w + 1)  # (c1, c2) of samples k - w .. k
+        self.h1 = [0.0] * (self.w + 1)  # ring of the cumulative sums of samples k - w .. k
+        self.h2 = [0.0] * (self.w + 1)
         self.k = -1
 
     def push(self, r: float) -> float:
-        self.k += 1
-        self.c1 += r
-        self.c2 += r * r
-        self.hist.append((self.c1, self.c2))
-        if self.k >= self.w:
-            p1, p2 = self.hist[0]
-            s1, s2 = self.c1 - p1, self.c2 - p2
+        self.k = k = self.k + 1
+        w = self.w
+        self.c1 = c1 = self.c1 + r
+        self.c2 = c2 = self.c2 + r * r
+        i = k % (w + 1)
+        self.h1[i], self.h2[i] = c1, c2
+        if k >= w:
+            j = (k - w) % (w + 1)
+            s1, s2 = c1 - self.h1[j], c2 - self.h2[j]
+            cnt = float(w)
         else:
-            s1, s2 = self.c1 - 0.0, self.c2 - 0.0
-        cnt = float(min(self.k + 1, self.w))
+            s1, s2 = c1 - 0.0, c2 - 0.0
+            cnt = float(k + 1)
         mean = s1 / cnt
-        var = max(s2 / cnt - mean * mean, 0.0)
+        var = s2 / cnt - mean * mean
+        if var < 0.0:  # np.maximum(var, 0): a NaN stays NaN
+            var = 0.0
         return math.sqrt(var)
 
 
 class _MaxMin:
     """Trailing max and min over the last ``w`` samples (monotonic deques; exact)."""
 
+    __slots__ = ("w", "k", "hi", "lo")
+
     def __init__(self, w: int):
         self.w = int(w)
         self.k = -1
-        self.hi: deque = deque()
+        self.hi: deque = deque()  # (sample, value), values decreasing
         self.lo: deque = deque()
 
     def push(self, v: float) -> tuple[float, float]:
-        self.k += 1
-        k, hi, lo = self.k, self.hi, self.lo
+        self.k = k = self.k + 1
+        hi, lo = self.hi, self.lo
         while hi and hi[-1][1] <= v:
             hi.pop()
         hi.append((k, v))
         while lo and lo[-1][1] >= v:
             lo.pop()
         lo.append((k, v))
-        while hi[0][0] <= k - self.w:
+        old = k - self.w
+        if hi[0][0] <= old:
             hi.popleft()
-        while lo[0][0] <= k - self.w:
+        if lo[0][0] <= old:
             lo.popleft()
         return hi[0][1], lo[0][1]
 
@@ -129,9 +140,11 @@ class StreamingSupervisor:
 
     def step(self, d, u_p, u_l) -> np.ndarray:
         """The blended command ``u[k]`` (axes,) from ``d[k]`` and the candidates' commands at ``k``."""
-        self.k += 1
-        k = self.k
+        self.k = k = self.k + 1
         out = np.empty(self.axes)
+        peaks, ratio, root, lag, window = self.peaks, self.ratio, self.root, self.lag, self.window
+        j = k + 1 - lag
+        ok = j >= window - 1
         for i, st in enumerate(self.ax):
             x, up, ul = float(d[i]), float(u_p[i]), float(u_l[i])
             if k == 0:
@@ -140,22 +153,21 @@ class StreamingSupervisor:
             r_p = x - st.g_p.step(up)
             r_l = x - st.g_l.step(ul)
             s_p, s_l = st.pw_p.push(r_p), st.pw_l.push(r_l)
-            row = [s_p * s_p, s_l * s_l, 0.0, 0.0]
-            if self.peaks:
+            if peaks:
                 hp, lp = st.pk_p.push(r_p)
                 hl, ll = st.pk_l.push(r_l)
-                row[2], row[3] = hp - lp, hl - ll
-            st.past.append(row)
+                st.past.append((s_p * s_p, s_l * s_l, hp - lp, hl - ll))
+            else:
+                st.past.append((s_p * s_p, s_l * s_l, 0.0, 0.0))
             trip, dep = self._trip(st, x, k)
-            j = k + 1 - self.lag
-            ok = j >= self.window - 1
-            p_p, p_l, q_p, q_l = st.past[0] if j >= 0 else st.past[0]  # j < 0: not ok anyway
-            want_l = ok and p_l * self.ratio < p_p
-            want_p = ok and p_p * self.ratio < p_l
-            if self.peaks:
-                want_l = want_l and q_l * self.root < q_p
-                want_p = want_p or (ok and q_p * self.root < q_l)
-            self._decide(st, i, k, want_l, want_p, trip, dep, p_p, p_l)
+            p_p, p_l, q_p, q_l = st.past[0]  # sample j (j < 0: not ok anyway)
+            want_l = ok and p_l * ratio < p_p
+            want_p = ok and p_p * ratio < p_l
+            if peaks:
+                want_l = want_l and q_l * root < q_p
+                want_p = want_p or (ok and q_p * root < q_l)
+            if st.pending is not None or st.state == 1 or want_l:
+                self._decide(st, i, k, want_l, want_p, trip, dep, p_p, p_l)
             a = self._share(st)
             out[i] = (1.0 - a) * up + a * ul
         return out
