@@ -323,9 +323,11 @@ def test_lqg_takes_the_lti_path_at_a_10pct_mirror_error():
     res = ds.sense_one(c, d, lp, {c.name: c})
     assert res.iterations == 0 and np.all(np.isfinite(res.command))
     m, u = ds.simulate_per_sample(c, d, None, lp)
-    # the rows are a 20th-order transfer function (LQG's lti_rows): agreement to ~1e-5 of the command
-    np.testing.assert_allclose(res.command, u, rtol=0, atol=1e-4 * np.max(np.abs(u)))
-    np.testing.assert_allclose(res.mirror, m, rtol=0, atol=1e-4 * np.max(np.abs(m)))
+    np.testing.assert_allclose(res.command, u, rtol=0, atol=1e-9 * np.max(np.abs(u)))
+    np.testing.assert_allclose(res.mirror, m, rtol=0, atol=1e-9 * np.max(np.abs(m)))
+    # from its transfer-function rows alone (no state space) only to ~1e-5: 20 poles near z = 1
+    r, u_tf = ds._closed_loop_ss(*c.lti_rows()[0], lp, d[0] - d[0, 0])
+    assert r < 1.0 and np.max(np.abs(u_tf + res.command[0, 0] - u[0])) < 1e-3 * np.max(np.abs(u))
     with pytest.raises(ds.LoopDivergence, match="does not contract|did not converge"):
         ds.relax(c, d, None, lp)  # what sense_one used to do
 

@@ -630,14 +630,15 @@ def simulate_lti_rows(controller, rows, xy, noise, loop) -> SensedResult:
     the first sample ``s0``: ``u0`` = the controller's own command on ``s0`` held (its steady
     state), ``u = u0 + CL (s - s0 - (G - G_model) u0)`` from rest, ``CL = K / (1 + K (G - G_model))``
     (exact for an affine ``K``; the mirrors' DC gains are equal, so ``(G - G_model) u0 = 0``).
-    Such rows are closed in state space (:func:`_closed_loop_ss`): multiplying out the
-    polynomials of a 20th-order LQG loses about 1 % of the command near its lines.
+    Such rows are closed in state space (:func:`_closed_loop_ss`), from the controller's own
+    state space where known (:func:`lti_state_space`): multiplying out the polynomials of a
+    20th-order LQG loses about 1 % of the command near its lines, a 30th-order one its stability.
     """
     from .feedforward import mirror_filter
 
     d = np.atleast_2d(np.asarray(xy, dtype=float))
     s = d if noise is None else d + noise
-    u0 = None
+    u0, spaces = None, lti_state_space(controller)
     if callable(getattr(controller, "lti_rows", None)):
         s0 = np.repeat(s[:, :1], s.shape[1], axis=1)
         u0 = np.asarray(controller.run(s0, view_loop(loop)).command, dtype=float)
@@ -645,7 +646,7 @@ def simulate_lti_rows(controller, rows, xy, noise, loop) -> SensedResult:
     u = np.empty_like(d)
     for i, (b_k, a_k) in enumerate(rows):
         if u0 is not None:
-            r, u[i] = _closed_loop_ss(b_k, a_k, loop, s[i])
+            r, u[i] = _closed_loop_ss(b_k, a_k, loop, s[i], None if spaces is None else spaces[i])
         else:
             b, a = lti_closed_loop(b_k, a_k, loop)
             r = _max_radius(a)
@@ -663,14 +664,39 @@ def simulate_lti_rows(controller, rows, xy, noise, loop) -> SensedResult:
     return SensedResult(command=u, mirror=m, iterations=0)
 
 
-def _closed_loop_ss(b_k, a_k, loop, x: np.ndarray) -> tuple[float, np.ndarray]:
-    """``(largest pole radius, u)`` of ``u = K (x - (G - G_model) u)`` from rest, ``K = b_k / a_k``, in state space."""
+def lti_state_space(controller) -> list | None:
+    """Per row ``(A, B, C, D, L)`` of an LTI controller on ``d_hat`` in state space (``L``: samples of dead
+    time before it), where known: the controller's own ``lti_state_space()``, or ``lqg``'s design.
+
+    A 30th-order LQG's transfer function in powers of ``z^-1`` (its ``lti_rows``) does not
+    carry its poles: closing the loop from it gave a pole radius of 1.31 where its own state
+    space gives 0.999 (quick twin, 10 % mirror error).
+    """
+    own = getattr(controller, "lti_state_space", None)
+    if callable(own):
+        return own()
+    from .lqg import LQG
+
+    if isinstance(controller, LQG):
+        return [(ax.Ac, ax.Bc, ax.Cc, ax.Dc, int(controller.design.L)) for ax in controller.design.axes]
+    return None
+
+
+def _closed_loop_ss(b_k, a_k, loop, x: np.ndarray, ss=None) -> tuple[float, np.ndarray]:
+    """``(largest pole radius, u)`` of ``u = K (x - (G - G_model) u)`` from rest, in state space:
+    ``K`` from ``ss = (A, B, C, D, L)`` where given, else from ``b_k / a_k``."""
     import control as ct
 
-    n = max(len(b_k), len(a_k))
-    b = np.concatenate([np.asarray(b_k, float), np.zeros(n - len(b_k))])  # powers of z^-1 -> of z
-    a = np.concatenate([np.asarray(a_k, float), np.zeros(n - len(a_k))])
-    k = ct.ss(ct.tf(b, a, loop.ts))
+    if ss is not None:
+        A, B, C, D, L = ss
+        k = ct.ss(A, np.reshape(B, (-1, 1)), np.reshape(C, (1, -1)), np.reshape(D, (1, 1)), loop.ts)
+        if L:
+            k = k * ct.ss(ct.tf([1.0], [1.0] + [0.0] * int(L), loop.ts))
+    else:
+        n = max(len(b_k), len(a_k))
+        b = np.concatenate([np.asarray(b_k, float), np.zeros(n - len(b_k))])  # powers of z^-1 -> of z
+        a = np.concatenate([np.asarray(a_k, float), np.zeros(n - len(a_k))])
+        k = ct.ss(ct.tf(b, a, loop.ts))
     dg = ct.ss(loop.mirror) - ct.ss(loop.mirror_model) if not reconstruction_exact(loop) else None
     cl = k if dg is None else ct.feedback(k, dg)
     r = float(np.max(np.abs(np.linalg.eigvals(cl.A)))) if cl.nstates else 0.0
