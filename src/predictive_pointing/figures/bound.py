@@ -32,7 +32,7 @@ def plot_bound(segments: pd.DataFrame, bound: pd.DataFrame | None, stem: str | o
     names += [c for c in pd.unique(seg["controller"]) if c not in names and c not in NOT_SHOWN]
     hours = seg.drop_duplicates("segment_id").set_index("segment_id")["hours"]
     have_bound = bound is not None and len(bound) > 0
-    fig, axs = plt.subplots(1, 2, sharey=True, figsize=(style.PAGE_W, 3.0 + 0.18 * 4))
+    fig, axs = plt.subplots(1, 2, sharey=True, figsize=(style.PAGE_W, 3.6))
     for ax, axis in zip(axs, AXES):
         sub = seg[seg["axis"] == axis]
         wide = sub.pivot_table(index="segment_id", columns="controller", values="g_rms")
@@ -42,7 +42,7 @@ def plot_bound(segments: pd.DataFrame, bound: pd.DataFrame | None, stem: str | o
             b = b[b["axis"] == axis].set_index("segment_id")["bound_gain"].reindex(wide.index)
             ax.fill_between(wide["hours"], 0, b.to_numpy(), color="#bbbbbb", alpha=0.6, lw=0, step="mid",
                             label="_bound area")
-            ax.plot(wide["hours"], b.to_numpy(), color="black", lw=1.0, drawstyle="steps-mid",
+            ax.plot(wide["hours"], b.to_numpy(), color="#555555", lw=1.2, ls="--", drawstyle="steps-mid",
                     label="minimum-variance bound")
         for name in names:
             if name in wide:
@@ -60,6 +60,6 @@ def plot_bound(segments: pd.DataFrame, bound: pd.DataFrame | None, stem: str | o
              else "RMS gain per minute (no bound table: bound.enabled false)")
     fig.suptitle(title, y=0.98, fontsize=9)
     # title and legend inside the canvas: the legend's rows below the axes' labels
-    fig.subplots_adjust(top=0.86, bottom=0.2 + 0.055 * rows, left=0.09, right=0.98, wspace=0.08)
+    fig.subplots_adjust(top=0.86, bottom=0.17 + 0.05 * rows, left=0.09, right=0.98, wspace=0.08)
     style.mark_synthetic(fig, synthetic)
     return style.save(fig, stem)

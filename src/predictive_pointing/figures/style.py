@@ -28,6 +28,9 @@ COLORS = {
     "feedforward_robust": "#ff9896",
     "feedforward_neural_robust": "#c49c94",
     "patchmlp_control": "#98df8a",
+    "lqg": "#7b4173",
+    "lqg_adaptive": "#ce6dbd",
+    "feedforward_identified": "#aec7e8",
 }
 
 LABELS = {
@@ -46,6 +49,9 @@ LABELS = {
     "feedforward_robust": "robust linear feedforward",
     "feedforward_neural_robust": "robust neural feedforward",
     "patchmlp_control": "control-aware Patch-MLP PID",
+    "lqg": "LQG (identified vibration modes)",
+    "lqg_adaptive": "LQG, re-identified online",
+    "feedforward_identified": "adaptive feedforward, identified mirror",
 }
 
 #: width of one journal column and of a full page, inches
