@@ -74,3 +74,13 @@ def test_unexportable_controllers_are_listed(tiny, tmp_path):
     assert "linear_adaptive" in out["skipped"] and out["skipped"]["linear_adaptive"]
     assert sorted(p.name for p in (tmp_path / "e").iterdir()) == ["traditional"]
     assert set(CONTROLLERS) <= {p.name for p in (res / "export").iterdir()}
+
+
+def test_supervisor_with_another_learned_candidate_is_skipped(tiny, tmp_path):
+    from predictive_pointing.config import load_config
+    from tiny_bundle import CFG
+
+    _, res = tiny
+    cfg = load_config({**CFG, "controllers": ["feedforward", "supervised"], "supervisor": {"learned": "feedforward"}})
+    out = export_bundles(cfg, res, tmp_path / "e", controllers=["supervised"], check_windows=10)
+    assert out["bundles"] == {} and "feedforward_adaptive" in out["skipped"]["supervised"]
