@@ -34,7 +34,10 @@ def test_ridge_is_zero_on_well_conditioned_data_and_caps_a_singular_one():
     assert cond[0] == pytest.approx(piv.max() / piv.min())
     assert cond[0] <= np.linalg.cond(good) * (1 + 1e-9)  # an underestimate of the true condition
     mu, cond = conditioning_ridge(np.stack([good, singular]), 1e4)
-    assert np.isinf(cond).all()  # a failed Cholesky: every matrix gets the base shift
+    assert np.isinf(cond[1]) and np.isfinite(cond[0])  # only the singular matrix gets the base shift
+    # causal: a block's ridge does not depend on the blocks stacked after it
+    mu_alone, cond_alone = conditioning_ridge(np.stack([good]), 1e4)
+    assert mu[0] == mu_alone[0] and cond[0] == cond_alone[0]
     assert mu[1] > 0 and np.isfinite(np.linalg.cond(singular + mu[1] * np.eye(5)))
     shifted = singular + mu[1] * np.eye(5)
     piv = np.diag(np.linalg.cholesky(shifted)) ** 2

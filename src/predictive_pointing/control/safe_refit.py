@@ -116,21 +116,28 @@ def conditioning_ridge(R: np.ndarray, max_condition: float) -> tuple[np.ndarray,
     ``condition = pmax / pmin`` from the squared Cholesky pivots (``pmin >= lambda_min`` and
     ``pmax <= lambda_max``, so it underestimates the true condition); ``mu`` makes that
     estimate ``max_condition``: ``(pmax + mu) / (pmin + mu) = max_condition`` where it was
-    above. If some matrix is numerically singular (Cholesky fails) every matrix first gets
-    ``trace / p / max_condition`` (then ``condition = inf``). One batched Cholesky (two at most).
+    above. A matrix that is numerically singular (Cholesky fails) first gets
+    ``trace / p / max_condition`` (then ``condition = inf``); only that matrix, so a refit
+    never depends on a later block (causality; the per-sample form refits one block at a
+    time). One batched Cholesky; where it fails, one per matrix.
     """
     R = np.asarray(R, dtype=float)
     nb, p = R.shape[0], R.shape[-1]
     k = float(max_condition)
     piv = _pivots(R)
     base = np.zeros(nb)
-    if piv is None:
+    if piv is None:  # some matrix is singular: find which, one at a time
+        piv = np.empty((nb, p))
         tr = np.trace(R, axis1=1, axis2=2) / p
-        base = tr / (k if math.isfinite(k) else 1e12) + 1e-300
-        piv = _pivots(R + base[:, None, None] * np.eye(p))
-        if piv is None:  # pragma: no cover - not even the shifted stack: one at a time, eigenvalues
-            ev = np.linalg.eigvalsh(R)
-            piv = np.stack([ev[:, -1], np.maximum(ev[:, 0], 0.0) + base], axis=1)
+        for b in range(nb):
+            one = _pivots(R[b : b + 1])
+            if one is None:
+                base[b] = tr[b] / (k if math.isfinite(k) else 1e12) + 1e-300
+                one = _pivots(R[b : b + 1] + base[b] * np.eye(p))
+                if one is None:  # pragma: no cover - not even shifted: its eigenvalues
+                    ev = np.linalg.eigvalsh(R[b])
+                    one = np.array([[ev[-1]] + [max(ev[0], 0.0) + base[b]] * (p - 1)])
+            piv[b] = one[0]
     pmax, pmin = piv.max(axis=1), piv.min(axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         cond = np.where((base == 0) & (pmin > 0), pmax / pmin, np.inf)

@@ -178,13 +178,14 @@ class Supervisor(Controller):
         lag = target_lag(loop)
         origin = (w - 1) // 2  # trailing windows
         stats = (sliding_rms(xy, w), maximum_filter1d(xy, w, axis=-1, mode="nearest", origin=origin),
-                 minimum_filter1d(xy, w, axis=-1, mode="nearest", origin=origin))
-        std, hi, lo = (np.concatenate([np.zeros((xy.shape[0], lag)), a[:, : n - lag]], axis=1) for a in stats)
+                 minimum_filter1d(xy, w, axis=-1, mode="nearest", origin=origin),
+                 np.maximum.accumulate(np.abs(xy), axis=-1))
+        std, hi, lo, amax = (np.concatenate([np.zeros((xy.shape[0], lag)), a[:, : n - lag]], axis=1) for a in stats)
         nxt = np.empty_like(xy)  # m_l[k + 1] at k
         nxt[:, :-1] = m_l[:, 1:]
         nxt[:, -1] = m_l[:, -1]
         out = np.maximum(np.maximum(nxt - hi, lo - nxt), 0.0)
-        floor = 1e-12 * (np.abs(xy).max(axis=1, keepdims=True) + 1e-300)
+        floor = 1e-12 * (amax + 1e-300)  # of the signal measured so far (causal)
         dep = out / np.maximum(std, floor)
         dep[:, : min(n, w + lag)] = 0.0  # no guard before a full window is measured
         return dep > self.guard, dep

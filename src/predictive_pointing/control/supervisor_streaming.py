@@ -8,9 +8,7 @@ keeps the same running sums in the same order (``numpy.cumsum`` is a sequential 
 the windowed powers are bit-identical, the same trailing max/min, the same hysteresis, dwell,
 holds, guard and crossfade formula (``level + step (i + 1)`` from each segment's start).
 
-Two differences, both outside normal operation: the guard's floor on the recent std uses the
-running ``max |d|`` (the batch uses the whole segment's: not causal; it only matters for a
-signal constant to 1e-12), and at the very last sample of a segment the batch compares
+One difference, outside normal operation: at the very last sample of a segment the batch compares
 ``m[n - 1]`` (it has no ``m[n]``), where this compares ``m[n]``. Not covered: invalid frames
 (the batch trips the guard on them) and an actuator after the blend.
 """
@@ -97,7 +95,7 @@ class _Axis:
         self.pk_p, self.pk_l = (_MaxMin(sup.window), _MaxMin(sup.window)) if sup.peaks else (None, None)
         self.past: deque = deque(maxlen=sup.lag)  # (power_p, power_l, peak_p, peak_l) of samples k - lag + 1 .. k
         self.g_std, self.g_range = _Window(sup.guard_w), _MaxMin(sup.guard_w)
-        self.g_past: deque = deque(maxlen=sup.guard_lag + 1)  # (std, hi, lo) of samples k - guard_lag .. k
+        self.g_past: deque = deque(maxlen=sup.guard_lag + 1)  # (std, hi, lo, max |d|) of samples k - guard_lag .. k
         self.absmax = 0.0
         self.state, self.last, self.wait, self.pending = 0, -(10**18), 0, None
         self.level, self.target, self.count, self.flat = 0.0, 0.0, 0, True  # the current crossfade segment
@@ -165,7 +163,7 @@ class StreamingSupervisor:
             want_p = ok and p_p * ratio < p_l
             if peaks:
                 want_l = want_l and q_l * root < q_p
-                want_p = want_p or (ok and q_p * root < q_l)
+                want_p = want_p or (ok and q_p * ratio < q_l)
             if st.pending is not None or st.state == 1 or want_l:
                 self._decide(st, i, k, want_l, want_p, trip, dep, p_p, p_l)
             a = self._share(st)
@@ -177,13 +175,13 @@ class StreamingSupervisor:
         st.absmax = max(st.absmax, abs(x))
         std = st.g_std.push(x)
         hi, lo = st.g_range.push(x)
-        st.g_past.append((std, hi, lo))
+        st.g_past.append((std, hi, lo, st.absmax))
         if not math.isfinite(self.guard) or k < self.guard_w + self.guard_lag:
             return False, 0.0
-        std, hi, lo = st.g_past[0]
+        std, hi, lo, absmax = st.g_past[0]
         nxt = st.g_l.next_output
         dev = max(max(nxt - hi, lo - nxt), 0.0)
-        dep = dev / max(std, 1e-12 * (st.absmax + 1e-300))
+        dep = dev / max(std, 1e-12 * (absmax + 1e-300))
         return dep > self.guard, dep
 
     def _event(self, st: _Axis, i: int, k: int, to: str, kind: str, p_p: float, p_l: float, dep: float) -> None:
