@@ -397,3 +397,29 @@ def test_readback_dropout_falls_back_to_the_model_path(fir):
     assert np.max(np.abs(win.command[:, 400:600] - exact[:, 400:600])) > 0
     m, u = ds.simulate_per_sample(ff, d[:, :700], None, _readback(lp, valid=valid[:700]))
     np.testing.assert_allclose(win.command[:, :700], u, rtol=0, atol=1e-9 * np.max(np.abs(u)))
+
+
+def test_lti_loop_with_a_readback_dropout_is_the_per_sample_loop():
+    """lqg (and any LTI controller) with a readback that drops out: a switched linear loop, simulated
+    sample by sample in state space: the per-sample reference loop's answer, with readback noise too."""
+    from damped_modes import TS as TS_L, modes
+
+    from predictive_pointing.control import lqg
+
+    G = mirror_tf(200.0, 0.35, TS_L)
+    c = lqg.LQG(lqg.design(modes(20000, 0), TS_L, TimingModel(TS_L).latency_samples, G,
+                           lqg.LQGSettings(nperseg=4096)))
+    d = modes(400, 4)
+    valid = ds.readback_valid(400, TS_L, 100 * TS_L, 150 * TS_L)
+    lp = _readback(Loop(TS_L, TimingModel(TS_L), mirror_tf(180.0, 0.35 * 0.9, TS_L), PIDGains(0.5, 0.23, 2.4e-4),
+                        mirror_model=G, sensing="downstream", residual_gains=PIDGains(0.15, 0.08, 1e-4)),
+                   noise=0.05 * ds.readback_noise(d.shape, [1.0, 1.0], 0, "s"), valid=valid)
+    res = ds.sense_one(c, d, lp, {c.name: c})
+    assert res.iterations == 0 and np.all(np.isfinite(res.command))
+    m, u = ds.simulate_per_sample(c, d, None, lp)
+    np.testing.assert_allclose(res.command, u, rtol=0, atol=1e-9 * np.max(np.abs(u)))
+    ff = Feedforward(fit_feedforward(signal(4000, seed=3), MODEL, TIMING.latency_samples, taps=8, ridge=1e-4))
+    e = signal(700)
+    lpf = _readback(loop(true=mirror_tf(230.0 * 0.98, 0.3 * 1.02, TS)), valid=ds.readback_valid(700, TS, 0.1, 0.05))
+    np.testing.assert_allclose(ds.sense_one(ff, e, lpf, {ff.name: ff}).command, ds.simulate_per_sample(ff, e, None, lpf)[1],
+                               rtol=0, atol=1e-9 * np.max(np.abs(e)))

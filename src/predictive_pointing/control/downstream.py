@@ -682,27 +682,77 @@ def lti_state_space(controller) -> list | None:
     return None
 
 
+def _controller_ss(b_k, a_k, ts: float, ss=None):
+    """``K`` as a python-control state space: from ``ss = (A, B, C, D, L)`` where given, else from ``b_k / a_k``."""
+    import control as ct
+
+    if ss is not None:
+        A, B, C, D, L = ss
+        k = ct.ss(A, np.reshape(B, (-1, 1)), np.reshape(C, (1, -1)), np.reshape(D, (1, 1)), ts)
+        if L:
+            k = k * ct.ss(ct.tf([1.0], [1.0] + [0.0] * int(L), ts))
+        return k
+    n = max(len(b_k), len(a_k))
+    b = np.concatenate([np.asarray(b_k, float), np.zeros(n - len(b_k))])  # powers of z^-1 -> of z
+    a = np.concatenate([np.asarray(a_k, float), np.zeros(n - len(a_k))])
+    return ct.ss(ct.tf(b, a, ts))
+
+
 def _closed_loop_ss(b_k, a_k, loop, x: np.ndarray, ss=None) -> tuple[float, np.ndarray]:
     """``(largest pole radius, u)`` of ``u = K (x - (G - G_model) u)`` from rest, in state space:
     ``K`` from ``ss = (A, B, C, D, L)`` where given, else from ``b_k / a_k``."""
     import control as ct
 
-    if ss is not None:
-        A, B, C, D, L = ss
-        k = ct.ss(A, np.reshape(B, (-1, 1)), np.reshape(C, (1, -1)), np.reshape(D, (1, 1)), loop.ts)
-        if L:
-            k = k * ct.ss(ct.tf([1.0], [1.0] + [0.0] * int(L), loop.ts))
-    else:
-        n = max(len(b_k), len(a_k))
-        b = np.concatenate([np.asarray(b_k, float), np.zeros(n - len(b_k))])  # powers of z^-1 -> of z
-        a = np.concatenate([np.asarray(a_k, float), np.zeros(n - len(a_k))])
-        k = ct.ss(ct.tf(b, a, loop.ts))
+    k = _controller_ss(b_k, a_k, loop.ts, ss)
     dg = ct.ss(loop.mirror) - ct.ss(loop.mirror_model) if not reconstruction_exact(loop) else None
     cl = k if dg is None else ct.feedback(k, dg)
     r = float(np.max(np.abs(np.linalg.eigvals(cl.A)))) if cl.nstates else 0.0
     if not r < 1.0:
         return r, np.zeros_like(x)
     return r, np.asarray(ct.forced_response(cl, U=x).outputs, dtype=float).reshape(-1)
+
+
+def simulate_dropout(controller, rows, xy, noise, loop) -> SensedResult:
+    """An LTI controller's downstream loop with a readback that drops out, exactly, sample by sample.
+
+    ``d_hat = s_r - w (G - G_model) u`` with ``w`` = 1 in the dropout window (the model path) and
+    0 where the readback works: a switched linear loop, so one state-space recursion per axis
+    (the controller's own state space where known, :func:`lti_state_space`), about the first
+    sample like :func:`simulate_lti_rows`. The waveform relaxation reaches the same fixed point
+    only where it contracts (it did not for ``lqg`` at -10 % through a 0.5 s window).
+    """
+    import control as ct
+
+    from .feedforward import mirror_filter
+
+    d = np.atleast_2d(np.asarray(xy, dtype=float))
+    s = d if noise is None else d + noise
+    s_r, w = _readback_terms(loop, s)
+    w = np.broadcast_to(np.asarray(w, float).reshape(1, -1), (1, d.shape[1]))[0]
+    s0 = np.repeat(s_r[:, :1], s.shape[1], axis=1)
+    u0 = np.asarray(controller.run(s0, view_loop(loop)).command, dtype=float)
+    x = s_r - s0
+    spaces = lti_state_space(controller)
+    dg = ct.ss(loop.mirror) - ct.ss(loop.mirror_model)
+    Ad, Bd, Cd = np.asarray(dg.A), np.asarray(dg.B)[:, 0], np.asarray(dg.C)[0]
+    u = np.empty_like(d)
+    for i, (b_k, a_k) in enumerate(rows):
+        k = _controller_ss(b_k, a_k, loop.ts, None if spaces is None else spaces[i])
+        Ak, Bk, Ck, Dk = np.asarray(k.A), np.asarray(k.B)[:, 0], np.asarray(k.C)[0], float(np.asarray(k.D)[0, 0])
+        xk, xd = np.zeros(Ak.shape[0]), np.zeros(Ad.shape[0])
+        v = np.empty(d.shape[1])
+        for j in range(d.shape[1]):
+            xin = x[i, j] - w[j] * (Cd @ xd)
+            v[j] = Ck @ xk + Dk * xin
+            xk = Ak @ xk + Bk * xin
+            xd = Ad @ xd + Bd * v[j]
+            if not np.isfinite(v[j]) or abs(v[j]) > 1e12:
+                raise LoopDivergence(f"controller {controller.name!r}: the downstream loop diverges in the readback's "
+                                     f"dropout (sample {j})")
+        u[i] = u0[i] + v
+    m = mirror_filter(u, loop.mirror)
+    _check_growth(controller.name, d, m)
+    return SensedResult(command=u, mirror=m, iterations=0)
 
 
 # ---- the simulation branch -------------------------------------------------------------
@@ -770,7 +820,9 @@ def sense_one(c, xy: np.ndarray, loop, by_name: Mapping) -> Result:
     if isinstance(c, ResidualPID):
         return c.direct(d, noise, loop)
     if rows is not None and not exact and not loop.mirror_readback:  # exact: relax() needs one run, same numbers
-        return simulate_lti_rows(c, rows, d, noise, loop)  # (a readback's dropout makes the loop time-varying)
+        return simulate_lti_rows(c, rows, d, noise, loop)
+    if rows is not None and not exact:  # a readback that drops out: a switched linear loop
+        return simulate_dropout(c, rows, d, noise, loop)
     return relax(c, d, noise, loop, _transitive(c, by_name))
 
 
