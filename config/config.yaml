@@ -190,7 +190,7 @@ control_learning:          # control-aware learning (stage train-control, model/
 adaptive:                  # online adaptation (control/adaptive.py): exponentially-forgetting least squares
   feedforward:             # feedforward_adaptive: the control-aware FIR, adapted from the offline fit
     enabled: true          # false: the offline filter, frozen (equals feedforward exactly)
-    mode: block            # block (refit every `block` samples; measured: ~8x cheaper than rls, same gains) | rls (per sample, numba)
+    mode: block            # block (refit every `block` samples; measured: ~8x cheaper than rls, same gains) | rls (per sample, numba; refused unless holdout 0, trust .inf, crossfade 0: per-sample updates cannot be vetted)
     memory_ms: 1000.0      # forgetting time constant (lambda = exp(-Ts/memory)): ~4100 samples at 0.244 ms
     block: 256             # targets per refit (62 ms): recovery ~0.1 s from a line's onset; 1024 -> ~0.3-0.5 s
     blend: 1.0             # CACAO gain g: h <- (1-g) h + g h_ls per refit (g < 1 only slowed recovery)

@@ -114,6 +114,9 @@ def test_settings_refuse_impossible_values():
         settings(mode="kalman")
     with pytest.raises(ConfigError, match="rls"):
         settings(mode="rls", anchor=1e-3)
+    for unsafe in ({"holdout": 16}, {"holdout": 16, "trust": 3.0}, {"crossfade": 8}):
+        with pytest.raises(ConfigError, match="cannot be validated before they act"):  # never silently unvetted
+            settings(mode="rls", **unsafe)
     with pytest.raises(ConfigError, match="blend"):
         settings(blend=0.0)
     assert settings(prior_samples=float("inf")).frozen and settings(enabled=False).frozen

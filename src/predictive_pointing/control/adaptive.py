@@ -108,7 +108,13 @@ class AdaptSettings:
             raise ConfigError(f"{key}.anchor: expected a number >= 0, got {self.anchor}")
         if self.mode == "rls" and (self.blend != 1.0 or self.anchor != 0.0):
             raise ConfigError(f"{key}: mode rls needs blend 1 and anchor 0 (both need a full solve per update)")
-        self.safety.check_block(int(self.block))
+        safety = self.safety
+        if self.mode == "rls" and (safety.holdout > 0 or math.isfinite(safety.trust) or safety.crossfade > 0):
+            raise ConfigError(f"{key}.mode: rls updates every sample, so its updates cannot be validated before they "
+                              "act (holdout, trust and crossfade are block-refit steps); use mode block (the default), "
+                              "or opt out of the safe refits with holdout 0, trust .inf and crossfade 0 (then only the "
+                              "conditioning ridge and the supervisor's guard protect the mirror)")
+        safety.check_block(int(self.block))
 
     @classmethod
     def from_config(cls, d: dict) -> "AdaptSettings":
