@@ -240,3 +240,32 @@ def test_registry_builds_the_adaptive_controllers_from_the_config(loop, fir, tmp
     xy = modes(3000, 9)
     res = {c.name: c.run(xy, loop, {}) for c in (TraditionalPID(), ff)}
     assert sup.run(xy, loop, res).command.shape == xy.shape
+
+
+@pytest.mark.parametrize("objective", ["forecast", "residual"])
+def test_adaptive_linear_does_not_learn_from_invalid_frames(loop, objective):
+    """Garbage inside frames marked invalid changes the forecasts well after them (almost) not at all;
+    the same garbage in frames it trusts does (the feedforward_adaptive's masking, tests/control/test_controllers.py)."""
+    from dataclasses import replace
+
+    lin = LinearForecaster(5, orders=(8, 16), window=64).fit(modes(8000, 4), TS)
+    xy = modes(6000, 5)
+    valid = np.ones(xy.shape, bool)
+    valid[:, 2000:2300] = False
+    junk = xy.copy()
+    junk[:, 2000:2300] += np.random.default_rng(0).normal(0, 3.0, size=(2, 300))
+    after = slice(2300 + 600, None)
+    out = {}
+    for name, sig, v in (("clean", xy, valid), ("junk", junk, valid), ("trusted", junk, None)):
+        f = AdaptiveLinearForecaster(lin, settings(), 8, TS, objective)
+        out[name] = f.predict(sig, servo=loop.servo, loop=replace(loop, valid=v))[:, after]
+    scale = np.max(np.abs(out["clean"] - xy[:, after].mean(axis=1, keepdims=True)))
+    # residual: the T-filtered regressors keep a tail of the garbage beyond the masked span (the servo's slow mode)
+    tol = 1e-6 if objective == "forecast" else 1e-4
+    assert np.max(np.abs(out["junk"] - out["clean"])) < tol * scale
+    assert np.max(np.abs(out["trusted"] - out["clean"])) > 1e-3 * scale
+    # the controller hands its loop to the forecaster: the same masked forecasts in the PID's reference
+    pid = AdaptiveLinearPID(AdaptiveLinearForecaster(lin, settings(), 8, TS, objective), warmup=lin.warmup)
+    a = pid.run(junk, replace(loop, valid=valid), {}).command[:, after]
+    b = pid.run(xy, replace(loop, valid=valid), {}).command[:, after]
+    assert np.max(np.abs(a - b)) < tol * np.max(np.abs(b))

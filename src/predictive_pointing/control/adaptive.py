@@ -533,8 +533,11 @@ class AdaptiveLinearForecaster:
     def warmup(self) -> int:
         return int(self.base.warmup)
 
-    def predict(self, xy: np.ndarray, servo=None) -> np.ndarray:
-        """Forecasts ``(2, n)``; ``servo`` (the :class:`ServoLoop` fed) is needed for ``objective='residual'``."""
+    def predict(self, xy: np.ndarray, servo=None, loop=None) -> np.ndarray:
+        """Forecasts ``(2, n)``; ``servo`` (the :class:`ServoLoop` fed) is needed for ``objective='residual'``;
+        targets whose window saw a frame ``loop.valid`` marks invalid are left out of the refits (zero rows)."""
+        from types import SimpleNamespace
+
         xy = np.asarray(xy, dtype=np.float64)
         base = self.base
         static = base.predict(xy)
@@ -565,8 +568,17 @@ class AdaptiveLinearForecaster:
                 Phi[j0 - k0 :, 2::2] = w[1][j0:k1]
             return Phi
 
+        span = first + (MIRROR_MEMORY if self.objective == "residual" else 0)  # T-filtered windows hold a frame longer
+        valid = None if loop is None or loop.valid is None else SimpleNamespace(valid=np.asarray(loop.valid)[:, :n])
+        tainted = None if valid is None else invalid_targets(valid, xy.shape, span)  # (bridging forecasts prefixes)
+        bad = None if tainted is None else tainted.any(axis=0)  # one row uses both axes' windows
+
         def rows(j0, j1):
-            return design(zr, j0, j1), err[j0:j1]
+            Phi, target = design(zr, j0, j1), err[j0:j1]
+            if bad is not None and bad[j0:j1].any():  # targets that saw an invalid frame: left out (zero rows)
+                Phi[bad[j0:j1]] = 0.0
+                target = np.where(bad[j0:j1, None], 0.0, target)
+            return Phi, target
 
         ad = forgetting_ls(rows, lambda k0, k1: design(z, k0, k1), n, np.zeros((dim, 2)), self.settings,
                            self.settings.forgetting(self.ts), h, first=first)
@@ -597,16 +609,16 @@ class AdaptiveLinearPID(PredictivePID):
     def __init__(self, forecaster: AdaptiveLinearForecaster, warmup: int | None = None,
                  name: str = "linear_adaptive"):
         super().__init__(name, forecaster, warmup=warmup)
-        self._servo = None
+        self._servo = self._loop = None
 
     def reference(self, xy, loop):
         if self._forecast.objective == "residual" and loop.timing.lead != 0:
             raise ConfigError("adaptive.linear.objective residual: needs control.lead 0")
-        self._servo = loop.servo
+        self._servo, self._loop = loop.servo, loop
         return super().reference(xy, loop)
 
     def forecast(self, xy):
-        return self._forecast.predict(xy, servo=self._servo)
+        return self._forecast.predict(xy, servo=self._servo, loop=self._loop)
 
     def run(self, xy, loop, done=None) -> Result:
         self._forecast.events = []
