@@ -48,7 +48,16 @@ def all_outputs(wildcards):
     out += [f"{RES}/figures/{name}.png" for name in FIGURES]
     if MIRROR_AWARE & set(config["controllers"]):
         out.append(f"{RES}/tables/mirror_sensitivity.csv")
+    if config["faults"]["enabled"]:  # the faults study (faults.smk)
+        out += [f"{RES}/tables/faults.csv", f"{RES}/figures/faults.png"]
     return out
+
+
+def faults_controller_files(wildcards=None):
+    """The trained files of the control-aware controllers the study runs (faults.controllers)."""
+    names = config["faults"]["controllers"]
+    names = config["controllers"] if names is None else names
+    return [f"{RES}/models/{c}.{CONTROL_LEARNING[c]}" for c in names if c in CONTROL_LEARNING]
 
 
 def model_files(wildcards=None):

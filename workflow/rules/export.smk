@@ -11,6 +11,8 @@ rule export:
     output:
         summary=f"{RES}/export/export.json",
     params:
+        resdir=lambda wc, input: dataset_dir(input.index),
+        outdir=lambda wc, output: os.path.dirname(output.summary),
         cfg=lambda wildcards: cfg_json(*config),
     log:
         f"{LOGS}/export.log",
@@ -22,4 +24,4 @@ rule export:
     conda:
         "../envs/pipeline.yaml"
     shell:
-        "predictive-pointing export --config {params.cfg} --results {RES} --out {RES}/export > {log} 2>&1"
+        "predictive-pointing export --config {params.cfg} --results {params.resdir} --out {params.outdir} > {log} 2>&1"

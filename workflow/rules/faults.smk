@@ -3,13 +3,6 @@
 # only with faults.enabled (config/quick.yaml and config/faults.yaml turn it on); else `snakemake faults`.
 
 
-def faults_controller_files(wildcards=None):
-    """The trained files of the control-aware controllers the study runs (faults.controllers)."""
-    names = config["faults"]["controllers"]
-    names = config["controllers"] if names is None else names
-    return [f"{RES}/models/{c}.{CONTROL_LEARNING[c]}" for c in names if c in CONTROL_LEARNING]
-
-
 rule faults:
     input:
         index=f"{RES}/data/index.csv",
@@ -42,15 +35,3 @@ rule faults:
         "predictive-pointing faults --config {params.cfg} --index {input.index} --control-dir {params.control}"
         " --models-dir {params.models} --out {output.table} --summary {output.summary} --figure {output.png}"
         " > {log} 2>&1"
-
-
-# `all` gets the faults outputs where faults.enabled (wraps common.smk's all_outputs; the Snakefile's
-# `rule all` comes after the includes, so it takes this one)
-_all_outputs_without_faults = all_outputs
-
-
-def all_outputs(wildcards):
-    out = _all_outputs_without_faults(wildcards)
-    if config["faults"]["enabled"]:
-        out += [f"{RES}/tables/faults.csv", f"{RES}/figures/faults.png"]
-    return out
