@@ -159,3 +159,24 @@ def test_bound_table_reads_valid_from_of_each_segment(tmp_path):
     (sim / "seg001.npz").unlink()
     with pytest.raises(DataError, match="valid_from"):
         bound_table(index, sim, 4, 8)
+
+
+def test_bound_table_reads_the_rows_the_simulate_stage_wrote_exactly(tmp_path):
+    import numpy as np
+
+    from predictive_pointing.data.segments import read_index
+    from predictive_pointing.evaluation import bound_table
+    from predictive_pointing.io import write_csv
+    from tiny_dataset import make_dataset
+
+    index = read_index(make_dataset(tmp_path / "data"))
+    sim = tmp_path / "simulate"
+    sim.mkdir()
+    np.savez(sim / "seg001.npz", valid_from=np.int64(123))
+    computed = bound_table(index, sim, latency_samples=4, order=8)
+    (sim / "bound").mkdir()
+    write_csv(sim / "bound" / "seg001.csv", computed)
+    (sim / "seg001.npz").unlink()  # read from the file: the npz is not needed
+    pd.testing.assert_frame_equal(bound_table(index, sim, 4, 8), computed, check_exact=True)
+    with pytest.raises(DataError, match="valid_from"):  # another order: not the file's, computed again
+        bound_table(index, sim, 4, 16)

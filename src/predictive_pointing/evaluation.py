@@ -91,11 +91,24 @@ def failures_by_controller(seg: pd.DataFrame, baseline: str = BASELINE) -> pd.Da
     return pd.DataFrame(rows, columns=FAILURES_BY_CONTROLLER_COLUMNS)
 
 
+def segment_bound(seg, valid_from: int, control_dir: str | Path, cfg: dict) -> pd.DataFrame:
+    """One segment's rows of ``tables/bound.csv`` (h from ``control_dir/pid.json``'s latency, the
+    config's ``bound.order``); the simulate stage writes them to ``simulate/bound/<id>.csv``."""
+    from .bound import BOUND_COLUMNS, bound_horizon, bound_rows
+    from .control.registry import read_pid_info
+
+    latency = int(read_pid_info(Path(control_dir) / "pid.json")["timing"]["latency_samples"])
+    rows = bound_rows(seg.segment_id, seg.xy, valid_from, bound_horizon(latency), int(cfg["bound"]["order"]))
+    return pd.DataFrame(rows, columns=BOUND_COLUMNS)
+
+
 def bound_table(index_df, sim_dir: str | Path, latency_samples: int, order: int) -> pd.DataFrame:
     """``tables/bound.csv``: the h-step bound (``h = latency_samples + 1``) of every test segment and axis.
 
     The samples are the metrics': ``[valid_from:]``, with ``valid_from`` read from the segment's
-    ``simulate/<id>.npz`` (that one array only).
+    ``simulate/<id>.npz`` (that one array only). A segment's rows come from ``simulate/bound/<id>.csv``
+    where the simulate stage wrote them for the same ``h`` and ``order`` (read back exactly), else
+    they are computed here.
     """
     import numpy as np
 
@@ -103,17 +116,26 @@ def bound_table(index_df, sim_dir: str | Path, latency_samples: int, order: int)
     from .data.segments import read_segment
 
     h = bound_horizon(latency_samples)
-    rows = []
+    frames, rows = [], []
     for _, r in index_df[index_df["role"] == "test"].iterrows():
         sid = str(r["segment_id"])
+        done = Path(sim_dir) / "bound" / f"{sid}.csv"
+        if done.is_file():
+            b = pd.read_csv(done, dtype={"segment_id": str})  # pandas parses floats exactly (round trip; tested)
+            if list(b.columns) == BOUND_COLUMNS and len(b) == 2 and (b["h"] == h).all() and (b["order"] == order).all():
+                frames.append(b)
+                continue
         npz = Path(sim_dir) / f"{sid}.npz"
         try:
             with np.load(npz, allow_pickle=False) as z:
                 valid_from = int(z["valid_from"])
         except (OSError, KeyError, ValueError) as exc:
             raise DataError(f"{npz}: simulation result with valid_from expected ({exc})") from None
-        rows += bound_rows(sid, read_segment(r["path"], r).xy, valid_from, h, order)
-    return pd.DataFrame(rows, columns=BOUND_COLUMNS)
+        frames.append(pd.DataFrame(bound_rows(sid, read_segment(r["path"], r).xy, valid_from, h, order),
+                                   columns=BOUND_COLUMNS))
+    if not frames:
+        return pd.DataFrame(rows, columns=BOUND_COLUMNS)
+    return pd.concat(frames, ignore_index=True)[BOUND_COLUMNS]
 
 
 def _bound_joined(seg: pd.DataFrame, bound: pd.DataFrame) -> pd.DataFrame:

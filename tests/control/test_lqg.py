@@ -205,3 +205,31 @@ def test_bad_input_names_the_key():
         lqg.identify_axis(np.full(100, np.nan), TS)
     with pytest.raises(ConfigError, match="lqg"):
         lqg.LQGSettings.from_config({})
+
+
+def test_design_from_config_is_made_once_per_process_for_the_same_inputs(tmp_path):
+    import copy
+    import os
+    from types import SimpleNamespace
+
+    from predictive_pointing.config import load_config
+    from tiny_dataset import TS as TINY_TS, make_dataset
+
+    index = make_dataset(tmp_path / "data")
+    cfg = copy.deepcopy(load_config())
+    cfg["lqg"]["nperseg"] = 512
+    art = SimpleNamespace(control_dir=tmp_path / "control")
+    lp = Loop(ts=TINY_TS, timing=TimingModel(TINY_TS), gains=PIDGains(0.5, 0.23, 2.4e-4),
+              mirror=mirror_tf(200.0, 0.35, TINY_TS))
+    first = lqg.design_from_config(cfg, art, lp)
+    assert lqg.design_from_config(cfg, art, lp) is first  # the next segment of a batch
+    xy = np.vstack([np.sin(np.arange(700) * 0.3), np.cos(np.arange(700) * 0.2)])
+    np.testing.assert_array_equal(first.command(xy), lqg.design(
+        lqg.training_signal(art)[0], TINY_TS, lp.timing.latency_samples, lp.mirror_model,
+        lqg.LQGSettings.from_config(cfg)).command(xy))
+    cfg["lqg"]["control_weight"] *= 10  # other settings: designed again
+    assert lqg.design_from_config(cfg, art, lp) is not first
+    cfg["lqg"]["control_weight"] /= 10
+    again = lqg.design_from_config(cfg, art, lp)
+    os.utime(index, ns=(os.stat(index).st_atime_ns, os.stat(index).st_mtime_ns + 10**9))  # new data
+    assert lqg.design_from_config(cfg, art, lp) is not again

@@ -70,3 +70,21 @@ def test_fast_method_matches_plain():
     a, b = f.predict(xy), g.predict(xy)
     assert np.array_equal(np.isnan(a), np.isnan(b))
     np.testing.assert_allclose(b[:, 204:], a[:, 204:], rtol=1e-4, atol=1e-4)
+
+
+def test_fast_predictor_is_kept_across_series_and_dropped_with_the_model():
+    pytest.importorskip("predictive_pointing.model.fast_infer")
+    from predictive_pointing.model.fast_infer import predict_windows_fast
+
+    f = _forecaster()
+    g = PatchMLPForecaster(f.model, f.scaler, horizon=5, method="fast")
+    a = g.predict(_xy(600))
+    first = g._fast[1]
+    b = g.predict(_xy(600) * 0.5)
+    assert g._fast[1] is first  # same model and FFT size: the filter spectra are reused
+    scaled = g.scaler.transform((_xy(600) * 0.5)[:, :-5]).astype(np.float32)
+    np.testing.assert_array_equal(g.predict_scaled_windows(scaled), predict_windows_fast(g.model, scaled))
+    assert not np.array_equal(a, b)
+    g.model = _forecaster().model  # another model: another predictor
+    g.predict(_xy(600))
+    assert g._fast[1] is not first

@@ -201,14 +201,15 @@ def test_batch_writes_the_files_of_one_job_per_segment(three_segments, tmp_path)
                    "--manifest", str(manifest)])
     assert rc == 0
     listed = json.loads(manifest.read_text())
-    assert listed["segments"] == ids and set(listed["files"]["s001"]) == {"forecasts", "npz", "csv", "events"}
+    assert listed["segments"] == ids and set(listed["files"]["s001"]) == {"forecasts", "npz", "csv", "events", "bound"}
+    assert "bound" not in listed["files"]["s000"]  # the training segment has no bound row
     for seg in ids:
         for rel in (f"forecasts/{seg}.npz", f"simulate/{seg}.npz"):
             with np.load(one / rel) as a, np.load(batch / rel) as b:
                 assert sorted(a.files) == sorted(b.files)
                 for key in a.files:
                     np.testing.assert_array_equal(a[key], b[key], err_msg=f"{rel}: {key}")
-        for rel in (f"simulate/{seg}.csv", f"simulate/events/{seg}.csv"):
+        for rel in (f"simulate/{seg}.csv", f"simulate/events/{seg}.csv") + ((f"simulate/bound/{seg}.csv",) if seg != "s000" else ()):
             assert (one / rel).read_bytes() == (batch / rel).read_bytes(), rel
 
 

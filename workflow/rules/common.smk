@@ -16,6 +16,12 @@ wildcard_constraints:
     seg="[A-Za-z0-9_-]+",
     batch="[0-9]+",
 
+# Scheduling only (never a result): with two cores Snakemake starts the highest priority job that
+# is ready. The training jobs first (every simulate batch waits for them), then the batches and the
+# serial evaluate -> figures tail; everything else (realism, validation table, data summary, the
+# recordings) at 0, so it fills a core while the tail runs on the other.
+PRIORITY = {"head": 30, "path": 20}
+
 
 def cfg_json(*sections):
     """The named config sections as one shell-quoted JSON object (tracked as params)."""

@@ -29,6 +29,7 @@ rule evaluate:
         f"{LOGS}/evaluate.log",
     benchmark:
         f"{BENCH}/evaluate.tsv"
+    priority: PRIORITY["path"]
     threads: 1
     resources:
         mem_mb=4000,

@@ -42,6 +42,7 @@ rule figures:
         f"{LOGS}/figures.log",
     benchmark:
         f"{BENCH}/figures.tsv"
+    priority: PRIORITY["path"]
     threads: 1
     resources:
         mem_mb=8000,

@@ -21,6 +21,7 @@ rule tune:
         f"{LOGS}/tune.log",
     benchmark:
         f"{BENCH}/tune.tsv"
+    priority: PRIORITY["head"]
     threads: 1
     resources:
         mem_mb=2000,
@@ -53,11 +54,12 @@ rule simulate:
         simdir=lambda wc, input: sibling(input.pid, "simulate"),
         forecasts=lambda wc, input: sibling(input.pid, "forecasts"),
         cfg=cfg_json("model", "linear", "predictors", "controllers", "control", "metrics", "adaptive", "supervisor",
-                     "control_learning", "identification", "lqg"),
+                     "control_learning", "identification", "lqg", "bound"),
     log:
         f"{LOGS}/simulate/batch_{{batch}}.log",
     benchmark:
         f"{BENCH}/simulate/batch_{{batch}}.tsv"
+    priority: PRIORITY["path"]
     threads: 1
     resources:
         mem_mb=3000,

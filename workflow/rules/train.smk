@@ -16,6 +16,7 @@ rule train_patchmlp:
         f"{LOGS}/train_patchmlp.log",
     benchmark:
         f"{BENCH}/train_patchmlp.tsv"
+    priority: PRIORITY["head"]
     threads: config["model"]["threads"]
     resources:
         mem_mb=8000,
@@ -42,6 +43,7 @@ rule train_linear:
         f"{LOGS}/train_linear.log",
     benchmark:
         f"{BENCH}/train_linear.tsv"
+    priority: PRIORITY["head"]
     threads: 1
     resources:
         mem_mb=4000,

@@ -676,11 +676,44 @@ def training_signal(art) -> tuple[np.ndarray, float]:
     return seg.xy, float(seg.ts)
 
 
+#: designs made in this process, by what they are made from (:func:`design_from_config`)
+_DESIGNS: dict = {}
+
+
+def _design_key(index, loop: Loop, settings: LQGSettings) -> tuple:
+    """What a design depends on: the training data (the index and its train file, by path and
+    modification time), the loop's ts, latency and mirror model, and the settings."""
+    import os
+    from dataclasses import astuple
+
+    from .feedforward import tf_coefficients
+
+    b, a = tf_coefficients(loop.mirror_model)
+    stat = os.stat(index)
+    return (str(os.path.abspath(index)), stat.st_mtime_ns, stat.st_size, float(loop.ts),
+            int(loop.timing.latency_samples), np.asarray(b, float).tobytes(), np.asarray(a, float).tobytes(),
+            astuple(settings))
+
+
 def design_from_config(cfg: dict, art, loop: Loop) -> LQGDesign:
+    """The design on the training minute, made once per process for the same inputs: a batch of
+    segments shares it (identification and Riccati solutions cost ~0.3 s CPU; the design does not
+    depend on the test segment)."""
+    from pathlib import Path
+
+    settings = LQGSettings.from_config(cfg)
+    index = Path(art.control_dir).parent / "data" / "index.csv"
+    key = _design_key(index, loop, settings) if index.is_file() else None
+    if key is not None and key in _DESIGNS:
+        return _DESIGNS[key]
     xy, ts = training_signal(art)
     if not np.isclose(ts, loop.ts, rtol=1e-6):
         raise ConfigError(f"lqg: training segment at ts={ts}, the loop at {loop.ts}")
-    return design(xy, loop.ts, loop.timing.latency_samples, loop.mirror_model, LQGSettings.from_config(cfg))
+    made = design(xy, loop.ts, loop.timing.latency_samples, loop.mirror_model, settings)
+    if key is not None:
+        _DESIGNS.clear()  # one design per process is what a batch needs
+        _DESIGNS[key] = made
+    return made
 
 
 def _register():

@@ -58,6 +58,7 @@ class PatchMLPForecaster(Forecaster):
 
         res = train_patchmlp(train_xy, ts, self.model.cfg, **train_kwargs)
         self.model, self.scaler, self.history, self.ts = res.model, res.scaler, res.history, float(ts)
+        self._fast = None  # the filter spectra of the old weights
         return self
 
     def save(self, path: str | os.PathLike) -> None:
@@ -73,10 +74,22 @@ class PatchMLPForecaster(Forecaster):
                 from ..model.fast_infer import predict_windows_fast
             except ImportError as exc:
                 raise ConfigError(f"inference method 'fast' is unavailable ({exc}); use method 'plain'") from None
-            return predict_windows_fast(self.model, scaled)
+            return self._fast_predictor(scaled.shape[-1])(scaled)
         from ..model.infer import predict_windows_plain
 
         return predict_windows_plain(self.model, scaled)
+
+    def _fast_predictor(self, n: int):
+        """The FFT predictor for series of ``n`` samples, kept while the model is the same one
+        (its filter spectra cost ~0.2 s CPU; a batch forecasts many minutes with one model)."""
+        from ..model.fast_infer import FastBatchPredictor, block_nfft
+
+        key = (id(self.model), block_nfft(self.model.cfg.window, None, n))
+        cached = getattr(self, "_fast", None)
+        if cached is None or cached[0] != key:
+            cached = (key, FastBatchPredictor(self.model, max_length=n))
+            self._fast = cached
+        return cached[1]
 
     def predict(self, xy: np.ndarray) -> np.ndarray:
         xy = np.asarray(xy, dtype=np.float64)

@@ -32,6 +32,19 @@ from .patch_mlp import PatchMLP
 DEFAULT_NFFT = 16384
 
 
+def block_nfft(n_taps: int, block: int | None = None, max_length: int | None = None) -> int:
+    """FFT size of a :class:`FastBatchPredictor`: ``block`` windows per block, else
+    :data:`DEFAULT_NFFT` (or the smallest fast size that holds a series of ``max_length``)."""
+    if block is not None:
+        if int(block) < 1:
+            raise ValueError(f"block must be >= 1, got {block}")
+        return int(fir.fft_size(int(block) + n_taps - 1))
+    nfft = max(DEFAULT_NFFT, fir.fft_size(n_taps))
+    if max_length is not None and max_length < nfft:
+        nfft = fir.fft_size(max(int(max_length), n_taps))
+    return int(nfft)
+
+
 class FastBatchPredictor:
     """Precomputed filter spectra of one model for repeated :meth:`__call__` on series.
 
@@ -51,15 +64,7 @@ class FastBatchPredictor:
         param = next(model.parameters())
         self.device = param.device
         self.dtype = param.dtype
-        if block is not None:
-            if int(block) < 1:
-                raise ValueError(f"block must be >= 1, got {block}")
-            nfft = fir.fft_size(int(block) + self.n_taps - 1)
-        else:
-            nfft = max(DEFAULT_NFFT, fir.fft_size(self.n_taps))
-            if max_length is not None and max_length < nfft:
-                nfft = fir.fft_size(max(int(max_length), self.n_taps))
-        self.nfft = int(nfft)
+        self.nfft = block_nfft(self.n_taps, block, max_length)
         self.block = self.nfft - self.n_taps + 1  # windows per FFT block
         with torch.no_grad():
             a, b = fir.effective_filters(model)  # (H1, C, N), (H1,)

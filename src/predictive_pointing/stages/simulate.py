@@ -6,7 +6,9 @@ Timing, mirror and gains come from ``--control-dir``'s ``pid.json`` (written by 
 so every segment uses exactly what was tuned. Writes ``--out`` (``.npz``: ``raw`` and one
 ``residual_<c>`` per controller, float32; the mirror position is ``raw - residual``), the
 same path with ``.csv`` (that segment's metric rows, ``metrics.metric_rows``) and
-``events/<id>.csv`` beside it (switches and updates of the time-varying controllers).
+``events/<id>.csv`` beside it (switches and updates of the time-varying controllers) and, for a
+test segment with ``bound.enabled``, ``bound/<id>.csv`` (its rows of ``tables/bound.csv``: computed
+here, in the parallel batches, rather than in the serial evaluate stage).
 
 Batched (as the workflow runs it): ``--segments A B ... --sim-dir D --forecasts-dir F
 --manifest M.json`` forecasts and simulates several segments in one process, loading the
@@ -120,6 +122,11 @@ def simulate_one(cfg: dict, idx, index, forecasts, control_dir, segment: str, ou
     write_npz(out, **segment_arrays(seg.xy, sim, seg.ts))
     write_csv(paths["csv"], pd.DataFrame(rows))
     write_csv(paths["events"], segment_events(sim, seg.segment_id))
+    if cfg["bound"]["enabled"] and str(row["role"]) == "test":  # the evaluate stage reads it (evaluation.bound_table)
+        from ..evaluation import segment_bound
+
+        paths["bound"] = out.parent / "bound" / f"{out.stem}.csv"
+        write_csv(paths["bound"], segment_bound(seg, sim.valid_from, control_dir, cfg))
     return paths
 
 
