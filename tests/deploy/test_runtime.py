@@ -104,15 +104,16 @@ def adaptive(tiny, tmp_path_factory):
     from tiny_bundle import CFG
 
     _, res = tiny
-    cfg = load_config({**CFG, "controllers": ["feedforward", "feedforward_adaptive", "supervised"],
-                       "adaptive": {"feedforward": {"block": 128}}, "supervisor": {"guard": 1.0}})
+    cfg = load_config({**CFG, "controllers": ["feedforward", "feedforward_adaptive", "linear_adaptive", "supervised"],
+                       "adaptive": {"feedforward": {"block": 128}, "linear": {"block": 128}},
+                       "supervisor": {"guard": 1.0}})
     out = tmp_path_factory.mktemp("adaptive_export")
-    export_bundles(cfg, res, out, controllers=["feedforward_adaptive", "supervised"])
+    export_bundles(cfg, res, out, controllers=["feedforward_adaptive", "linear_adaptive", "supervised"])
     return cfg, res, out
 
 
 @pytest.mark.parametrize("signal", ["recorded", "transient"])
-@pytest.mark.parametrize("name", ["feedforward_adaptive", "supervised"])
+@pytest.mark.parametrize("name", ["feedforward_adaptive", "linear_adaptive", "supervised"])
 def test_time_varying_bundles_equal_simulation(adaptive, name, signal):
     import signal_classes as sc
 
@@ -122,10 +123,64 @@ def test_time_varying_bundles_equal_simulation(adaptive, name, signal):
     ctl = runtime.load_controller(out / name)
     got = ctl.run(xy)
     assert np.max(np.abs(got - want)) <= 1e-9
-    refits = ctl.ff.log
-    assert len(refits) >= 2 * (xy.shape[1] // 128 - 2)  # across refits
+    refits = ctl.log if name == "linear_adaptive" else ctl.ff.log
+    units = 1 if name == "linear_adaptive" else 2  # the linear predictor: one regressor shared by both axes
+    assert len(refits) >= units * (xy.shape[1] // 128 - 2)  # across refits
     if signal == "transient":
         assert not all(e["accepted"] for e in refits)  # a rejected refit too
     if name == "supervised" and signal == "transient":
         kinds = {e["event"] for e in ctl.sup.events}
         assert kinds == {"switch", "guard trip"}  # switches and a guard trip, reproduced
+
+
+def invalid_mask(n: int) -> np.ndarray:
+    """Invalid frames: one early (before any forecast), a short gap on x only, one on both axes shorter and one
+    longer than the bridges (horizon, L + 1), and an isolated frame just after a gap."""
+    valid = np.ones((2, n), dtype=bool)
+    valid[:, 4] = False
+    valid[0, 900:910] = False
+    valid[:, 1500:1503] = False
+    valid[:, 1506] = False
+    valid[:, 2000:2040] = False
+    return valid
+
+
+def garbage(xy: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """What the camera may send in a frame it flags invalid: NaN and absurd numbers."""
+    out = xy.copy()
+    bad = np.argwhere(~valid)
+    out[bad[:, 0], bad[:, 1]] = np.where(bad[:, 1] % 2 == 0, np.nan, 1e6)
+    return out
+
+
+@pytest.mark.parametrize("name,tol", [("traditional", 1e-9), ("persistence", 1e-9), ("linear", 1e-9),
+                                      ("feedforward", 1e-9), ("lqg", 1e-9), ("patchmlp", 1e-5)])
+def test_invalid_frames_equal_the_faulted_simulation(tiny, name, tol):
+    """valid = 0 or NaN: the held frame, the bridges of the predictive PIDs and the feedforward, as
+    simulate_controllers with loop.valid (controllers.run_faulted); the garbage never reaches a command."""
+    cfg, res = tiny
+    xy = recorded_xy(res)
+    valid = invalid_mask(xy.shape[1])
+    bad = garbage(xy, valid)
+    want = simulate_signal(cfg, res, bad, TS, name, valid=valid)
+    ctl = runtime.load_controller(res / "export" / name)
+    got = ctl.run(bad, valid)
+    scale = np.abs(want).max(axis=1, keepdims=True)
+    assert np.max(np.abs(got - want) / (scale if tol > 1e-9 else 1.0)) <= tol
+    clean = simulate_signal(cfg, res, xy, TS, name)
+    assert np.max(np.abs(want - clean)) > 1e-6  # the invalid frames changed the commands (a real test)
+
+
+@pytest.mark.parametrize("name", ["feedforward_adaptive", "linear_adaptive", "supervised"])
+def test_time_varying_bundles_on_invalid_frames(adaptive, name):
+    """The adaptive controllers do not learn from targets that saw an invalid frame, as the simulation."""
+    cfg, res, out = adaptive
+    xy = recorded_xy(res)
+    valid = invalid_mask(xy.shape[1])
+    bad = garbage(xy, valid)
+    ctl = runtime.load_controller(out / name)
+    if name == "supervised" and not ctl.sup_valid:
+        pytest.skip("the per-sample supervisor takes no valid flag yet (control/supervisor_streaming.py)")
+    want = simulate_signal(cfg, res, bad, TS, name, valid=valid)
+    got = ctl.run(bad, valid)
+    assert np.max(np.abs(got - want)) <= 1e-9

@@ -1,21 +1,30 @@
-"""The adaptive feedforward (``feedforward_adaptive``) one sample at a time: what a real-time service runs.
+"""The adaptive controllers one sample at a time: what a real-time service runs.
 
-:class:`~predictive_pointing.control.adaptive.AdaptiveFeedforward` computes a whole segment at
-once (all blocks' Gram matrices batched, all solves one LAPACK call). This is the same
-algorithm as a causal state machine, ``step(d[k]) -> u[k]``: it buffers the current block's
-regressor rows and, when a block of ``B`` targets is complete, refits with the *same*
-functions the batch path uses on those rows (``adaptive._block_grams``, the forgetting
-recursion's arithmetic, ``safe_refit.conditioning_ridge``, ``adaptive._solve_stack``,
-``safe_refit.validate``), so the solutions agree to rounding (tested to 1e-9 of the command).
-The new solution takes effect ``update_lag`` samples after its last target, crossfaded over
-``crossfade`` samples (``safe_refit.crossfade_correction``'s weights), exactly as in the batch.
+:class:`~predictive_pointing.control.adaptive.AdaptiveFeedforward` (``feedforward_adaptive``) and
+:class:`~predictive_pointing.control.adaptive.AdaptiveLinearForecaster` (``linear_adaptive``'s
+predictor) compute a whole segment at once (all blocks' Gram matrices batched, all solves one
+LAPACK call). Here each is a causal state machine, ``step(d[k]) -> u[k]`` (or the forecast), on
+one engine, :class:`BlockRefits`: it buffers the current block's regressor rows and targets and
+refits with the *same* arithmetic the batch uses (``adaptive._block_grams``' split of a block into
+its older and held-out rows, the forgetting recursion, ``safe_refit.conditioning_ridge``,
+``adaptive._solve_stack``, ``safe_refit.validate``), so the solutions agree to rounding (tested to
+1e-9 of the command). A new solution takes effect ``lag`` samples after its last target,
+crossfaded over ``crossfade`` samples (``safe_refit.crossfade_correction``'s weights), as in the batch.
 
-Cost: a few tens of microseconds a sample; the one sample per block that refits (both axes)
-costs a Gram of ``B x p``, a Cholesky and a solve of ``p = taps + 1`` (about 0.3-1 ms in
-numpy). A C implementation would spread that solve over the ``update_lag`` samples it has.
+Spread refits (real-time cost): a refit's work is split into steps done one per sample, never more
+than one per sample unless a deadline forces it: the Gram matrices of a block's older rows as soon
+as those rows exist (the ``holdout`` newest rows are still arriving), then per fitted unit (an
+axis of the feedforward; the one shared regressor of the linear predictor) its held-out Gram
+matrices, the forgetting recursion and the conditioning ridge on one sample, the solve and the
+validation on the next, all inside the ``lag`` samples before the solution is used (the feedforward's
+``update_lag`` of 4 samples at the default timing: 4 steps for 2 axes; the predictor's ``horizon``).
+The arithmetic is the same as refitting at once; only when it happens changes.
 
-Not covered (the batch has them): ``mode: rls``; per-frame validity (targets whose window
-saw an invalid frame are left out in the batch; here every frame is valid).
+Invalid frames (``valid`` per axis, as ``controllers.frames_seen``): the caller passes the held
+last valid frame (what the batch is given) and the flags; a target whose regressor window saw an
+invalid frame (``adaptive.invalid_targets``' span) becomes a zero row, as in the batch.
+
+Not covered: ``mode: rls``.
 """
 
 from __future__ import annotations
@@ -26,7 +35,7 @@ from collections import deque
 import numpy as np
 
 from ..errors import ConfigError
-from .adaptive import AdaptSettings, _block_grams, _solve_stack
+from .adaptive import MIRROR_MEMORY, AdaptSettings, _solve_stack
 from .safe_refit import conditioning_ridge, validate
 
 
@@ -69,7 +78,7 @@ class _History:
     """The last ``span`` values of one series, oldest first, held at the first value before the start."""
 
     def __init__(self, span: int):
-        self.span = int(span)
+        self.span = max(int(span), 1)
         self.cap = max(8 * self.span, 4096)
         self.buf = np.zeros(self.cap)
         self.pos = -1
@@ -90,6 +99,203 @@ class _History:
         end = self.pos - L + 1
         return self.buf[end - taps : end][::-1]
 
+    def window(self, taps: int) -> np.ndarray:
+        """The newest ``taps`` values, oldest first (contiguous)."""
+        return self.buf[self.pos - taps + 1 : self.pos + 1]
+
+
+class BlockRefits:
+    """The safe block refits of ``adaptive.forgetting_ls`` (mode ``block``), one target at a time, spread.
+
+    ``units`` independent fits of ``theta (p, m)`` (from 0): per target :meth:`add` one row
+    ``(units, p)`` and target ``(units, m)``; :meth:`begin` at the start of each output sample
+    activates the solutions due; :meth:`output` is ``psi . theta`` (+ the crossfade) of one unit;
+    :meth:`work` (at the end of each sample) does one step of the pending refits, more only where
+    a deadline needs it. A block's solution is in force from ``lag`` samples after its last target.
+    """
+
+    def __init__(self, p: int, m: int, units: int, settings: AdaptSettings, lam: float, lag: int):
+        if settings.mode != "block":
+            raise ConfigError(f"adaptive.mode: the per-sample form covers mode block, got {settings.mode!r}")
+        self.p, self.m, self.units = int(p), int(m), int(units)
+        self.settings, self.lam, self.lag = settings, float(lam), int(lag)
+        if self.lag < 1:
+            raise ConfigError(f"adaptive: update lag must be >= 1, got {self.lag}")
+        self.B = int(settings.block)
+        self.V = int(settings.safety.holdout)
+        self.F = int(settings.safety.crossfade)
+        sw = np.sqrt(self.lam) ** np.arange(self.B - 1, -1, -1, dtype=float)  # newest row weight 1
+        self.sw = sw[:, None]
+        self.wsum = float(np.sum(sw[self.B - self.V :] ** 2)) if self.V else 0.0
+        self.decay = self.lam**self.B
+        self.reset()
+
+    def reset(self) -> None:
+        u, B, p, m = self.units, self.B, self.p, self.m
+        self.bufs = [(np.zeros((u, B, p)), np.zeros((u, B, m))) for _ in range(2)]  # filling / being refitted
+        self.cur = 0
+        self.fill = 0
+        self.blocks = 0
+        self.theta0 = np.zeros((p, m))
+        self.latest = [self.theta0] * u
+        self.active = [self.theta0] * u
+        self.R = [None] * u
+        self.r = [None] * u
+        self.jobs: deque = deque()  # (deadline sample, step name, job, unit): plain data, so a copy is independent
+        self.pending: deque = deque()  # (start sample, thetas, deltas)
+        self.fade = None  # (start sample, deltas)
+        self.log: list[dict] = []
+        self._job = None
+
+    # ---------------------------------------------------------------- per sample
+    def begin(self, k: int) -> None:
+        """Sample ``k`` starts: every refit due by now is finished and the ones starting at ``k`` take effect."""
+        while self.jobs and self.jobs[0][0] < k:
+            self._do()
+        while self.pending and self.pending[0][0] <= k:
+            start, thetas, deltas = self.pending.popleft()
+            self.active = thetas
+            self.fade = (start, deltas)
+
+    def output(self, i: int, psi: np.ndarray, k: int) -> np.ndarray:
+        """``psi . theta`` (m,) of unit ``i`` at sample ``k``, with the crossfade of the last change."""
+        out = psi @ self.active[i]
+        if self.fade is not None and self.F:
+            j = k - self.fade[0]
+            if j < self.F:
+                a = (j + 1.0) / (self.F + 1.0)
+                out = out - (1.0 - a) * (psi @ self.fade[1][i])
+        return out
+
+    def row(self):
+        """``(Phi (units, p), Y (units, m))``: the views to write the next target's rows into."""
+        Phi, Y = self.bufs[self.cur]
+        return Phi[:, self.fill], Y[:, self.fill]
+
+    def add(self, k: int) -> None:
+        """The rows written into :meth:`row` are target ``k``'s."""
+        self.fill += 1
+        if self.settings.frozen:
+            if self.fill == self.B:
+                self.fill = 0
+            return
+        B, V = self.B, self.V
+        if V and self.fill == B - V:  # the older rows are complete: their Gram matrices, ahead of time
+            J = k + V  # this block's last target
+            job = {"buf": self.cur, "J": J, "old": [None] * self.units, "thetas": [None] * self.units,
+                   "deltas": [None] * self.units, "fit": [None] * self.units}
+            self._job = job
+            for i in range(self.units):
+                self.jobs.append((J + self.lag - 1, "_older", job, i))
+        if self.fill == B:
+            if not V:
+                self._job = {"buf": self.cur, "J": k, "old": None, "thetas": [None] * self.units,
+                             "deltas": [None] * self.units, "fit": [None] * self.units}
+            job = self._job
+            dl = k + self.lag - 1
+            for i in range(self.units):
+                self.jobs.append((dl, "_fit", job, i))
+                self.jobs.append((dl, "_solve", job, i))
+            self.fill = 0
+            self.cur ^= 1
+            self.blocks += 1
+
+    def work(self, k: int) -> None:
+        """End of sample ``k``: one step of the pending refits (and any whose deadline is ``k``)."""
+        if self.jobs and self.jobs[0][0] >= k:
+            self._do()
+        while self.jobs and self.jobs[0][0] <= k:
+            self._do()
+
+    def _do(self) -> None:
+        _, name, job, i = self.jobs.popleft()
+        getattr(self, name)(job, i)
+
+    # ---------------------------------------------------------------- the refit's steps
+    def _older(self, job: dict, i: int) -> None:
+        Phi, Y = self.bufs[job["buf"]]
+        n = self.B - self.V
+        Ps = Phi[i, :n] * self.sw[:n]
+        Ys = Y[i, :n] * self.sw[:n]
+        PsT = Ps.T
+        job["old"][i] = (PsT @ Ps, PsT @ Ys)
+
+    def _fit(self, job: dict, i: int) -> None:
+        """Unit ``i``: the block's Gram matrices, the forgetting recursion, the conditioning ridge."""
+        s, B, V, p = self.settings, self.B, self.V, self.p
+        Phi, Y = self.bufs[job["buf"]]
+        Phi, Y = Phi[i], Y[i]
+        if self.R[i] is None:  # the first block: the prior, theta0 as N0 samples of its data
+            R0 = (s.prior_samples / B) * (Phi.T @ Phi)
+            self.R[i], self.r[i] = R0, R0 @ self.theta0
+        if V:
+            Pv, Yv = Phi[B - V :] * self.sw[B - V :], Y[B - V :] * self.sw[B - V :]
+            PvT = Pv.T
+            Dv, dv = PvT @ Pv, PvT @ Yv
+            yy = float(np.vdot(Yv, Yv))
+            D_old, d_old = job["old"][i]
+            D, dd = D_old + Dv, d_old + dv
+        else:
+            Ps, Ys = Phi * self.sw, Y * self.sw
+            D, dd = Ps.T @ Ps, Ps.T @ Ys
+        D += self.decay * self.R[i]  # adaptive._forget_blocks' arithmetic
+        dd += self.decay * self.r[i]
+        self.R[i], self.r[i] = D.copy(), dd.copy()
+        R, r = D[None], dd[None]
+        held = None
+        if V:
+            R -= Dv
+            r -= dv
+            held = (Dv[None], dv[None], np.array([yy]), self.wsum)
+        trace_p = np.trace(R, axis1=1, axis2=2) / p
+        mu = s.anchor * trace_p
+        ridge, cond = conditioning_ridge(R, s.safety.max_condition)
+        job["fit"][i] = (R, r, mu + ridge, ridge, cond, trace_p, held)
+
+    def _solve(self, job: dict, i: int) -> None:
+        """Unit ``i``: the ridge added, one solve, the validation; the last unit schedules the new solutions."""
+        s, p = self.settings, self.p
+        R, r, mu, ridge, cond, trace_p, held = job["fit"][i]
+        job["fit"][i] = None
+        R[:, np.arange(p), np.arange(p)] += mu[:, None]
+        theta_ls = _solve_stack(R, r + mu[:, None, None] * self.theta0[None])
+        prev = self.latest[i]
+        g = s.blend
+        entry = {"sample": job["J"] + self.lag, "axis": i, "condition": float(cond[0]),
+                 "ridge": float(ridge[0] / max(trace_p[0], 1e-300)), "accepted": True, "scale": 1.0,
+                 "error_ratio": math.nan}
+        if held is not None:
+            th, acc, sc, ratio = validate(theta_ls, prev, *held, s.safety.trust, g)
+            new = th[0]
+            entry.update(accepted=bool(acc[0]), scale=float(sc[0]), error_ratio=float(ratio[0]))
+        elif g == 1.0:
+            new = theta_ls[0]
+        else:
+            new = g * theta_ls[0]
+            new += (1.0 - g) * prev
+        self.log.append(entry)
+        job["thetas"][i], job["deltas"][i] = new, new - prev
+        self.latest[i] = new
+        if i == self.units - 1:
+            self.pending.append((job["J"] + self.lag, job["thetas"], job["deltas"]))
+
+
+class _Taint:
+    """Whether a target's window (``span`` samples back, inclusive) saw an invalid frame (``adaptive.invalid_targets``)."""
+
+    def __init__(self, span: int, axes: int):
+        self.span = int(span)
+        self.last = [-(10**18)] * axes
+
+    def mark(self, k: int, valid) -> None:
+        if valid is not None:
+            for i, v in enumerate(valid):
+                if not v:
+                    self.last[i] = k
+
+    def bad(self, i: int, k: int) -> bool:
+        return k - self.last[i] <= self.span
+
 
 class StreamingAdaptiveFeedforward:
     """Per-sample form of ``AdaptiveFeedforward.run`` (module docstring).
@@ -105,16 +311,13 @@ class StreamingAdaptiveFeedforward:
         self.axes, self.taps = self.h.shape
         self.L = int(L)
         self.settings = settings
-        if settings.mode != "block":
-            raise ConfigError(f"adaptive.feedforward.mode: the per-sample form covers mode block, got {settings.mode!r}")
         self.one = 1 if intercept else 0
         self.p = self.taps + self.one
         self.lag = int(update_lag)
         if self.lag < 1:
             raise ConfigError(f"feedforward_adaptive: update_lag must be >= 1, got {self.lag}")
         self.first = self.L + self.taps
-        self.B = int(settings.block)
-        self.lam = settings.forgetting(ts)
+        self.engine = BlockRefits(self.p, 1, self.axes, settings, settings.forgetting(ts), self.lag)
         self.mirror = (np.asarray(mirror_b, dtype=float), np.asarray(mirror_a, dtype=float))
         self.reset()
 
@@ -126,29 +329,24 @@ class StreamingAdaptiveFeedforward:
         b, a = tf_coefficients(loop.mirror_model)
         return cls(ctrl.fir.h, ctrl.fir.L, b, a, ctrl.settings, ctrl.intercept, ctrl.update_lag(loop), loop.ts)
 
+    @property
+    def log(self) -> list[dict]:
+        return self.engine.log
+
     def reset(self) -> None:
-        n_ax, p = self.axes, self.p
+        n_ax = self.axes
         self.k = -1
         self.c = np.zeros(n_ax)
         self.filters = [_DF2T(*self.mirror) for _ in range(n_ax)]
         span = self.L + self.taps
         self.d_hist = [_History(span) for _ in range(n_ax)]
         self.g_hist = [_History(span) for _ in range(n_ax)]
-        self.rows = np.zeros((n_ax, self.B, p))
-        self.targets = np.zeros((n_ax, self.B, 1))
-        self.fill = 0  # rows of the current block
-        self.blocks = 0  # completed blocks
-        self.theta0 = np.zeros((p, 1))
-        self.latest = [self.theta0] * n_ax  # the newest solution per axis (in force once its start is reached)
-        self.active = [self.theta0] * n_ax
-        self.R = [None] * n_ax
-        self.r = [None] * n_ax
-        self.pending: deque = deque()  # (start sample, [theta per axis], [delta per axis])
-        self.fade = None  # (start sample, [delta per axis])
-        self.log: list[dict] = []  # one entry per refit and axis: what the safe refits did
+        self.taint = _Taint(self.L + self.taps + MIRROR_MEMORY, n_ax)
+        self.engine.reset()
 
-    def step(self, d) -> np.ndarray:
-        """Command ``u[k]`` (axes,) for the measurement ``d[k]`` (axes,)."""
+    def step(self, d, valid=None) -> np.ndarray:
+        """Command ``u[k]`` (axes,) for the measurement ``d[k]`` (axes,): the held last valid frame where
+        ``valid`` (axes,) says the frame is not to be trusted (then no target that saw it is learnt from)."""
         self.k += 1
         k = self.k
         d = np.asarray(d, dtype=float)
@@ -157,100 +355,171 @@ class StreamingAdaptiveFeedforward:
             self.c = d.copy()
             for f, v in zip(self.filters, d.tolist()):
                 f.start(v)
-        while self.pending and self.pending[0][0] == k:  # a refit takes effect: crossfade from the old solution
-            start, thetas, deltas = self.pending.popleft()
-            self.active = thetas
-            self.fade = (start, deltas)
+        eng = self.engine
+        eng.begin(k)
+        self.taint.mark(k, valid)
         u = np.empty(self.axes)
         learn = k >= self.first
-        F = int(self.settings.safety.crossfade)
+        if learn:
+            rows, targets = eng.row()
+        psi = np.empty(self.p)
+        if one:
+            psi[0] = 1.0
         for i in range(self.axes):
             x = float(d[i])
             self.d_hist[i].push(x)
             self.g_hist[i].push(self.filters[i].step(x))
             win = self.d_hist[i].lags(L, taps)
             h0 = self.h[i]
-            u_static = float(h0 @ win)
-            psi = np.empty(self.p)
-            if one:
-                psi[0] = 1.0
             np.subtract(win, self.c[i], out=psi[one:])
-            th = self.active[i]
-            out = float(psi @ th[:, 0])
-            if self.fade is not None and F:
-                j = k - self.fade[0]
-                if j < F:
-                    a = (j + 1.0) / (F + 1.0)
-                    out += float(-(1.0 - a) * (psi @ self.fade[1][i][:, 0]))
-            u[i] = u_static + out
+            u[i] = float(h0 @ win) + float(eng.output(i, psi, k)[0])
             if learn:
+                row = rows[i]
+                if self.taint.bad(i, k):  # left out: a zero row
+                    row[:] = 0.0
+                    targets[i, 0] = 0.0
+                    continue
                 gwin = self.g_hist[i].lags(L, taps)
-                row = self.rows[i, self.fill]
                 if one:
                     row[0] = 1.0
                 np.subtract(gwin, self.c[i], out=row[one:])
-                self.targets[i, self.fill, 0] = x - float(gwin @ h0)
+                targets[i, 0] = x - float(gwin @ h0)
         if learn:
-            self.fill += 1
-            if self.fill == self.B:
-                self._refit()
-                self.fill = 0
+            eng.add(k)
+        eng.work(k)
         return u
 
-    def _refit(self) -> None:
-        """Block ``self.blocks`` complete (its last target is sample ``k``): the safe refit of each axis."""
-        s = self.settings
-        if s.frozen:
-            self.blocks += 1
-            return
-        safety = s.safety
-        B, p, V, g = self.B, self.p, int(safety.holdout), s.blend
-        decay = self.lam**B
-        thetas, deltas = [], []
-        for i in range(self.axes):
-            Phi, Y = self.rows[i], self.targets[i]
-            if self.blocks == 0:
-                R0 = (s.prior_samples / B) * (Phi.T @ Phi)
-                self.R[i], self.r[i] = R0, R0 @ self.theta0
-            D, dd, held = _block_grams(lambda j0, j1, Phi=Phi, Y=Y: (Phi, Y), 0, 1, B, self.lam, p, 1, holdout=V)
-            D[0] += decay * self.R[i]  # adaptive._forget_blocks' arithmetic
-            dd[0] += decay * self.r[i]
-            self.R[i], self.r[i] = D[0].copy(), dd[0].copy()
-            R, r = D, dd
-            if V:
-                R -= held[0]
-                r -= held[1]
-            trace_p = np.trace(R, axis1=1, axis2=2) / p
-            mu = s.anchor * trace_p
-            ridge, cond = conditioning_ridge(R, safety.max_condition)
-            mu = mu + ridge
-            R[:, np.arange(p), np.arange(p)] += mu[:, None]
-            theta_ls = _solve_stack(R, r + mu[:, None, None] * self.theta0[None])
-            prev = self.latest[i]
-            entry = {"sample": self.k + self.lag, "axis": i, "condition": float(cond[0]),
-                     "ridge": float(ridge[0] / max(trace_p[0], 1e-300)), "accepted": True, "scale": 1.0,
-                     "error_ratio": math.nan}
-            if V:
-                th, acc, sc, ratio = validate(theta_ls, prev, *held, safety.trust, g)
-                new = th[0]
-                entry.update(accepted=bool(acc[0]), scale=float(sc[0]), error_ratio=float(ratio[0]))
-            elif g == 1.0:
-                new = theta_ls[0]
-            else:
-                new = g * theta_ls[0]
-                new += (1.0 - g) * prev
-            self.log.append(entry)
-            thetas.append(new)
-            deltas.append(new - prev)
-            self.latest[i] = new
-        self.blocks += 1
-        self.pending.append((self.k + self.lag, thetas, deltas))
-
-    def run(self, xy: np.ndarray) -> np.ndarray:
-        """Stream a whole series ``(axes, n)`` from a fresh state (tests)."""
+    def run(self, xy: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+        """Stream a whole series ``(axes, n)`` from a fresh state (tests); ``valid (axes, n)`` optional."""
         xy = np.asarray(xy, dtype=float)
         self.reset()
         out = np.empty_like(xy)
         for k in range(xy.shape[1]):
-            out[:, k] = self.step(xy[:, k])
+            out[:, k] = self.step(xy[:, k], None if valid is None else valid[:, k])
+        return out
+
+
+class StreamingAdaptiveLinearForecaster:
+    """Per-sample form of ``AdaptiveLinearForecaster.predict`` (module docstring); needs ``lead = 0``.
+
+    The offline linear predictor (``coef (1 + 2 order, 2)``, scaler ``lo, hi``, ``horizon``) and
+    its leading ``max_order`` lags and constant adapted on ``objective`` (``residual``: the PID
+    loop's residual ``z - T zs`` with regressors ``T z``, ``T = (servo_b, servo_a)`` the
+    reference-to-mirror difference equation; ``forecast``: ``z - zs`` on ``z``). :meth:`step`
+    at sample ``k`` returns the forecast **of d[k]** (made from ``d`` up to ``k - horizon`` with the
+    coefficients in force for target ``k``; NaN for ``k < order - 1 + horizon``), evaluated at
+    ``k`` rather than at ``k - horizon``: the same number, and the refit of a block ending at
+    target ``J`` may then take ``horizon`` samples (its solution is first used for target ``J + horizon``).
+    """
+
+    def __init__(self, coef, lo, hi, horizon: int, max_order: int, settings: AdaptSettings, ts: float,
+                 objective: str, servo_b=None, servo_a=None):
+        coef = np.asarray(coef, dtype=float)
+        self.P = (coef.shape[0] - 1) // 2
+        if coef.shape != (1 + 2 * self.P, 2):
+            raise ConfigError(f"linear predictor coef: expected shape (1 + 2 order, 2), got {coef.shape}")
+        self.c0 = coef[0].tolist()
+        # taps of axis ci for predicted axis c, reversed: np.dot(window oldest first, g) is np.convolve's arithmetic
+        self.g = [[np.ascontiguousarray(coef[1 + ci :: 2, c][::-1]) for ci in range(2)] for c in range(2)]
+        self.lo = np.asarray(lo, dtype=float).reshape(2)
+        self.span = np.asarray(hi, dtype=float).reshape(2) - self.lo
+        self.h = int(horizon)
+        self.pa = min(int(max_order), self.P)
+        if self.pa < 1:
+            raise ConfigError(f"adaptive.linear.max_order: expected >= 1, got {max_order}")
+        if objective not in ("forecast", "residual"):
+            raise ConfigError(f"adaptive.linear.objective: expected forecast or residual, got {objective!r}")
+        self.objective = objective
+        if objective == "residual" and servo_b is None:
+            raise ConfigError("adaptive.linear.objective residual: needs the servo's reference-to-mirror filter")
+        self.servo = None if servo_b is None else (np.asarray(servo_b, dtype=float), np.asarray(servo_a, dtype=float))
+        self.first = self.P - 1 + self.h
+        self.dim = 1 + 2 * self.pa
+        self.settings = settings
+        self.engine = BlockRefits(self.dim, 2, 1, settings, settings.forgetting(ts), self.h)
+        self.span_taint = self.first + (MIRROR_MEMORY if objective == "residual" else 0)
+        self.reset()
+
+    @property
+    def log(self) -> list[dict]:
+        return self.engine.log
+
+    @property
+    def warmup(self) -> int:
+        return self.first
+
+    def reset(self) -> None:
+        self.k = -1
+        self.z_hist = [_History(self.P + self.h) for _ in range(2)]
+        self.r_hist = [_History(self.pa + self.h) for _ in range(2)]
+        self.zs_next: deque = deque()  # scaled static forecasts of targets k+1 .. k+h
+        if self.objective == "residual":
+            self.t_z = [_DF2T(*self.servo) for _ in range(2)]
+            self.t_zs = [_DF2T(*self.servo) for _ in range(2)]
+        self.taint = _Taint(self.span_taint, 1)
+        self.psi = np.zeros(self.dim)
+        self.psi[0] = 1.0
+        self.engine.reset()
+
+    def step(self, d, valid=None) -> np.ndarray:
+        """The forecast of ``d[k]`` (2,) after the frame ``d[k]`` (module docstring); ``valid`` (2,) as the feedforward's."""
+        self.k += 1
+        k = self.k
+        x0, x1 = float(d[0]), float(d[1])
+        z = np.array([(x0 - self.lo[0]) / self.span[0], (x1 - self.lo[1]) / self.span[1]])
+        for c in range(2):
+            self.z_hist[c].push(float(z[c]))
+        # the static forecast of d[k + h] (full order), kept until its target
+        if k >= self.P - 1:
+            wx, wy = self.z_hist[0].window(self.P), self.z_hist[1].window(self.P)
+            g = self.g
+            s = np.array([self.c0[0] + np.dot(wx, g[0][0]) + np.dot(wy, g[0][1]),
+                          self.c0[1] + np.dot(wx, g[1][0]) + np.dot(wy, g[1][1])])
+            f = s * self.span + self.lo
+            self.zs_next.append((f - self.lo) / self.span)
+        zs = self.zs_next.popleft() if k >= self.first else z  # static forecast of d[k] (scaled), d[k] before
+        if self.objective == "residual":
+            if k == 0:
+                for c in range(2):
+                    self.t_z[c].start(float(z[c]))
+                    self.t_zs[c].start(float(zs[c]))
+            zr = [self.t_z[c].step(float(z[c])) for c in range(2)]
+            err = [float(z[c]) - self.t_zs[c].step(float(zs[c])) for c in range(2)]
+        else:
+            zr = z.tolist()
+            err = [float(z[0] - zs[0]), float(z[1] - zs[1])]
+        for c in range(2):
+            self.r_hist[c].push(zr[c])
+        eng = self.engine
+        eng.begin(k)
+        self.taint.mark(k, None if valid is None else [all(valid)])
+        if k < self.first:
+            eng.work(k)
+            return np.array([math.nan, math.nan])
+        psi = self.psi
+        psi[1::2] = self.z_hist[0].lags(self.h, self.pa)
+        psi[2::2] = self.z_hist[1].lags(self.h, self.pa)
+        out = eng.output(0, psi, k)
+        pred = (zs + out) * self.span + self.lo
+        rows, targets = eng.row()
+        row = rows[0]
+        if self.taint.bad(0, k):
+            row[:] = 0.0
+            targets[0] = 0.0
+        else:
+            row[0] = 1.0
+            row[1::2] = self.r_hist[0].lags(self.h, self.pa)
+            row[2::2] = self.r_hist[1].lags(self.h, self.pa)
+            targets[0, 0], targets[0, 1] = err
+        eng.add(k)
+        eng.work(k)
+        return pred
+
+    def run(self, xy: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+        """Forecasts ``(2, n)`` of a whole series from a fresh state (the batch's ``predict``)."""
+        xy = np.asarray(xy, dtype=float)
+        self.reset()
+        out = np.empty_like(xy)
+        for k in range(xy.shape[1]):
+            out[:, k] = self.step(xy[:, k], None if valid is None else valid[:, k])
         return out

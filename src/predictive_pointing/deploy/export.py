@@ -32,7 +32,6 @@ NEURAL_FF = ("feedforward_neural", "feedforward_neural_robust")
 #: configured controllers without a bundle yet, and why
 NOT_EXPORTED = {
     "oracle": "needs the future signal",
-    "linear_adaptive": "time-varying: its adaptive predictor (control/adaptive.py) has no per-sample form yet",
     "supervised": "the per-sample supervisor covers supervisor.learned: feedforward_adaptive only",
     "lqg_adaptive": "time-varying: control/lqg.py's re-identification has no per-sample form yet",
 }
@@ -75,8 +74,7 @@ def common_parts(cfg: dict, results_dir: Path, units: str) -> tuple[dict, object
     info = read_pid_info(control_dir / "pid.json")
     ts = float(info["timing"]["ts"])
     loop = load_loop(control_dir, ts, cfg)
-    if cfg["control"].get("sensing", "upstream") != "upstream":
-        raise ConfigError("control.sensing: export covers the paper's upstream sensing only")
+    simulation = simulation_settings(cfg)
     timing = loop.timing
     bu, au = loop.servo._bu, loop.servo._au
     bm, am = loop.servo._bm, loop.servo._am
@@ -136,6 +134,7 @@ def common_parts(cfg: dict, results_dir: Path, units: str) -> tuple[dict, object
             "form": "per axis: the PID of 'pid' closed around the mirror model; the service runs ref_to_command",
         },
         "adaptive": None,
+        "simulation": simulation,
         "provenance": {
             "git_revision": git_revision(Path(__file__).resolve().parent),
             "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
@@ -148,6 +147,36 @@ def common_parts(cfg: dict, results_dir: Path, units: str) -> tuple[dict, object
         },
     }
     return common, loop
+
+
+def simulation_settings(cfg: dict) -> dict:
+    """The simulated plant around the controller, recorded for the bench; refuses what a bundle cannot reproduce.
+
+    Refused (``ConfigError``): ``control.sensing: downstream`` (the loop closes through the sensor
+    after the mirror), ``actuator.enabled`` (stroke, slew and DAC limits and the PID's anti-windup
+    act inside the simulated loop, centred on the segment's mean: the real driver applies its own)
+    and a ``control.mirror_error`` (the servo filter would embed the simulated true mirror).
+    """
+    c = cfg["control"]
+    if c.get("sensing", "upstream") != "upstream":
+        raise ConfigError("control.sensing: export covers the paper's upstream sensing only (the bundle's "
+                          "controllers see d itself); set control.sensing: upstream")
+    act = dict(cfg.get("actuator", {}) or {})
+    if act.get("enabled", False):
+        raise ConfigError("actuator.enabled: export covers an ideal mirror; the simulated limits (stroke, slew, DAC, "
+                          "anti-windup, centred on the segment's mean) are not in the bundle, so it would not reproduce "
+                          "the simulation: export with actuator.enabled false and let the mirror driver apply its limits")
+    err = c.get("mirror_error", {}) or {}
+    if float(err.get("f_pct", 0.0)) != 0.0 or float(err.get("zeta_pct", 0.0)) != 0.0:
+        raise ConfigError("control.mirror_error: export takes the controllers as designed (mirror = model); the error "
+                          "is a property of the simulated plant: set control.mirror_error f_pct and zeta_pct to 0")
+    out = {"sensing": "upstream", "mirror_error": {"f_pct": 0.0, "zeta_pct": 0.0},
+           "noise_level": float((c.get("noise", {}) or {}).get("level", 0.0)),
+           "actuator": {"enabled": False, "form": "an ideal mirror (no stroke, slew or DAC limit in the simulation)"}}
+    for key in ("stroke", "slew_per_ms", "dac_bits", "anti_windup", "centre"):
+        if key in act:
+            out["actuator"][key] = act[key]
+    return out
 
 
 def predictor_warmup(cfg: dict, forecasters: dict) -> int:
@@ -222,8 +251,9 @@ def export_bundles(cfg: dict, results_dir: str | Path, out_dir: str | Path, cont
                 raise ConfigError(f"{results_dir}/control/feedforward.npz: L={ff.L}, the timing needs {loop.timing.latency_samples}")
             m.update(kind="feedforward", reference={"type": "none"},
                      description="control-aware linear feedforward: FIR command straight to the mirror, no PID",
-                     fir={"taps": ff.h.tolist(), "dead_time_samples": int(ff.L),
-                          "form": "u[k] = sum_j taps[j] d[k - dead_time_samples - j], d[0] before the first sample"})
+                     fir={"taps": ff.h.tolist(), "dead_time_samples": int(ff.L), "mirror_model": _model_mirror(loop),
+                          "form": "u[k] = sum_j taps[j] d[k - dead_time_samples - j], d[0] before the first sample; "
+                                  "invalid frames bridged with mirror_model applied to the command (docs/bench.md)"})
             for key in ("pid", "servo"):
                 m.pop(key, None)
         elif name == "feedforward_adaptive" or (name == "supervised" and cfg["supervisor"]["learned"] == "feedforward_adaptive"):
@@ -244,6 +274,20 @@ def export_bundles(cfg: dict, results_dir: str | Path, out_dir: str | Path, cont
                          description="supervisor: the traditional PID (pid, servo, reference) in shadow vs the "
                                      "adaptive feedforward (fir, adaptive.feedforward), switched per axis")
                 m["adaptive"]["supervisor"] = _supervisor_spec(cfg, loop)
+        elif name == "linear_adaptive":
+            from ..forecast.linear import LinearForecaster
+
+            base = LinearForecaster.load(models_dir / "linear.npz")
+            if base.horizon != loop.timing.horizon:
+                raise ConfigError(f"{models_dir / 'linear.npz'}: horizon {base.horizon}, the loop's is {loop.timing.horizon}")
+            if loop.timing.lead != 0:
+                raise ConfigError(f"control.lead {loop.timing.lead}: the linear_adaptive bundle runs with lead 0 "
+                                  "(its forecast of d[k] is evaluated at k)")
+            m.update(kind="linear_adaptive", reference=_reference(loop, "forecast", max(warmup, base.warmup)),
+                     description="predictive PID following the linear predictor whose leading lags adapt online "
+                                 "(safe block refits, control/adaptive.py)")
+            m["predictor"] = _predictor_spec("linear", base, folder, m, index, check_segment, check_windows, checks)
+            m["adaptive"] = {"linear": _adaptive_linear_spec(cfg, base)}
         elif name == "patchmlp_control":  # the predictive PID fed by the control-aware forecaster, its own warm-up
             from ..forecast.patchmlp_forecaster import PatchMLPForecaster
 
@@ -342,6 +386,27 @@ def _adaptive_feedforward_spec(cfg: dict, loop) -> dict:
                     "conditioning ridge, hold-out validation, trust region) on rows [1, (G_model d)[j - L - i] - d[0]] "
                     "and targets d[j] - sum_i taps[i] (G_model d)[j - L - i]; in force update_lag samples after its "
                     "last target, crossfaded over `crossfade` samples (control/adaptive_streaming.py)"}
+
+
+def _adaptive_linear_spec(cfg: dict, base) -> dict:
+    """``adaptive.linear``: the settings of ``AdaptiveLinearForecaster``'s safe block refits, as it runs them."""
+    from ..control.adaptive import MIRROR_MEMORY
+
+    s = cfg["adaptive"]["linear"]
+    if s["mode"] != "block":
+        raise ConfigError(f"adaptive.linear.mode: export covers mode block, got {s['mode']!r}")
+    first = int(base.order) - 1 + int(base.horizon)
+    return {"enabled": bool(s["enabled"]), "mode": "block", "memory_ms": float(s["memory_ms"]),
+            "block": int(s["block"]), "blend": float(s["blend"]), "prior_samples": _num(s["prior_samples"]),
+            "anchor": float(s["anchor"]), "max_condition": _num(s["max_condition"]), "holdout": int(s["holdout"]),
+            "trust": _num(s["trust"]), "crossfade": int(s["crossfade"]), "max_order": int(s["max_order"]),
+            "objective": str(s["objective"]), "update_lag": int(base.horizon),
+            "invalid_span": first + (MIRROR_MEMORY if s["objective"] == "residual" else 0),
+            "form": "F[k] = inverse(zs[k] + psi[k] . theta), psi[k] = [1, z_x[k-h-l], z_y[k-h-l]] (l < min(max_order, "
+                    "order)), zs the static forecast (predictor) scaled; every `block` targets (from j = order - 1 + h) "
+                    "the safe refit on rows [1, (T z)[j-h-l] per axis] (T = servo.ref_to_mirror; objective forecast: z) "
+                    "and targets z[j] - (T zs)[j] (forecast: z[j] - zs[j]); in force for targets from update_lag "
+                    "after its last one, crossfaded (control/adaptive_streaming.py)"}
 
 
 def _supervisor_spec(cfg: dict, loop) -> dict:

@@ -17,7 +17,7 @@ from ..errors import CheckpointError
 
 #: manifest format identifier and version (a reader accepts 1.x)
 FORMAT = "predictive-pointing/controller-bundle"
-SCHEMA_VERSION = "1.0"
+SCHEMA_VERSION = "1.1"
 MANIFEST = "manifest.json"
 SCHEMA_PATH = Path(__file__).resolve().parent / "manifest.schema.json"
 

@@ -35,9 +35,12 @@ def simulated_commands(cfg: dict, results_dir: str | Path, segment: str, control
 
 
 def simulate_signal(cfg: dict, results_dir: str | Path, xy: np.ndarray, ts: float, controller: str,
-                    segment_id: str | None = None) -> np.ndarray:
+                    segment_id: str | None = None, valid: np.ndarray | None = None) -> np.ndarray:
     """The command ``(2, n)`` of ``controller`` on any signal ``xy`` by ``simulate_controllers`` with the
-    results folder's tuned loop and models (forecasters live, float64 where they are)."""
+    results folder's tuned loop and models (forecasters live, float64 where they are); ``valid (2, n)``:
+    the camera's flag (``Loop.valid``: the simulation's faulted path, invalid frames held)."""
+    from dataclasses import replace
+
     from ..control.controllers import simulate_controllers
     from ..control.downstream import configure_loop
     from ..control.registry import Artefacts, build_controllers, load_loop, read_pid_info
@@ -48,6 +51,8 @@ def simulate_signal(cfg: dict, results_dir: str | Path, xy: np.ndarray, ts: floa
     control_dir = results_dir / "control"
     loop = load_loop(control_dir, ts, cfg)
     loop = configure_loop(loop, cfg, read_pid_info(control_dir / "pid.json"), segment_id or "replay", xy.shape[1])
+    if valid is not None:
+        loop = replace(loop, valid=np.asarray(valid, dtype=bool))
     names = list(dict.fromkeys(list(cfg["predictors"]) + ["oracle"]))
     forecasters = {n: load_forecaster(n, cfg, results_dir / "models", device="cpu", segment_id=segment_id)
                    for n in names}

@@ -118,6 +118,9 @@ class PersistencePredictor:
     def push(self, x, y):
         return x, y
 
+    def clone(self):
+        return self
+
     def background(self):
         pass
 
@@ -144,6 +147,13 @@ class LinearPredictor:
         self.buf = np.zeros((2, self.cap))
         self.n = 0
         self.pos = self.p - 1  # next column to write
+
+    def clone(self):
+        import copy
+
+        c = copy.copy(self)
+        c.buf = self.buf.copy()
+        return c
 
     def push(self, x, y):
         if self.pos >= self.cap:
@@ -204,6 +214,18 @@ class PatchMLPPredictor:
             self.n = 0
             self.pos = self.window - 1
 
+    def clone(self):
+        """An independent copy of the state (the shadow that follows held frames)."""
+        import copy
+
+        if self.engine == "streaming":
+            c = copy.copy(self)
+            c.sp = copy.deepcopy(self.sp)
+            return c
+        c = copy.copy(self)
+        c.buf = self.buf.copy()
+        return c
+
     def push(self, x, y):
         if self.engine == "streaming":
             f = self.sp.push(x, y)
@@ -228,9 +250,60 @@ class PatchMLPPredictor:
 PREDICTORS = {"persistence": PersistencePredictor, "linear": LinearPredictor, "patchmlp": PatchMLPPredictor}
 
 
+# ---------------------------------------------------------------- invalid frames
+def held_frames(xy: np.ndarray, valid: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """``(held, valid)``: ``xy (2, n)`` with each invalid (or non-finite) sample replaced by the last valid one of
+    its axis, the first valid one before it (``control.faults.hold_last_valid``, what the simulation feeds)."""
+    xy = np.asarray(xy, dtype=float)
+    ok = np.isfinite(xy) if valid is None else (np.asarray(valid, dtype=bool) & np.isfinite(xy))
+    out = xy.copy()
+    n = xy.shape[1]
+    for r in range(xy.shape[0]):
+        good = np.nonzero(ok[r])[0]
+        if good.size == 0:
+            raise CheckpointError("invalid frames: an axis has no valid frame at all")
+        idx = np.where(ok[r], np.arange(n), 0)
+        np.maximum.accumulate(idx, out=idx)
+        idx[: good[0]] = good[0]
+        out[r] = xy[r, idx]
+    return out, ok
+
+
+class GapBridge:
+    """The simulation's bridge over invalid frames (``controllers.bridge_gaps``), per axis, per sample: the
+    first ``depth`` invalid frames of a gap take the controller's own forecast of them (where finite, else
+    the held frame), the rest of the gap holds the last of them."""
+
+    def __init__(self, depth: int):
+        self.depth = int(depth)
+        self.reset()
+
+    def reset(self):
+        self.g = [-1, -1]
+        self.last = [0.0, 0.0]
+
+    def value(self, i: int, held: float, forecast: float, valid: bool) -> float:
+        if valid:
+            self.g[i] = -1
+            return held
+        self.g[i] += 1
+        if self.g[i] < self.depth:
+            v = forecast if math.isfinite(forecast) else held
+            self.last[i] = v
+            return v
+        return self.last[i]
+
+
+ALL_VALID = (True, True)
+
+
 # ---------------------------------------------------------------- controllers
 class BundleController:
-    """The per-sample form of one bundle: ``reset()``, ``step(x, y) -> (ux, uy, status)``, ``background()``."""
+    """The per-sample form of one bundle: ``reset()``, ``step(x, y, valid) -> (ux, uy, status)``, ``background()``.
+
+    ``x, y``: the frame, or where it is not to be trusted the last valid one of that axis (what the
+    simulation's faulted path feeds, ``controllers.frames_seen``); ``valid``: ``(vx, vy)``, or None
+    (both valid). Each kind treats invalid frames as the simulation does (docs/bench.md)."""
 
     def __init__(self, manifest: dict, root: Path):
         self.manifest = manifest
@@ -243,26 +316,34 @@ class BundleController:
     def reset(self) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def step(self, x: float, y: float) -> tuple[float, float, int]:  # pragma: no cover - abstract
+    def step(self, x: float, y: float, valid=None) -> tuple[float, float, int]:  # pragma: no cover - abstract
         raise NotImplementedError
 
     def background(self) -> None:
         """Idle-time work after the reply was sent (the streaming Patch-MLP's deferred blocks)."""
 
-    def run(self, xy: np.ndarray) -> np.ndarray:
-        """Stream a whole series ``(2, n)`` from a fresh state (tests, offline checks)."""
+    def run(self, xy: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+        """Stream a whole series ``(2, n)`` from a fresh state (tests, offline checks); ``valid (2, n)``: the
+        frames to trust (the others are held, as the service holds them)."""
         xy = np.asarray(xy, dtype=float)
+        held, ok = held_frames(xy, valid)
         self.reset()
         out = np.empty_like(xy)
-        for k, (x, y) in enumerate(zip(xy[0].tolist(), xy[1].tolist())):
-            ux, uy, _ = self.step(x, y)
+        every = bool(ok.all())
+        for k, (x, y) in enumerate(zip(held[0].tolist(), held[1].tolist())):
+            ux, uy, _ = self.step(x, y, None if every else (bool(ok[0, k]), bool(ok[1, k])))
             self.background()
             out[0, k], out[1, k] = ux, uy
         return out
 
 
 class ServoController(BundleController):
-    """A reference (delayed or forecast) through the PID-mirror closed loop ``ref -> u``."""
+    """A reference (delayed or forecast) through the PID-mirror closed loop ``ref -> u``.
+
+    Invalid frames: the delayed reference follows the held frame; a predictor is fed the frames
+    bridged with its own forecast of them (:class:`GapBridge`, depth ``horizon``), made by a copy of
+    the predictor that follows the held frames (created at the first invalid frame, when the two
+    have seen the same frames; the simulation runs the forecaster on the held signal for it)."""
 
     def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
         super().__init__(manifest, root)
@@ -276,6 +357,8 @@ class ServoController(BundleController):
             self.predictor = PREDICTORS[spec["type"]](spec, root, engine)
             self.switch = int(ref["switch_sample"])
             self.age = int(ref["forecast_age"])
+            self.h = int(spec["horizon"])
+            self.bridge = GapBridge(self.h)
         self.reset()
 
     def reset(self):
@@ -284,13 +367,30 @@ class ServoController(BundleController):
         if self.predictor is not None:
             self.predictor.reset()
             self.past: deque = deque(maxlen=self.age + 1)
+            self.recent: deque = deque(maxlen=self.h + 1)
+            self.shadow = None
+            self.bridge.reset()
 
-    def step(self, x, y):
+    def _bridged(self, x, y, valid):
+        if self.shadow is None:
+            if valid[0] and valid[1]:
+                return x, y
+            self.shadow = self.predictor.clone()
+            self.shadow_out = deque(self.recent, maxlen=self.h + 1)
+        self.shadow_out.append(self.shadow.push(x, y))
+        f = self.shadow_out[0] if len(self.shadow_out) == self.h + 1 else (math.nan, math.nan)
+        return self.bridge.value(0, x, f[0], valid[0]), self.bridge.value(1, y, f[1], valid[1])
+
+    def step(self, x, y, valid=None):
         self.k += 1
         rx, ry = self.delayed.push(x, y)
         status = 0
         if self.predictor is not None:
-            self.past.append(self.predictor.push(x, y))
+            bx, by = self._bridged(x, y, ALL_VALID if valid is None else valid)
+            f = self.predictor.push(bx, by)
+            self.past.append(f)
+            if self.shadow is None:
+                self.recent.append(f)
             if self.k >= self.switch and len(self.past) == self.age + 1:
                 fx, fy = self.past[0]
                 if math.isfinite(fx):
@@ -309,16 +409,16 @@ class ServoController(BundleController):
     def background(self):
         if self.predictor is not None:
             self.predictor.background()
+            if self.shadow is not None:
+                self.shadow.background()
 
 
-class FeedforwardController(BundleController):
-    """``u[k] = sum_j h[j] d[k - L - j]``, ``d`` held at ``d[0]`` before the start."""
+class _FIR:
+    """``u[k] = sum_j h[j] d[k - L - j]`` per axis, ``d`` held at ``d[0]`` before the start."""
 
-    def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
-        super().__init__(manifest, root)
-        fir = manifest["fir"]
-        self.h_rev = np.ascontiguousarray(np.asarray(fir["taps"], dtype=float)[:, ::-1])  # oldest first
-        self.L = int(fir["dead_time_samples"])
+    def __init__(self, taps, L: int):
+        self.h_rev = np.ascontiguousarray(np.asarray(taps, dtype=float)[:, ::-1])  # oldest first
+        self.L = int(L)
         self.span = self.L + self.h_rev.shape[1]
         self.reset()
 
@@ -328,7 +428,14 @@ class FeedforwardController(BundleController):
         self.pos = 0
         self.started = False
 
-    def step(self, x, y):
+    def copy(self) -> "_FIR":
+        import copy
+
+        c = copy.copy(self)
+        c.buf = self.buf.copy()
+        return c
+
+    def push(self, x, y) -> tuple[float, float]:
         if not self.started:
             self.buf[0, : self.span], self.buf[1, : self.span] = x, y
             self.pos = self.span - 1
@@ -343,13 +450,79 @@ class FeedforwardController(BundleController):
         end = self.pos - self.L + 1
         win = self.buf[:, end - self.h_rev.shape[1] : end]
         u = np.einsum("ij,ij->i", self.h_rev, win)
-        return float(u[0]), float(u[1]), 0
+        return float(u[0]), float(u[1])
+
+
+class FeedforwardController(BundleController):
+    """``u[k] = sum_j h[j] d[k - L - j]``, ``d`` held at ``d[0]`` before the start.
+
+    Invalid frames (``kind = feedforward``, as ``controllers.Feedforward``): the first ``L + 1``
+    frames of a gap are bridged with the mirror position the FIR commanded for them from the held
+    frames, ``(G_model u_held)[j]`` (``fir.mirror_model``, steady start on ``u[0]``), the rest of the
+    gap holds the last of them; a copy of the FIR following the held frames gives ``u_held``."""
+
+    bridges = True
+
+    def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
+        super().__init__(manifest, root)
+        fir = manifest["fir"]
+        self.fir = _FIR(fir["taps"], fir["dead_time_samples"])
+        self.L = self.fir.L
+        mm = fir.get("mirror_model") if self.bridges else None
+        self.g_model = None if mm is None else (mm["b"], mm["a"])
+        self.bridge = GapBridge(self.L + 1)
+        self.reset()
+
+    def reset(self):
+        self.fir.reset()
+        self.k0 = True
+        self.shadow = None
+        self.bridge.reset()
+        if self.g_model is not None:
+            self.g = [LFilter(*self.g_model), LFilter(*self.g_model)]
+
+    def _fir_step(self, x, y, valid):
+        if self.g_model is None:  # no bridge: the held frames
+            return self.fir.push(x, y)
+        if self.shadow is None and not (valid[0] and valid[1]):
+            self.shadow = (self.fir.copy(), [_copy_filter(f) for f in self.g])
+        if self.shadow is not None:
+            fir, g = self.shadow
+            uh = fir.push(x, y)
+            if self.k0:  # invalid from the first frame on: G_model starts on the first command
+                for f, v in zip(g, uh):
+                    f.start(v)
+            mx, my = g[0].step(uh[0]), g[1].step(uh[1])
+            x, y = self.bridge.value(0, x, mx, valid[0]), self.bridge.value(1, y, my, valid[1])
+        u = self.fir.push(x, y)
+        if self.shadow is None:  # G_model u, for the copy made at the first invalid frame
+            if self.k0:
+                for f, v in zip(self.g, u):
+                    f.start(v)
+            self.g[0].step(u[0])
+            self.g[1].step(u[1])
+        self.k0 = False
+        return u
+
+    def step(self, x, y, valid=None):
+        ux, uy = self._fir_step(x, y, ALL_VALID if valid is None else valid)
+        return ux, uy, 0
+
+
+def _copy_filter(f: LFilter) -> LFilter:
+    import copy
+
+    c = copy.copy(f)
+    c.z = list(f.z)
+    return c
 
 
 class NeuralFeedforwardController(FeedforwardController):
     """The neural feedforward: the network's output for the window ending at ``k - L`` (a Patch-MLP
     with output offset ``L``, exact streaming or ONNX), the linear warm-start FIR (``fir``) before
-    ``switch_sample = window - 1 + L``."""
+    ``switch_sample = window - 1 + L``. Invalid frames: the held frames (not bridged, as the simulation)."""
+
+    bridges = False
 
     def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
         super().__init__(manifest, root, engine)
@@ -367,7 +540,7 @@ class NeuralFeedforwardController(FeedforwardController):
             self.k = -1
             self.out: deque = deque(maxlen=self.L + 1)
 
-    def step(self, x, y):
+    def step(self, x, y, valid=None):
         self.k += 1
         ux, uy, _ = super().step(x, y)
         self.out.append(self.net.push(x, y))
@@ -418,7 +591,7 @@ class LQGController(BundleController):
     def reset(self):
         self.hist: deque = deque(maxlen=self.L + 1)
 
-    def step(self, x, y):
+    def step(self, x, y, valid=None):  # invalid frames: the held frame (the simulation's)
         if not self.hist:
             for _ in range(self.L):
                 self.hist.append((x, y))
@@ -435,25 +608,101 @@ def _inf(v) -> float:
     return math.inf if v is None else float(v)
 
 
+def _settings(a: dict):
+    """``AdaptSettings`` from a manifest's ``adaptive.feedforward`` / ``adaptive.linear`` section."""
+    from ..control.adaptive import AdaptSettings
+
+    return AdaptSettings(enabled=bool(a["enabled"]), mode=str(a["mode"]), memory_ms=float(a["memory_ms"]),
+                         block=int(a["block"]), blend=float(a["blend"]), prior_samples=_inf(a["prior_samples"]),
+                         anchor=float(a["anchor"]), max_condition=_inf(a["max_condition"]),
+                         holdout=int(a["holdout"]), trust=_inf(a["trust"]), crossfade=int(a["crossfade"]))
+
+
 def adaptive_feedforward(manifest: dict):
     """The package's per-sample adaptive feedforward (``control/adaptive_streaming.py``) from a manifest."""
-    from ..control.adaptive import AdaptSettings
     from ..control.adaptive_streaming import StreamingAdaptiveFeedforward
 
     fir, a = manifest["fir"], manifest["adaptive"]["feedforward"]
-    settings = AdaptSettings(enabled=bool(a["enabled"]), mode=str(a["mode"]), memory_ms=float(a["memory_ms"]),
-                             block=int(a["block"]), blend=float(a["blend"]), prior_samples=_inf(a["prior_samples"]),
-                             anchor=float(a["anchor"]), max_condition=_inf(a["max_condition"]),
-                             holdout=int(a["holdout"]), trust=_inf(a["trust"]), crossfade=int(a["crossfade"]))
     mm = a["mirror_model"]
     return StreamingAdaptiveFeedforward(np.asarray(fir["taps"], dtype=float), int(fir["dead_time_samples"]), mm["b"],
-                                        mm["a"], settings, bool(a["intercept"]), int(a["update_lag"]),
+                                        mm["a"], _settings(a), bool(a["intercept"]), int(a["update_lag"]),
                                         float(manifest["sample_period_s"]))
 
 
+def adaptive_linear(manifest: dict):
+    """The package's per-sample adaptive linear predictor (``control/adaptive_streaming.py``) from a manifest."""
+    from ..control.adaptive_streaming import StreamingAdaptiveLinearForecaster
+
+    spec, a = manifest["predictor"], manifest["adaptive"]["linear"]
+    t = manifest["servo"]["ref_to_mirror"]
+    return StreamingAdaptiveLinearForecaster(np.asarray(spec["coef"], dtype=float), spec["scaler"]["lo"],
+                                             spec["scaler"]["hi"], int(spec["horizon"]), int(a["max_order"]),
+                                             _settings(a), float(manifest["sample_period_s"]), str(a["objective"]),
+                                             t["b"], t["a"])
+
+
+class AdaptiveLinearPIDController(BundleController):
+    """``linear_adaptive``: the PID-mirror loop following the adaptive linear predictor's forecast of ``d[k]``
+    (``lead = 0``), the delayed reference before ``switch_sample``. Its refits are spread over the
+    ``horizon`` samples before their first use. Invalid frames as the predictive PIDs: the predictor
+    is fed the frames bridged with the forecast of a copy that follows the held frames; neither
+    learns from a target whose window saw an invalid frame."""
+
+    def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
+        super().__init__(manifest, root)
+        ref = manifest["reference"]
+        if int(manifest["timing"]["lead"]) != 0 or int(ref["forecast_age"]) != int(manifest["predictor"]["horizon"]):
+            raise CheckpointError(f"{root}: linear_adaptive runs with lead 0 only (forecast_age = horizon)")
+        self.delayed = DelayedReference(ref["delay_samples"])
+        f = manifest["servo"]["ref_to_command"]
+        self.filters = [LFilter(f["b"], f["a"]), LFilter(f["b"], f["a"])]
+        self.forecaster = adaptive_linear(manifest)
+        self.switch = int(ref["switch_sample"])
+        self.bridge = GapBridge(int(manifest["predictor"]["horizon"]))
+        self.reset()
+
+    @property
+    def log(self) -> list[dict]:
+        return self.forecaster.log
+
+    def reset(self):
+        self.k = -1
+        self.delayed.reset()
+        self.forecaster.reset()
+        self.shadow = None
+        self.bridge.reset()
+
+    def step(self, x, y, valid=None):
+        import copy
+
+        self.k += 1
+        rx, ry = self.delayed.push(x, y)
+        v = ALL_VALID if valid is None else valid
+        bx, by = x, y
+        if self.shadow is None and not (v[0] and v[1]):
+            self.shadow = copy.deepcopy(self.forecaster)
+        if self.shadow is not None:
+            fh = self.shadow.step((x, y), v)
+            bx, by = self.bridge.value(0, x, float(fh[0]), v[0]), self.bridge.value(1, y, float(fh[1]), v[1])
+        fx, fy = self.forecaster.step((bx, by), v).tolist()
+        status = frame.WARMUP
+        if self.k >= self.switch:
+            if math.isfinite(fx):
+                rx = fx
+            if math.isfinite(fy):
+                ry = fy
+            if math.isfinite(fx) and math.isfinite(fy):
+                status = 0
+        if self.k == 0:
+            self.filters[0].start(rx, self.initial)
+            self.filters[1].start(ry, self.initial)
+        return self.filters[0].step(rx), self.filters[1].step(ry), status
+
+
 class AdaptiveFeedforwardController(BundleController):
-    """``feedforward_adaptive``: the offline FIR plus the online safe block refits, one sample at a time.
-    On a refit's sample the step does the refit's solve (both axes) before it answers."""
+    """``feedforward_adaptive``: the offline FIR plus the online safe block refits, one sample at a time
+    (a refit spread over the ``update_lag`` samples before its use). Invalid frames: the held frame,
+    and no target whose window saw one is learnt from (the simulation's)."""
 
     def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
         super().__init__(manifest, root)
@@ -462,8 +711,8 @@ class AdaptiveFeedforwardController(BundleController):
     def reset(self):
         self.ff.reset()
 
-    def step(self, x, y):
-        u = self.ff.step((x, y))
+    def step(self, x, y, valid=None):
+        u = self.ff.step((x, y), valid)
         return float(u[0]), float(u[1]), 0
 
 
@@ -482,16 +731,22 @@ class SupervisedController(BundleController):
         self.sup = StreamingSupervisor(s["learned"], s["window"], s["dwell"], s["blend"], s["hold"], s["guard_hold"],
                                        s["ratio"], s["peaks"], _inf(s["guard"]), s["guard_window"], s["decision_lag"],
                                        s["guard_lag"], mm["b"], mm["a"], self.ts)
+        import inspect
+
+        self.sup_valid = "valid" in inspect.signature(self.sup.step).parameters
 
     def reset(self):
         self.pid.reset()
         self.ff.reset()
         self.sup.reset()
 
-    def step(self, x, y):
-        upx, upy, _ = self.pid.step(x, y)
-        ul = self.ff.step((x, y))
-        u = self.sup.step((x, y), (upx, upy), ul)
+    def step(self, x, y, valid=None):
+        upx, upy, _ = self.pid.step(x, y, valid)
+        ul = self.ff.step((x, y), valid)
+        if self.sup_valid:
+            u = self.sup.step((x, y), (upx, upy), ul, valid=valid)
+        else:  # a supervisor without invalid-frame handling: the held frame
+            u = self.sup.step((x, y), (upx, upy), ul)
         return float(u[0]), float(u[1]), 0
 
 
@@ -503,6 +758,7 @@ BUILDERS: dict[str, Callable[..., BundleController]] = {
     "lqg": LQGController,
     "neural_feedforward": NeuralFeedforwardController,
     "feedforward_adaptive": AdaptiveFeedforwardController,
+    "linear_adaptive": AdaptiveLinearPIDController,
     "supervised": SupervisedController,
 }
 
