@@ -223,3 +223,120 @@ def test_peaks_keep_a_bursting_candidate_off_the_mirror(loop):
         res = run(loop, xy, Bursty(0), supervisor("bursty", guard=np.inf, peaks=peaks, window_ms=100.0))
         active[peaks] = res["supervised"].extra["active"].mean()
     assert active[False] > 0.9 and active[True] < 0.5 * active[False]  # power alone prefers the bursting one
+
+
+# ---- sensor faults and a saturating mirror (docs/faults.md) --------------------------------------
+from dataclasses import replace  # noqa: E402
+
+from predictive_pointing.config import load_config, schema_default  # noqa: E402
+from predictive_pointing.control import faults as F  # noqa: E402
+from predictive_pointing.control.actuator import Actuator  # noqa: E402
+from predictive_pointing.control.adaptive import AdaptiveFeedforward, target_lag  # noqa: E402
+import signal_classes as sc  # noqa: E402
+
+
+def test_a_trip_hands_the_mirror_state_to_the_pid():
+    """After a guard trip the supervisor's mirror is where the PID's is from the second sample on
+    (deadbeat transfer of the model mirror's state; exact model): only the sample after the trip differs."""
+    loop = Loop(ts=TS, timing=TimingModel(TS), mirror=mirror_tf(200.0, 0.35, TS), gains=PIDGains(0.5, 0.23, 2.4e-4))
+    xy = modes(12000, 21)
+    at = 9000
+    res = run(loop, xy, Burst(at), supervisor("burst", guard=4.0, ratio=1.0, dwell_ms=5.0, window_ms=20.0))
+    m_s, m_p = res["supervised"].mirror, res["traditional"].mirror
+    trip = int(res["supervised"].events.query("event == 'guard trip'")["sample"].min())
+    assert trip == at
+    scale = xy.std()
+    assert np.abs(m_s - m_p)[:, trip + 1].max() > 1e-3 * scale  # the state it had: the free mirror would ring on
+    np.testing.assert_allclose(m_s[:, trip + 2: trip + 1000], m_p[:, trip + 2: trip + 1000], atol=1e-9 * scale)  # the hold
+
+
+def test_invalid_frames_keep_the_pid_until_the_hold_after_the_last_one(loop):
+    """Frames dropped over 600 ms (longer than guard_hold_ms): the learned candidate does not take the mirror
+    back between them, and not before trip_wait after the last one is known."""
+    xy = modes(16000, 24)
+    fir = fit_feedforward(modes(8000, 11), loop.mirror_model, loop.timing.latency_samples, taps=16)
+    valid = np.ones(xy.shape, bool)
+    bad = np.arange(6000, 6000 + int(0.6 / TS), 200)
+    valid[:, bad] = False
+    faulty = replace(loop, valid=valid)
+    sup = supervisor("feedforward", guard_hold_ms=100.0, dwell_ms=5.0)
+    res = simulate_controllers(xy, faulty, [TraditionalPID(), Feedforward(fir), sup]).results["supervised"]
+    a = res.extra["active"]
+    assert a[:, 5990].min() == 1.0  # on the learned one before
+    window, dwell, _ = sup.samples(loop)
+    wait = sup.trip_wait(dwell, sup.hold_samples(loop), int(round(100.0 / (TS * 1e3))), window, sup.decision_lag(loop))
+    last_known = int(bad[-1]) + target_lag(loop)
+    assert np.all(a[:, bad[0] + target_lag(loop): last_known + wait + 1] == 0.0)
+    assert a[:, last_known + wait + 1:].max() > 0.0  # and back afterwards
+
+
+class Saturating(Controller):
+    """The oracle's command, reported saturated (by an actuator) where ``sat`` says."""
+
+    name = "saturating"
+
+    def __init__(self, sat):
+        self.sat = sat
+
+    def lag(self, loop):
+        return TraditionalPID().lag(loop)
+
+    def run(self, xy, loop, done):
+        u = PredictivePID("oracle", xy.copy(), warmup=0, horizon=5).run(xy, loop, {}).command
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror), extra={"saturated": self.sat.astype(float)})
+
+
+def test_a_saturating_candidate_trips_where_the_pid_does_not(loop):
+    xy = modes(12000, 25)
+    sat = np.zeros(xy.shape, bool)
+    sat[0, 7000], sat[:, 9000] = True, True
+    sup = supervisor("saturating", ratio=1.0, dwell_ms=5.0, window_ms=20.0, guard=np.inf, guard_hold_ms=50.0)
+    done = simulate_controllers(xy, loop, [TraditionalPID(), Saturating(sat)]).results
+    pid_sat = np.zeros(xy.shape, float)
+    pid_sat[1, 9000] = 1.0  # the PID saturates there too on y: no reason to trip y
+    done = {"traditional": Result(done["traditional"].command, done["traditional"].mirror, extra={"saturated": pid_sat}),
+            "saturating": done["saturating"]}
+    ev = sup.run(xy, loop, done).events
+    trips = ev[ev["event"] == "guard trip"]
+    assert sorted(zip(trips["sample"], trips["axis"])) == [(7000, "x"), (9000, "x")]
+
+
+@pytest.mark.parametrize("name", ["twin", "bandlimited", "transient"])
+def test_never_worse_than_the_pid_once_a_fault_is_known(name):
+    """Every fault kind of the default faults.inject, the default actuator and detector. The supervisor
+    knows of a fault from its trip (an invalid frame ``ceil(delay / Ts)`` after it arrived); the mirror
+    at the next sample still carries the learned commands' state. From the second sample after the
+    trip to the end of the fault window and of the 100 ms after, its residual is the PID's (to the DAC's
+    rounding of the transfer's commands) and so its RMS and P2V there are at most the PID's; before,
+    the learned candidate had the mirror, as it had without the fault."""
+    c = sc.make(name, duration_s=2.5)
+    lp = Loop(ts=c.ts, timing=TimingModel(c.ts), mirror=mirror_tf(200.0, 0.35, c.ts), gains=PIDGains(0.5, 0.23, 2.4e-4))
+    fir = fit_feedforward(c.train, lp.mirror_model, lp.timing.latency_samples, taps=32)
+    ctrls = [TraditionalPID(), AdaptiveFeedforward.from_config(fir, load_config()),
+             supervisor("feedforward_adaptive", guard=schema_default("supervisor.guard"))]
+    xy = c.test
+    act = Actuator().centred(xy)
+    after = int(round(0.1 / c.ts))
+    tripped = 0
+    for spec in F.specs_from_config({}):
+        fr = F.inject(xy, [spec], c.ts)
+        faulty = replace(lp, measured=fr.measured, valid=fr.valid, detector=F.Detector(), actuator=act)
+        res = simulate_controllers(fr.truth, faulty, ctrls).results
+        _, a, b = fr.windows[0]
+        r_s, r_p = res["supervised"].residual(fr.truth), res["traditional"].residual(fr.truth)
+        ev = res["supervised"].events
+        trips = ev[(ev["event"] == "guard trip") & (ev["sample"] >= a)].groupby("axis")["sample"].min()
+        for i, axis in enumerate("xy"):
+            if axis not in trips or res["supervised"].extra["active"][i, a - 1] == 0.0:
+                continue  # the PID had the mirror already
+            tripped += 1
+            k0 = int(trips[axis]) + 2
+            assert k0 <= b + 8, spec.kind  # known within delay + a few frames of the first invalid one
+            for lo, hi in ((max(a, k0), b), (max(b, k0), b + after)):
+                if hi <= lo:
+                    continue
+                rs, rp = r_s[i, lo:hi], r_p[i, lo:hi]
+                np.testing.assert_allclose(rs, rp, atol=1e-3 * xy[i].std())
+                assert np.sqrt(np.mean(rs**2)) <= np.sqrt(np.mean(rp**2)) * (1 + 1e-4), (spec.kind, axis, lo)
+                assert np.ptp(rs) <= np.ptp(rp) * (1 + 1e-4), (spec.kind, axis, lo)
+    assert tripped >= 4  # the learned candidate had the mirror when faults came

@@ -1,4 +1,5 @@
-"""The per-sample supervisor equals the whole-segment one: powers, peaks, switches, guard trips, crossfades."""
+"""The per-sample supervisor equals the whole-segment one: powers, peaks, switches, guard trips, crossfades,
+the transfer after a trip, invalid frames and saturated candidates."""
 
 import numpy as np
 import pytest
@@ -56,3 +57,71 @@ def test_equals_the_batch_supervisor(loop, transient, guard, peaks, hold):
     assert any(e[3] == "feedforward_adaptive" for e in want)  # it did switch to the learned one
     if guard == 3.0:
         assert any(e[2] == "guard trip" for e in want)  # and the burst tripped the guard
+
+
+def _stream(sup, loop, frames, up, ul, valid=None, sat_p=None, sat_l=None):
+    st = StreamingSupervisor.from_supervisor(sup, loop)
+    out = [st.step(frames[:, k], up[:, k], ul[:, k], True if valid is None else valid[:, k],
+                   None if sat_p is None else sat_p[:, k], None if sat_l is None else sat_l[:, k])
+           for k in range(frames.shape[1])]
+    return np.stack(out, axis=1), st
+
+
+def _same_events(res, st):
+    key = lambda e: (e[1], e[0])  # noqa: E731
+    want = sorted(zip(res.events["sample"], res.events["axis"], res.events["event"], res.events["to"]), key=key)
+    have = sorted(((e["sample"], e["axis"], e["event"], e["to"]) for e in st.events), key=key)
+    assert have == want
+    return want
+
+
+def test_invalid_frames_as_the_faulted_simulation(loop, transient):
+    """Frames flagged invalid (and NaN frames) are held and trip the guard, as simulate_controllers with
+    loop.valid does it: the same commands, bit for bit, and the same events."""
+    from dataclasses import replace
+
+    from predictive_pointing.control.controllers import simulate_controllers
+    from predictive_pointing.control.faults import inject
+
+    xy, _ = transient
+    fr = inject(xy, [{"kind": "blackout", "start_s": 0.6, "duration_ms": 20.0},
+                     {"kind": "missing", "start_s": 1.2, "duration_ms": 300.0, "rate": 0.1, "seed": 3}], TS)
+    measured = fr.measured.copy()
+    measured[:, 900] = np.nan  # a NaN frame the camera did not flag
+    valid = fr.valid.copy()
+    valid[:, 1500] = False  # a flagged frame that still has a value
+    sup = Supervisor("feedforward_adaptive", 50.0, 1.2, 100.0, 10.0, 0.0, guard=10.0, guard_hold_ms=100.0)
+    c = sc.make("transient", duration_s=2.0)
+    fir = fit_feedforward(c.train, loop.mirror_model, loop.timing.latency_samples, taps=32)
+    keys = ["enabled", "mode", "memory_ms", "block", "blend", "prior_samples", "anchor", "max_condition", "holdout",
+            "trust", "crossfade"]
+    s = AdaptSettings.from_config({k: schema_default(f"adaptive.feedforward.{k}") for k in keys})
+    sim = simulate_controllers(fr.truth, replace(loop, measured=measured, valid=valid),
+                               [TraditionalPID(), AdaptiveFeedforward(fir, s, True), sup]).results
+    res = sim["supervised"]
+    got, st = _stream(sup, loop, measured, sim["traditional"].command, sim["feedforward_adaptive"].command, valid)
+    np.testing.assert_array_equal(got, res.command)
+    want = _same_events(res, st)
+    assert sum(e[2] == "guard trip" for e in want) >= 2  # the faults tripped it
+
+
+def test_saturation_trips_as_the_batch(loop, transient):
+    """The learned candidate's saturated samples (where the PID's are not) trip both forms alike."""
+    from predictive_pointing.control.controllers import Result
+
+    xy, done = transient
+    sat_l = np.zeros(xy.shape, bool)
+    sat_l[:, 5000:5003], sat_l[0, 6500] = True, True
+    sat_p = np.zeros(xy.shape, bool)
+    sat_p[1, 5000:5003] = True
+    cands = {"traditional": Result(done["traditional"].command, done["traditional"].mirror,
+                                   extra={"saturated": sat_p.astype(float)}),
+             "feedforward_adaptive": Result(done["feedforward_adaptive"].command, done["feedforward_adaptive"].mirror,
+                                            extra={"saturated": sat_l.astype(float)})}
+    sup = Supervisor("feedforward_adaptive", 50.0, 1.2, 100.0, 10.0, 0.0, guard=np.inf, guard_hold_ms=50.0)
+    res = sup.run(xy, loop, cands)
+    got, st = _stream(sup, loop, xy, cands["traditional"].command, cands["feedforward_adaptive"].command,
+                      sat_p=sat_p, sat_l=sat_l)
+    np.testing.assert_array_equal(got, res.command)
+    want = _same_events(res, st)
+    assert sorted(e[:2] for e in want if e[2] == "guard trip") == [(5000, "x"), (6500, "x")]  # y: the PID saturated too

@@ -308,6 +308,10 @@ def fault_rows(segment_id: str, label: str, spec_window, xy_true, sim, clean, se
     tol = float(cfg_faults["recovery_tol"])
     rows = []
     centre = np.zeros(2) if actuator is None or actuator.centre is None else np.asarray(actuator.centre, float)
+    # one centre per axis for every controller: the fault-free traditional PID's mean residual (the loop's
+    # alignment), so two controllers that put the mirror in the same place over a window have the same RMS there
+    centre_ref = clean.results.get("traditional")
+    mu_ref = None if centre_ref is None else np.mean(centre_ref.residual(clean.xy)[:, clean.valid_from:], axis=1)
     for c, res in sim.results.items():
         r = res.residual(xy_true)
         if not (np.all(np.isfinite(r)) and np.all(np.isfinite(res.command))):
@@ -316,7 +320,7 @@ def fault_rows(segment_id: str, label: str, spec_window, xy_true, sim, clean, se
         r0 = ref.residual(clean.xy)
         sat = res.extra.get("saturated")
         for i, axis in enumerate(AXES):
-            mu = float(np.mean(r0[i, sim.valid_from:]))
+            mu = float(np.mean(r0[i, clean.valid_from:])) if mu_ref is None else float(mu_ref[i])
             fw, aw = r[i, a:b] - mu, r[i, b:c_end] - mu
             fw0, aw0 = r0[i, a:b] - mu, r0[i, b:c_end] - mu
             steps, ok = recovery_samples(r[i], r0[i], b, tol, win)

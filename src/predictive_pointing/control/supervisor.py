@@ -36,6 +36,17 @@ to whichever would have left the smaller residual recently:
   not command units (the mirror's inverse makes commands differ by several signal stds in
   normal operation), and against the signal's own range, not the PID's command (after a
   step the PID lags legitimately: handing over to it then would kick the beam).
+* faults (:meth:`Supervisor.fault_trips`; docs/faults.md): an invalid frame (``loop.valid``)
+  trips the guard from the sample it is known (``ceil(delay / Ts)`` after it), and so does the
+  learned command where the actuator saturated it and not the PID's (``Result.extra
+  ["saturated"]``; the candidates' ``Result.command`` is what the actuator let through, so the
+  windows compare the mirrors the commands really gave).
+* a trip hands over the mirror's *state* too (:func:`transfer`): the PID's command plus the
+  deadbeat correction of the state the learned commands left in the model mirror, for the
+  mirror's order in samples, so from the second sample after the trip the mirror is where the
+  PID's is (not ringing beside it for ~10 ms); a trip while the PID has the mirror restarts the
+  wait, and the learned candidate takes over again only ``trip_wait`` after the last trip (the
+  holds, and a comparison window that starts after it).
 
 It starts on the PID. Events: one row per switch (``sample`` = first sample of the new
 target, ``time_s``, ``event`` = ``switch`` or ``guard trip``, ``axis``, ``from``, ``to``, both
@@ -137,19 +148,17 @@ class Supervisor(Controller):
             pk_p, pk_l = sliding_p2v(r_p, window), sliding_p2v(r_l, window)
         lag = self.decision_lag(loop)
         trips, departure = self.trips(xy, xy - r_l, loop)
-        if loop.valid is not None and not np.all(loop.valid):  # an invalid frame, known delay later: to the PID
-            lag_v = target_lag(loop)
-            known_bad = np.zeros(xy.shape, dtype=bool)
-            known_bad[:, lag_v:] = ~np.asarray(loop.valid, dtype=bool)[:, : n - lag_v]
-            trips = trips | known_bad.any(axis=0, keepdims=True)
+        trips = trips | self.fault_trips(done, loop, xy.shape)
         share = np.zeros((xy.shape[0], n))
         rows = []
         gh = int(round(self.guard_hold_ms / (loop.ts * 1e3)))
+        trip_at = []
         for ax in range(xy.shape[0]):
             a, events = self._share(pw_p[ax], pw_l[ax], n, lag, window, dwell, blend, self.hold_samples(loop),
                                     None if pk_p is None else pk_p[ax], None if pk_l is None else pk_l[ax],
                                     trips[ax], gh)
             share[ax] = a
+            trip_at.append([k for k, *_, kind in events if kind == TRIP])
             for k, to, pp, pl, kind in events:
                 rows.append({"sample": k, "time_s": k * loop.ts, "event": kind, "axis": "xy"[ax] if ax < 2 else ax,
                              "from": self.learned if to == SHADOW else SHADOW, "to": to,
@@ -159,10 +168,36 @@ class Supervisor(Controller):
         events = pd.DataFrame(rows, columns=["sample", "time_s", "event", "axis", "from", "to",
                                              "power_traditional", "power_learned", "departure"])
         extra = {"active": share}
+        blended, sat = u, None
         if loop.actuator is not None:  # the candidates' commands are within the limits; the blend's slew may not be
             u, sat = loop.actuator.apply(u, loop.ts)
+        if any(trip_at):
+            u, sat = transfer(u, u_p, blended, trip_at, loop, sat)
+        if sat is not None:
             extra["saturated"] = sat.astype(float)
         return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events, extra=extra)
+
+    def fault_trips(self, done, loop: Loop, shape) -> np.ndarray:
+        """``(axes, n)`` bool: samples where a fault, not the learned command's departure, trips the guard.
+
+        * an invalid frame ``j`` (``loop.valid`` False: the camera's flag or the detector's
+          verdict) from the sample it is known, ``j + ceil(delay / Ts)``, on both axes;
+        * the learned candidate's command saturated at ``k`` (its ``Result.extra["saturated"]``:
+          stroke or slew, as the actuator applied it) where the PID's did not: the supervisor's
+          residual estimates are then of a mirror that is not where the candidate meant it.
+        """
+        n = shape[1]
+        fault = np.zeros(shape, dtype=bool)
+        if loop.valid is not None and not np.all(loop.valid):
+            lag_v = target_lag(loop)
+            known_bad = np.zeros(shape, dtype=bool)
+            known_bad[:, lag_v:] = ~np.asarray(loop.valid, dtype=bool)[:, : n - lag_v]
+            fault |= known_bad.any(axis=0, keepdims=True)
+        sat_l = done[self.learned].extra.get("saturated")
+        if sat_l is not None:
+            sat_p = done[SHADOW].extra.get("saturated")
+            fault |= np.asarray(sat_l) > 0 if sat_p is None else (np.asarray(sat_l) > 0) & ~(np.asarray(sat_p) > 0)
+        return fault
 
     def trips(self, xy, m_l, loop: Loop) -> tuple[np.ndarray, np.ndarray]:
         """``(trip (axes, n) bool, departure (axes, n))``: at ``k``, how far the learned command's
@@ -186,9 +221,18 @@ class Supervisor(Controller):
         nxt[:, -1] = m_l[:, -1]
         out = np.maximum(np.maximum(nxt - hi, lo - nxt), 0.0)
         floor = 1e-12 * (amax + 1e-300)  # of the signal measured so far (causal)
-        dep = out / np.maximum(std, floor)
-        dep[:, : min(n, w + lag)] = 0.0  # no guard before a full window is measured
+        looks = np.zeros(xy.shape, dtype=bool)
+        looks[:, min(n, w + lag):] = True  # no guard before a full window is measured (there std = max = 0)
+        with np.errstate(over="ignore", divide="ignore"):  # a signal flat at 0 for a whole window: inf stds, a trip
+            dep = np.divide(out, np.maximum(std, floor), out=np.zeros_like(out), where=looks)
         return dep > self.guard, dep
+
+    @staticmethod
+    def trip_wait(dwell: int, hold: int, guard_hold: int, window: int, lag: int) -> int:
+        """Samples after a trip before the learned candidate may take the mirror again: the dwell, the
+        holds, and long enough that the window its comparison uses starts after the trip sample (a
+        decision at ``k`` compares the residuals ``k + 2 - lag - window .. k + 1 - lag``)."""
+        return max(int(dwell), int(hold), int(guard_hold), int(window) + int(lag) - 1)
 
     def _share(self, pw_p, pw_l, n, lag, window, dwell, blend, hold, pk_p=None, pk_l=None, trip=None, guard_hold=0):
         """Learned share ``a (n,)`` and the switches ``(sample, to, power_pid, power_learned, kind)`` of one axis."""
@@ -207,6 +251,12 @@ class Supervisor(Controller):
             want_p |= ok & (q_p * self.ratio < q_l)
         if trip is None:
             trip = np.zeros(n, dtype=bool)
+        # after a trip (also one while the PID has the mirror) the learned candidate waits trip_wait samples:
+        # the guard's hold, and a comparison window that starts after the trip
+        trip_wait = self.trip_wait(dwell, hold, guard_hold, window, lag)
+        if trip.any():
+            last_trip = np.maximum.accumulate(np.where(trip, ks, -(10**18)))
+            want_l = want_l & (ks - last_trip >= trip_wait)
         state, last, k, wait = 0, -(10**18), 0, 0
         switches = []
         while k < n - 1:
@@ -231,7 +281,7 @@ class Supervisor(Controller):
                 break
             state = 0
             if kt <= kw:
-                last, wait = kt, max(dwell, hold, guard_hold)
+                last, wait = kt, trip_wait
                 switches.append((kt, SHADOW, float(p_p[kt]), float(p_l[kt]), TRIP))
                 k = kt
             else:
@@ -258,6 +308,80 @@ class Supervisor(Controller):
                 level = float(vals[-1])
             pos = end
         return a, switches
+
+
+def transfer(u, u_p, blended, trip_at, loop: Loop, sat=None):
+    """``(u, sat)`` with the mirror handed to the PID bumplessly at every guard trip.
+
+    A trip switches the command to the PID's at once; the mirror, a dynamic system, would still
+    carry the state the learned commands gave it and ring for a few ms beside where the PID's
+    own mirror is. Here the command at the trip and the next ``order`` samples is the PID's plus
+    the deadbeat correction of that state difference: with ``w = (1 / A) (u - u_p)`` (``A`` the
+    model mirror's denominator; its last ``order`` values are the state of ``G_model`` driven by
+    ``u - u_p``), ``u[k] = u_p[k] - z0[k]``, the value that makes ``w[k] = 0``; after ``order``
+    such samples the state difference is zero and the mirror is where the PID's is (exactly
+    with an exact model), so only the one sample after the trip still differs. With an actuator
+    each corrected command passes its limits (stroke, DAC, slew from the previous one); a limited
+    one prolongs the transfer (at most ``MIRROR_MEMORY`` samples), and the commands after it are
+    limited again from the new last one. ``blended`` is the blend before the actuator.
+    """
+    from scipy.signal import lfilter
+
+    from .adaptive import MIRROR_MEMORY
+    from .closed_loop import tf_coefficients
+
+    _, am = tf_coefficients(loop.mirror_model)
+    order = am.size - 1
+    if order == 0:
+        return u, sat
+    bw = np.zeros(am.size)
+    bw[0] = 1.0
+    u = np.array(u, dtype=float)
+    sat = None if sat is None else np.array(sat, dtype=bool)
+    act, n = loop.actuator, u.shape[1]
+    for r, ks in enumerate(trip_at):
+        lim = None if act is None else _Limits(act.axis(r), loop.ts)
+        for kt in ks:
+            z = lfilter(bw, am, u[r, :kt] - u_p[r, :kt], zi=np.zeros(order))[1]
+            k, stop = kt, kt + order
+            prev = float(u[r, kt - 1]) if kt > 0 else None
+            while k < min(stop, n):
+                want = u_p[r, k] - z[0]
+                v, hit = (want, False) if lim is None else lim(want, prev)
+                u[r, k] = v
+                if sat is not None:
+                    sat[r, k] = hit
+                if hit and k + 1 >= stop:
+                    stop = min(k + 2, kt + MIRROR_MEMORY)
+                z = lfilter(bw, am, [v - u_p[r, k]], zi=z)[1]
+                prev, k = v, k + 1
+            if lim is not None:  # what the limits make of the later commands from the new last one
+                while k < n:
+                    v, hit = lim(float(blended[r, k]), prev)
+                    if v == u[r, k]:
+                        break
+                    u[r, k], sat[r, k], prev, k = v, hit, v, k + 1
+    return u, sat
+
+
+class _Limits:
+    """One axis of :meth:`Actuator.apply` per sample: ``(v, limited)`` for ``want`` after ``prev``."""
+
+    def __init__(self, act, ts: float):
+        lo, hi = act.bounds(1)
+        self.lo, self.hi, self.q, self.s = float(lo[0]), float(hi[0]), act.quantum, act.slew_per_sample(ts)
+
+    def __call__(self, want: float, prev: float | None) -> tuple[float, bool]:
+        v = min(max(want, self.lo), self.hi)
+        hit = v != want
+        if self.q:
+            v = min(max(self.lo + round((v - self.lo) / self.q) * self.q, self.lo), self.hi)
+        if prev is not None and np.isfinite(self.s):
+            if v > prev + self.s:
+                v, hit = prev + self.s, True
+            elif v < prev - self.s:
+                v, hit = prev - self.s, True
+        return v, hit
 
 
 def sliding_p2v(r: np.ndarray, window: int) -> np.ndarray:

@@ -8,9 +8,19 @@ keeps the same running sums in the same order (``numpy.cumsum`` is a sequential 
 the windowed powers are bit-identical, the same trailing max/min, the same hysteresis, dwell,
 holds, guard and crossfade formula (``level + step (i + 1)`` from each segment's start).
 
-One difference, outside normal operation: at the very last sample of a segment the batch compares
-``m[n - 1]`` (it has no ``m[n]``), where this compares ``m[n]``. Not covered: invalid frames
-(the batch trips the guard on them) and an actuator after the blend.
+Faults, as the batch's faulted path (``simulate_controllers`` with ``loop.valid``) has them:
+``step(..., valid=False)`` or a NaN frame is held (the last valid frame replaces it, per axis)
+and trips the guard from the sample it is known (``ceil(delay / Ts)`` later, both axes);
+``sat_l`` / ``sat_p`` (the candidates' ``Result.extra["saturated"]`` at ``k``) trip it where the
+learned command saturated and the PID's did not. After a trip the mirror's state is handed to
+the PID bumplessly (``supervisor.transfer``: ``u = u_p - z0`` for the model mirror's order in
+samples, ``z0`` the state of ``(1 / A)(u - u_p)``), and the learned candidate waits
+``Supervisor.trip_wait`` after the last trip, also one while the PID has the mirror.
+
+Differences, outside normal operation: at the very last sample of a segment the batch compares
+``m[n - 1]`` (it has no ``m[n]``), where this compares ``m[n]``; before the first valid frame the
+batch holds that (later) frame, this holds the first frame it got. Not covered: an actuator after
+the blend (the transfer's commands are not limited here).
 """
 
 from __future__ import annotations
@@ -97,6 +107,9 @@ class _Axis:
         self.g_std, self.g_range = _Window(sup.guard_w), _MaxMin(sup.guard_w)
         self.g_past: deque = deque(maxlen=sup.guard_lag + 1)  # (std, hi, lo, max |d|) of samples k - guard_lag .. k
         self.absmax = 0.0
+        self.held = None  # the last valid frame
+        self.w = _DF2T(np.r_[1.0, np.zeros(sup.mirror[1].size - 1)], sup.mirror[1])  # (1 / A)(u - u_p), zero start
+        self.transfer, self.last_trip = 0, -(10**18)
         self.state, self.last, self.wait, self.pending = 0, -(10**18), 0, None
         self.level, self.target, self.count, self.flat = 0.0, 0.0, 0, True  # the current crossfade segment
         self.a = 0.0
@@ -116,6 +129,10 @@ class StreamingSupervisor:
         self.mirror = (np.asarray(mirror_b, dtype=float), np.asarray(mirror_a, dtype=float))
         self.ts, self.axes = float(ts), int(axes)
         self.step_a = 1.0 if self.blend <= 0 else 1.0 / self.blend
+        from .supervisor import Supervisor
+
+        self.trip_wait = Supervisor.trip_wait(self.dwell, self.hold, self.guard_hold, self.window, self.lag)
+        self.order = self.mirror[1].size - 1
         self.reset()
 
     @classmethod
@@ -135,16 +152,29 @@ class StreamingSupervisor:
         self.k = -1
         self.ax = [_Axis(self) for _ in range(self.axes)]
         self.events: list[dict] = []
+        self.bad: deque = deque([False] * self.guard_lag, maxlen=self.guard_lag + 1)  # frames k - guard_lag .. k invalid
 
-    def step(self, d, u_p, u_l) -> np.ndarray:
-        """The blended command ``u[k]`` (axes,) from ``d[k]`` and the candidates' commands at ``k``."""
+    def step(self, d, u_p, u_l, valid=True, sat_p=None, sat_l=None) -> np.ndarray:
+        """The blended command ``u[k]`` (axes,) from ``d[k]`` and the candidates' commands at ``k``.
+
+        ``valid`` (bool or per axis): the frame may be trusted (a NaN frame is not); ``sat_p``,
+        ``sat_l`` (bool or per axis, None: no actuator): the candidates' commands at ``k`` saturated.
+        """
         self.k = k = self.k + 1
         out = np.empty(self.axes)
         peaks, ratio, root, lag, window = self.peaks, self.ratio, self.root, self.lag, self.window
         j = k + 1 - lag
         ok = j >= window - 1
+        d = np.asarray(d, dtype=float)
+        ok_frame = np.broadcast_to(np.asarray(valid, dtype=bool), (self.axes,)) & np.isfinite(d)
+        self.bad.append(not bool(ok_frame.all()))
+        known_bad = self.bad[0]  # frame k - guard_lag, known now
         for i, st in enumerate(self.ax):
-            x, up, ul = float(d[i]), float(u_p[i]), float(u_l[i])
+            if ok_frame[i]:
+                st.held = float(d[i])
+            elif st.held is None:  # nothing valid yet
+                st.held = float(d[i]) if math.isfinite(float(d[i])) else 0.0
+            x, up, ul = st.held, float(u_p[i]), float(u_l[i])
             if k == 0:
                 st.g_p.start(up)
                 st.g_l.start(ul)
@@ -158,6 +188,11 @@ class StreamingSupervisor:
             else:
                 st.past.append((s_p * s_p, s_l * s_l, 0.0, 0.0))
             trip, dep = self._trip(st, x, k)
+            if sat_l is not None and bool(np.broadcast_to(sat_l, (self.axes,))[i]):
+                trip = trip or sat_p is None or not bool(np.broadcast_to(sat_p, (self.axes,))[i])
+            trip = trip or known_bad
+            if trip:
+                st.last_trip = k
             p_p, p_l, q_p, q_l = st.past[0]  # sample j (j < 0: not ok anyway)
             want_l = ok and p_l * ratio < p_p
             want_p = ok and p_p * ratio < p_l
@@ -167,7 +202,12 @@ class StreamingSupervisor:
             if st.pending is not None or st.state == 1 or want_l:
                 self._decide(st, i, k, want_l, want_p, trip, dep, p_p, p_l)
             a = self._share(st)
-            out[i] = (1.0 - a) * up + a * ul
+            u = (1.0 - a) * up + a * ul
+            if st.transfer > 0:  # the deadbeat hand-over of the mirror's state (supervisor.transfer)
+                u = up - st.w.z[0]
+                st.transfer -= 1
+            st.w.step(u - up)
+            out[i] = u
         return out
 
     def _trip(self, st: _Axis, x: float, k: int) -> tuple[bool, float]:
@@ -187,6 +227,8 @@ class StreamingSupervisor:
     def _event(self, st: _Axis, i: int, k: int, to: str, kind: str, p_p: float, p_l: float, dep: float) -> None:
         st.level, st.count = st.a, 0  # a new crossfade segment starts at k from the level reached
         st.target, st.flat = (0.0 if to == SHADOW else 1.0), kind == TRIP
+        if kind == TRIP:
+            st.transfer = self.order
         self.events.append({"sample": k, "time_s": k * self.ts, "event": kind, "axis": "xy"[i] if i < 2 else i,
                             "from": self.learned if to == SHADOW else SHADOW, "to": to, "power_traditional": p_p,
                             "power_learned": p_l, "departure": dep if kind == TRIP else math.nan})
@@ -199,7 +241,7 @@ class StreamingSupervisor:
             self._event(st, i, k, self.learned, SWITCH, pp, pl, dep)
         if st.state == 1:
             if trip:
-                st.state, st.last, st.wait, st.pending = 0, k, max(self.dwell, self.hold, self.guard_hold), None
+                st.state, st.last, st.wait, st.pending = 0, k, self.trip_wait, None
                 self._event(st, i, k, SHADOW, TRIP, p_p, p_l, dep)
             elif st.pending is not None:  # the windowed fallback decided at k - 1
                 _, pp, pl = st.pending
@@ -208,7 +250,7 @@ class StreamingSupervisor:
             elif k >= st.last + self.dwell and want_p:
                 st.pending = ("fallback", p_p, p_l)
                 return
-        if st.state == 0 and k >= st.last + st.wait and want_l:
+        if st.state == 0 and k >= st.last + st.wait and k - st.last_trip >= self.trip_wait and want_l:
             st.pending, st.last = (SWITCH, p_p, p_l), k
 
     def _share(self, st: _Axis) -> float:
