@@ -34,3 +34,25 @@ def test_replay_parity(tiny, name, tol):
 def test_bad_pace():
     with pytest.raises(ConfigError, match="pace"):
         replay("tcp://127.0.0.1:1", np.zeros((2, 3)), TS, pace="fast")
+
+
+@pytest.mark.parametrize("name", ["linear", "feedforward"])
+def test_replay_invalid_frames(tiny, name):
+    """Frames flagged invalid (garbage in them) and a NaN axis through the service: the faulted simulation's
+    commands (held frame per axis, the bridges), nothing lost."""
+    from predictive_pointing.deploy.replay import simulate_signal
+
+    cfg, res = tiny
+    xy, ts, _ = simulated_commands(cfg, res, "seg001", name)
+    flag = np.ones(xy.shape[1], dtype=bool)
+    flag[700:705] = False
+    flag[1200:1230] = False
+    sent = xy.copy()
+    sent[:, ~flag] = 1e6  # what an invalid frame may carry
+    sent[1, 1500:1503] = np.nan  # one axis missing: that axis only
+    valid = np.vstack([flag, flag]) & np.isfinite(sent)
+    want = simulate_signal(cfg, res, sent, ts, name, valid=valid)
+    rep = round_trip(res / "export" / name, sent, ts, want, pace="asap", valid=flag)
+    assert rep["exit_status"] == 0 and rep["replies_out_of_order"] == 0
+    assert rep["service"]["held"] == 5 + 30 + 3
+    assert rep["max_abs_diff"] <= 1e-9

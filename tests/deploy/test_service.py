@@ -43,9 +43,9 @@ def test_gap_is_detected_and_time_advances(tiny, tmp_path):
     assert rep["frames_sent"] == 397 and rep["replies_out_of_order"] == 0
     assert rep["skipped_reported"] == 3 and rep["service"]["gaps"] == 1 and rep["service"]["skipped"] == 3
     assert rep["status"][103] & frame.GAP and not rep["status"][104] & frame.GAP
-    held = xy.copy()
-    held[:, 100:103] = xy[:, 99:100]  # the service holds the last valid sample over the gap
-    want = load_controller(bundle).run(held)
+    valid = np.ones(xy.shape, dtype=bool)
+    valid[:, 100:103] = False  # frames that never came are invalid frames (held, bridged by the feedforward)
+    want = load_controller(bundle).run(xy, valid)
     sent = np.isfinite(rep["commands"][0])
     np.testing.assert_array_equal(rep["commands"][:, sent], want[:, sent])
     with np.load(tmp_path / "log.npz") as z:

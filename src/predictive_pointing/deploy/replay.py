@@ -76,10 +76,12 @@ def _pct(a, q):
 
 
 def replay(endpoint: str, xy: np.ndarray, ts: float, expected: np.ndarray | None = None, pace: str = "ts",
-           skip: tuple[int, ...] = (), timeout_s: float = 5.0) -> dict:
+           skip: tuple[int, ...] = (), timeout_s: float = 5.0, valid: np.ndarray | None = None) -> dict:
     """Stream ``xy (2, n)`` through the service at ``endpoint``; returns the report (and ``commands``).
 
-    ``skip``: sample numbers not sent (to test the service's gap handling). Frame 0 carries RESET.
+    ``skip``: sample numbers not sent (to test the service's gap handling); ``valid (n,)`` or ``(2, n)``:
+    the frames' valid flag (a frame is flagged invalid where either axis is; NaN marks one axis).
+    Frame 0 carries RESET.
     """
     import zmq
 
@@ -100,6 +102,7 @@ def replay(endpoint: str, xy: np.ndarray, ts: float, expected: np.ndarray | None
     lost = 0
     xs, ys = xy[0].tolist(), xy[1].tolist()
     skip = set(int(s) for s in skip)
+    flags = [True] * n if valid is None else np.atleast_2d(np.asarray(valid, dtype=bool)).all(axis=0).tolist()
     pack, unpack = frame.pack_request, frame.REPLY.unpack
     clock = time.perf_counter
     try:
@@ -116,7 +119,7 @@ def replay(endpoint: str, xy: np.ndarray, ts: float, expected: np.ndarray | None
                     if left > 2e-4:
                         time.sleep(left - 2e-4)
             t0 = clock()
-            sock.send(pack(k, k * ts, xs[k], ys[k], True, reset=(k == 0)))
+            sock.send(pack(k, k * ts, xs[k], ys[k], flags[k], reset=(k == 0)))
             try:
                 rep = sock.recv()
             except zmq.Again:
@@ -181,12 +184,13 @@ def stop_service(p, timeout_s: float = 30.0) -> int:
 
 
 def round_trip(bundle: str | Path, xy: np.ndarray, ts: float, expected: np.ndarray | None = None,
-               pace: str = "ts", engine: str = "streaming", endpoint: str = "tcp://127.0.0.1:*") -> dict:
+               pace: str = "ts", engine: str = "streaming", endpoint: str = "tcp://127.0.0.1:*",
+               valid: np.ndarray | None = None) -> dict:
     """Start a service on ``bundle``, replay ``xy`` through it, stop it; the report without the arrays,
     plus ``exit_status``."""
     p, ep = start_service(bundle, endpoint, engine)
     try:
-        rep = replay(ep, xy, ts, expected, pace)
+        rep = replay(ep, xy, ts, expected, pace, valid=valid)
     finally:
         status = stop_service(p)
     rep.pop("commands")

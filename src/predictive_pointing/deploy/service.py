@@ -3,11 +3,15 @@
 ``serve(bundle, endpoint)`` binds ``endpoint`` (``tcp://127.0.0.1:PORT`` or ``ipc://PATH``;
 other hosts are refused unless ``allow_remote``), then per request: parse the frame
 (:mod:`.frame`), advance the controller (:mod:`.runtime`) by one sample (or by the skipped
-ones first, holding the last valid sample, when a sequence number was skipped), reply with the
+ones first, as invalid frames, when a sequence number was skipped), reply with the
 command, and only then do the controller's idle-time work (the streaming Patch-MLP's deferred
 blocks). It logs per frame the latency (receipt to reply) and the compute time (latency +
 idle work) and writes them at shutdown (``log``, ``.npz``). SIGINT / SIGTERM end the loop
 cleanly within one poll period (100 ms): the socket is closed and the log written.
+
+Invalid frames (flag bit 0 clear, or a NaN / infinite axis): per axis, the last valid value is
+held and the controller told which axes are invalid (``runtime.BundleController.step``), so each
+kind treats them as the simulation's faulted path does (``controllers.run_faulted``).
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ from .runtime import load_controller
 log = logging.getLogger(__name__)
 
 POLL_MS = 100
+#: the validity of a skipped sequence number (a frame that never came)
+NONE_VALID = (False, False)
 
 
 def check_endpoint(endpoint: str, allow_remote: bool = False) -> str:
@@ -138,7 +144,9 @@ def serve(bundle: str | Path, endpoint: str, log_path: str | Path | None = None,
                 continue
             seq, _t, x, y, flags = unpack(msg)
             status, skipped = 0, 0
-            valid = bool(flags & frame.VALID) and math.isfinite(x) and math.isfinite(y)
+            flag = bool(flags & frame.VALID)
+            vx, vy = flag and math.isfinite(x), flag and math.isfinite(y)  # per axis, as frames_seen
+            valid = vx and vy
             if (flags & frame.RESET or expected is None) and not valid:  # a series starts at a valid sample
                 sock.send(pack(seq, math.nan, math.nan, frame.HELD | frame.WARMUP, 0, clock() - t0))
                 expected = None
@@ -152,20 +160,19 @@ def serve(bundle: str | Path, endpoint: str, log_path: str | Path | None = None,
                 flog.stale += 1
                 sock.send(pack(seq, last_u[0], last_u[1], frame.STALE, 0, clock() - t0))
                 continue
-            if seq > expected:  # lost frames: advance the controller holding the last valid sample
+            if seq > expected:  # lost frames: invalid frames, the last valid sample held
                 skipped = seq - expected
                 status |= frame.GAP
                 flog.gaps += 1
                 flog.skipped += skipped
                 for _ in range(skipped):
-                    ctl.step(*last)
+                    ctl.step(last[0], last[1], NONE_VALID)
                     ctl.background()
-            if valid:
-                last = (x, y)
-            else:
+            last = (x if vx else last[0], y if vy else last[1])
+            if not valid:
                 status |= frame.HELD
                 flog.held += 1
-            ux, uy, st = ctl.step(*last)
+            ux, uy, st = ctl.step(last[0], last[1], None if valid else (vx, vy))
             last_u = (ux, uy)
             t1 = clock()
             sock.send(pack(seq, ux, uy, status | st, skipped, t1 - t0))
