@@ -102,3 +102,21 @@ def test_fixed_gains_unstable_downstream_are_refused(tmp_path):
     with pytest.raises(ConfigError, match="delay inside the loop"):
         tune.main(cfg(pid=hot, sensing="downstream"), index, tmp_path / "c2")
     assert not (tmp_path / "c2" / "pid.json").exists()
+
+
+def test_sensitivity_as_its_own_job_equals_the_one_written_with_the_rest(tmp_path):
+    index = make_dataset(tmp_path / "data")
+    together = tune.main(cfg(), index, tmp_path / "together")
+    base = ["tune", "--config", json.dumps(cfg()), "--index", str(index), "--out-dir", str(tmp_path / "apart")]
+    assert cli.main(base + ["--sensitivity", "no"]) == 0
+    assert not (tmp_path / "apart" / "feedforward_sensitivity.csv").exists()
+    assert (tmp_path / "apart" / "pid.json").read_bytes() != b""
+    assert cli.main(base + ["--sensitivity", "only"]) == 0
+    assert (tmp_path / "apart" / "feedforward_sensitivity.csv").read_bytes() == together["sensitivity"].read_bytes()
+
+
+def test_sensitivity_only_needs_the_tuned_pid_json(tmp_path, capsys):
+    index = make_dataset(tmp_path / "data", n=3000)
+    rc = cli.main(["tune", "--config", json.dumps(cfg()), "--index", str(index), "--out-dir", str(tmp_path / "c"),
+                   "--sensitivity", "only"])
+    assert rc != 0 and "pid.json" in capsys.readouterr().err

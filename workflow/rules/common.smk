@@ -42,6 +42,7 @@ def all_outputs(wildcards):
         f"{RES}/data/summary.csv",
         f"{RES}/tables/validation_mse.csv",
         f"{RES}/control/pid.json",
+        f"{RES}/control/feedforward_sensitivity.csv",
         f"{RES}/tables/reductions.csv",
         f"{RES}/diagnostics/failures.csv",
         f"{RES}/recordings",

@@ -8,11 +8,6 @@ rule tune:
     output:
         pid=f"{RES}/control/pid.json",
         feedforward=f"{RES}/control/feedforward.npz",
-        sensitivity=report(
-            f"{RES}/control/feedforward_sensitivity.csv",
-            caption="../report/feedforward_sensitivity.rst",
-            category="3. Control",
-        ),
     params:
         outdir=lambda wc, output: os.path.dirname(output.pid),
         latency=lambda wc, input: measured_latency_arg(input.bench),
@@ -30,7 +25,39 @@ rule tune:
     conda:
         "../envs/pipeline.yaml"
     shell:
-        "predictive-pointing tune --config {params.cfg} --index {input.index} --out-dir {params.outdir} {params.latency} > {log} 2>&1"
+        "predictive-pointing tune --config {params.cfg} --index {input.index} --out-dir {params.outdir}"
+        " --sensitivity no {params.latency} > {log} 2>&1"
+
+
+# The feedforward's sensitivity to a mirror-model error (13 fits): no simulate job needs it, so it
+# is its own job, beside the batches rather than before them.
+rule feedforward_sensitivity:
+    input:
+        index=f"{RES}/data/index.csv",
+        pid=f"{RES}/control/pid.json",
+    output:
+        sensitivity=report(
+            f"{RES}/control/feedforward_sensitivity.csv",
+            caption="../report/feedforward_sensitivity.rst",
+            category="3. Control",
+        ),
+    params:
+        outdir=lambda wc, input: os.path.dirname(input.pid),
+        cfg=cfg_json("model", "control"),
+    log:
+        f"{LOGS}/feedforward_sensitivity.log",
+    benchmark:
+        f"{BENCH}/feedforward_sensitivity.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=30,
+        cpus_per_task=1,
+    conda:
+        "../envs/pipeline.yaml"
+    shell:
+        "predictive-pointing tune --config {params.cfg} --index {input.index} --out-dir {params.outdir}"
+        " --sensitivity only > {log} 2>&1"
 
 
 # One process per batch of workflow.segments_per_job segments (in the index's order) forecasts

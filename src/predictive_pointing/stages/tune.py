@@ -14,7 +14,9 @@ Writes into ``--out-dir`` (``results/<name>/control``):
   training segment.
 * ``feedforward_sensitivity.csv``: fitted on the first 80 % of the training segment with
   a mirror model whose f / zeta are off by ``control.feedforward.mismatch_pct``, evaluated
-  on the last 20 % (unseen samples) with the true mirror.
+  on the last 20 % (unseen samples) with the true mirror. ``--sensitivity no`` leaves it out,
+  ``--sensitivity only`` writes only it (the workflow's ``feedforward_sensitivity`` job, which
+  runs beside the simulate batches instead of before them).
 
 With ``control.pid.tune: false`` the config's gains are used as they are (checked for a
 stable loop in ``control.sensing``; the other sensing's loop is reported, stable or not). ``control.use_measured_latency: true`` needs ``--model-latency-ms`` (the
@@ -41,6 +43,11 @@ def add_parser(sub) -> None:
     p.add_argument("--index", required=True, help="segment index (e.g. results/synthetic/data/index.csv)")
     p.add_argument("--out-dir", required=True, help="control folder (e.g. results/synthetic/control)")
     p.add_argument(
+        "--sensitivity", choices=["yes", "no", "only"], default="yes",
+        help="feedforward_sensitivity.csv: with the rest (yes), not (no), or only it, from the pid.json already in "
+             "--out-dir (only: the workflow runs it as its own job, off the path to the simulate jobs)",
+    )
+    p.add_argument(
         "--model-latency-ms",
         type=float,
         default=None,
@@ -50,7 +57,11 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    out = main(load_config(args.config), args.index, args.out_dir, model_latency_ms=args.model_latency_ms)
+    if args.sensitivity == "only":
+        out = sensitivity_main(load_config(args.config), args.index, args.out_dir)
+    else:
+        out = main(load_config(args.config), args.index, args.out_dir, model_latency_ms=args.model_latency_ms,
+                   sensitivity=args.sensitivity == "yes")
     for path in out.values():
         print(path)
     return 0
@@ -78,14 +89,44 @@ def timing_from_config(cfg: dict, ts: float, model_latency_ms: float | None = No
     ).check()
 
 
-def main(cfg: dict | str, index: str | Path, out_dir: str | Path, model_latency_ms: float | None = None) -> dict:
-    """Tune / fit on the training segment of ``index``; return the paths written."""
+def sensitivity_table(cfg: dict, xy, ts: float, L: int):
+    """``feedforward_sensitivity.csv`` of the training minute ``xy``: fitted on its first
+    ``sensitivity_fit_fraction``, evaluated on the rest (:func:`control.feedforward.feedforward_sensitivity`)."""
+    from ..control.feedforward import feedforward_sensitivity
+
+    ctl = cfg["control"]
+    ff_cfg = ctl["feedforward"]
+    n_fit = int(round(ff_cfg["sensitivity_fit_fraction"] * xy.shape[1]))
+    return feedforward_sensitivity(xy[:, :n_fit], xy[:, n_fit:], float(ctl["mirror"]["f_hz"]),
+                                   float(ctl["mirror"]["zeta"]), ts, L, int(ff_cfg["taps"]), float(ff_cfg["ridge"]),
+                                   ff_cfg["mismatch_pct"])
+
+
+def sensitivity_main(cfg: dict | str, index: str | Path, out_dir: str | Path) -> dict:
+    """Only ``feedforward_sensitivity.csv``, with the latency of ``out_dir/pid.json`` (tuned before)."""
+    from ..control.registry import read_pid_info
+    from ..data.segments import read_index, train_segment
+    from ..io import write_csv
+
+    cfg = load_config(cfg)
+    out_dir = Path(out_dir)
+    L = int(read_pid_info(out_dir / "pid.json")["timing"]["latency_samples"])
+    seg = train_segment(read_index(index))
+    path = out_dir / "feedforward_sensitivity.csv"
+    write_csv(path, sensitivity_table(cfg, seg.xy, seg.ts, L))
+    return {"sensitivity": path}
+
+
+def main(cfg: dict | str, index: str | Path, out_dir: str | Path, model_latency_ms: float | None = None,
+         sensitivity: bool = True) -> dict:
+    """Tune / fit on the training segment of ``index`` (and, with ``sensitivity``, the sensitivity
+    table); return the paths written."""
     import time
 
     import numpy as np
 
     from ..control.downstream import noise_floor_std
-    from ..control.feedforward import feedforward_sensitivity, fit_feedforward
+    from ..control.feedforward import fit_feedforward
     from ..control.mirror import mirror_tf
     from ..control.pid import PIDGains
     from ..control.tuning import pid_by_sensing
@@ -131,10 +172,6 @@ def main(cfg: dict | str, index: str | Path, out_dir: str | Path, model_latency_
     ff_rms = np.sqrt(np.mean((ff_res - ff_res.mean(axis=1, keepdims=True)) ** 2, axis=1))
     log.info("feedforward: L=%d taps=%d, train RMS x/y %.4g/%.4g", L, taps, *ff_rms)
 
-    n_fit = int(round(ff_cfg["sensitivity_fit_fraction"] * xy.shape[1]))
-    sens = feedforward_sensitivity(
-        xy[:, :n_fit], xy[:, n_fit:], f_hz, zeta, ts, L, taps, ridge, ff_cfg["mismatch_pct"],
-    )
     floor = noise_floor_std(xy[:, skip:], ts, ctl["noise"]["floor_band"])
     log.info("noise floor (median PSD above %.2f x Nyquist): std x/y %.4g/%.4g", ctl["noise"]["floor_band"], *floor)
 
@@ -151,12 +188,10 @@ def main(cfg: dict | str, index: str | Path, out_dir: str | Path, model_latency_
         tune_seconds=t_pid,
         feedforward={"L": L, "taps": taps, "ridge": ridge, "train_rms": [float(v) for v in ff_rms]},
     )
-    paths = {
-        "pid": out_dir / "pid.json",
-        "feedforward": out_dir / "feedforward.npz",
-        "sensitivity": out_dir / "feedforward_sensitivity.csv",
-    }
+    paths = {"pid": out_dir / "pid.json", "feedforward": out_dir / "feedforward.npz"}
     write_json(paths["pid"], info)
     ff.save(paths["feedforward"])
-    write_csv(paths["sensitivity"], sens)
+    if sensitivity:
+        paths["sensitivity"] = out_dir / "feedforward_sensitivity.csv"
+        write_csv(paths["sensitivity"], sensitivity_table(cfg, xy, ts, L))
     return paths
