@@ -744,7 +744,7 @@ class SupervisedController(BundleController):
         upx, upy, _ = self.pid.step(x, y, valid)
         ul = self.ff.step((x, y), valid)
         if self.sup_valid:
-            u = self.sup.step((x, y), (upx, upy), ul, valid=valid)
+            u = self.sup.step((x, y), (upx, upy), ul, valid=ALL_VALID if valid is None else valid)
         else:  # a supervisor without invalid-frame handling: the held frame
             u = self.sup.step((x, y), (upx, upy), ul)
         return float(u[0]), float(u[1]), 0
