@@ -11,13 +11,13 @@ its older and held-out rows, the forgetting recursion, ``safe_refit.conditioning
 1e-9 of the command). A new solution takes effect ``lag`` samples after its last target,
 crossfaded over ``crossfade`` samples (``safe_refit.crossfade_correction``'s weights), as in the batch.
 
-Spread refits (real-time cost): a refit's work is split into steps done one per sample, never more
-than one per sample unless a deadline forces it: the Gram matrices of a block's older rows as soon
-as those rows exist (the ``holdout`` newest rows are still arriving), then per fitted unit (an
-axis of the feedforward; the one shared regressor of the linear predictor) its held-out Gram
-matrices, the forgetting recursion and the conditioning ridge on one sample, the solve and the
-validation on the next, all inside the ``lag`` samples before the solution is used (the feedforward's
-``update_lag`` of 4 samples at the default timing: 4 steps for 2 axes; the predictor's ``horizon``).
+Spread refits (real-time cost): a refit's work is split into steps, spread evenly (by their measured
+cost, :data:`COST`) over the samples left before the solution is used: the Gram matrices of a
+block's older rows as soon as those rows exist (while the ``holdout`` newest rows still arrive),
+then per fitted unit (an axis of the feedforward; the one regressor both axes of the linear
+predictor share) its held-out Gram matrices and the forgetting recursion, the conditioning ridge,
+and the solve with the validation, inside the ``lag`` samples after the block's last target (the
+feedforward's ``update_lag``, 4 samples at the default timing, for 2 axes; the predictor's ``horizon``).
 The arithmetic is the same as refitting at once; only when it happens changes.
 
 Invalid frames (``valid`` per axis, as ``controllers.frames_seen``): the caller passes the held
@@ -186,7 +186,7 @@ class BlockRefits:
                    "deltas": [None] * self.units, "fit": [None] * self.units}
             self._job = job
             for i in range(self.units):
-                self.jobs.append((J + self.lag - 1, "_older", job, i))
+                self.jobs.append((J + self.lag - 1, "_older", job, i, COST["_older"]))
         if self.fill == B:
             if not V:
                 self._job = {"buf": self.cur, "J": k, "old": None, "thetas": [None] * self.units,
@@ -194,21 +194,28 @@ class BlockRefits:
             job = self._job
             dl = k + self.lag - 1
             for i in range(self.units):
-                self.jobs.append((dl, "_fit", job, i))
-                self.jobs.append((dl, "_solve", job, i))
+                for name in ("_held", "_ridge", "_solve"):
+                    self.jobs.append((dl, name, job, i, COST[name]))
             self.fill = 0
             self.cur ^= 1
             self.blocks += 1
 
     def work(self, k: int) -> None:
-        """End of sample ``k``: one step of the pending refits (and any whose deadline is ``k``)."""
-        if self.jobs and self.jobs[0][0] >= k:
-            self._do()
-        while self.jobs and self.jobs[0][0] <= k:
+        """End of sample ``k``: the pending refits' steps, their estimated cost (:data:`COST`) spread evenly
+        over the samples left to the first deadline (at least one step; all that are due at ``k``)."""
+        jobs = self.jobs
+        if not jobs:
+            return
+        dl = jobs[0][0]
+        left = sum(j[4] for j in jobs if j[0] == dl)
+        share = left / max(dl - k + 1, 1)
+        done = 0.0
+        while jobs and (done < share or jobs[0][0] <= k):
+            done += jobs[0][4]
             self._do()
 
     def _do(self) -> None:
-        _, name, job, i = self.jobs.popleft()
+        _, name, job, i, _cost = self.jobs.popleft()
         getattr(self, name)(job, i)
 
     # ---------------------------------------------------------------- the refit's steps
@@ -220,8 +227,8 @@ class BlockRefits:
         PsT = Ps.T
         job["old"][i] = (PsT @ Ps, PsT @ Ys)
 
-    def _fit(self, job: dict, i: int) -> None:
-        """Unit ``i``: the block's Gram matrices, the forgetting recursion, the conditioning ridge."""
+    def _held(self, job: dict, i: int) -> None:
+        """Unit ``i``: the block's Gram matrices (its held-out rows' now) and the forgetting recursion."""
         s, B, V, p = self.settings, self.B, self.V, self.p
         Phi, Y = self.bufs[job["buf"]]
         Phi, Y = Phi[i], Y[i]
@@ -247,9 +254,14 @@ class BlockRefits:
             R -= Dv
             r -= dv
             held = (Dv[None], dv[None], np.array([yy]), self.wsum)
-        trace_p = np.trace(R, axis1=1, axis2=2) / p
-        mu = s.anchor * trace_p
-        ridge, cond = conditioning_ridge(R, s.safety.max_condition)
+        job["fit"][i] = (R, r, held)
+
+    def _ridge(self, job: dict, i: int) -> None:
+        """Unit ``i``: the anchor and the conditioning ridge."""
+        R, r, held = job["fit"][i]
+        trace_p = np.trace(R, axis1=1, axis2=2) / self.p
+        mu = self.settings.anchor * trace_p
+        ridge, cond = conditioning_ridge(R, self.settings.safety.max_condition)
         job["fit"][i] = (R, r, mu + ridge, ridge, cond, trace_p, held)
 
     def _solve(self, job: dict, i: int) -> None:
@@ -278,6 +290,10 @@ class BlockRefits:
         self.latest[i] = new
         if i == self.units - 1:
             self.pending.append((job["J"] + self.lag, job["thetas"], job["deltas"]))
+
+
+#: relative cost of a refit's steps (measured, p = 65, B = 256, holdout 64, one thread: 70, 55, 118, 104 us)
+COST = {"_older": 1.5, "_held": 1.0, "_ridge": 2.0, "_solve": 2.0}
 
 
 class _Taint:
