@@ -338,3 +338,32 @@ def test_round_trip_section(tmp_path_factory):
     machine = {**bench.machine_facts(1), "load_average_end": [0.0, 0.0, 0.0]}
     md = bench.to_markdown({"round_trip": rt, "machine": machine, "repeats": 1, "quick": True})
     assert md.count("round trip over loopback ZeroMQ") == len(rt["controllers"])
+
+
+def test_stage_round_trip_of_bundles(tmp_path, tmp_path_factory):
+    """--bundles: every bundle in the folder served and replayed; the section names have one home."""
+    import argparse
+    import shutil
+
+    from predictive_pointing.benchmarks import SECTIONS as HOME
+    from tiny_bundle import build
+
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="stage")
+    stage.add_parser(sub)
+    args = parser.parse_args(["bench", "--bundles", "x", "--sections", "lqg"])
+    assert args.bundles == "x" and args.sections == "lqg"  # every section of benchmarks.SECTIONS is accepted
+    assert "lqg" in HOME
+    with pytest.raises(ConfigError, match="manifest.json"):
+        stage.main(None, str(tmp_path), quick=True, sections=("controller",), bundles_of=tmp_path)
+    _, res = build(tmp_path_factory.getbasetemp() / "deploy")
+    bundles = tmp_path / "bundles"
+    for name in ("traditional", "lqg"):
+        shutil.copytree(res / "export" / name, bundles / name)
+    out = stage.main(None, str(tmp_path / "out"), quick=True, repeats=1, sections=("controller",), bundles_of=bundles)
+    rt = out["round_trip"]["controllers"]
+    assert set(rt) == {"traditional", "lqg"}
+    for r in rt.values():
+        assert r["frames"] == 2000 and r["lost"] == 0
+        assert r["compute_p50_ms"] <= r["compute_p99_ms"] <= r["compute_p999_ms"]
+    assert "round trip over loopback ZeroMQ" in (tmp_path / "out" / "bench.md").read_text()

@@ -519,7 +519,8 @@ def bench_round_trip(bundles_dir: str | os.PathLike, ts: float, n: int, pace: st
         svc = rep["service"]
         out[folder.name] = {"frames": rep["frames_sent"], "pace": pace, "rtt_p50_ms": rep["rtt_p50_s"] * 1e3,
                             "rtt_p99_ms": rep["rtt_p99_s"] * 1e3, "rtt_p999_ms": rep["rtt_p999_s"] * 1e3,
-                            "rtt_over_ts": rep["rtt_over_ts"], "compute_p99_ms": svc["compute_p99_s"] * 1e3,
+                            "rtt_over_ts": rep["rtt_over_ts"], "compute_p50_ms": svc["compute_p50_s"] * 1e3,
+                            "compute_p99_ms": svc["compute_p99_s"] * 1e3, "compute_p999_ms": svc["compute_p999_s"] * 1e3,
                             "compute_over_ts": svc["compute_over_ts"], "lost": rep["replies_out_of_order"]}
     return {"ts_ms": ts * 1e3, "n_samples": int(n), "controllers": out}
 
@@ -732,6 +733,11 @@ def to_markdown(res: dict) -> str:
     return "\n".join(lines)
 
 
+#: the benchmark's sections (run by default, in this order); ``simulation``, ``round_trip``,
+#: ``training_quality`` and ``workflow`` are extra, asked for by their own argument
+SECTIONS = ("batch", "training", "streaming", "controller", "adaptation", "lqg")
+
+
 def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, repeats: int = 5,
               workflow: str | os.PathLike | None = None, threads: int | None = 1,
               trainer_quality_s: float | None = None, sections: tuple[str, ...] | None = None,
@@ -777,7 +783,10 @@ def run_bench(cfg: dict, out_dir: str | os.PathLike, *, quick: bool = False, rep
         "model": {**mcfg.to_dict(), "n_parameters": model.n_parameters(), "weights": "random (seed 0)"},
         "machine": machine_facts(threads),
     }
-    want = set(sections or ("batch", "training", "streaming", "controller", "adaptation", "lqg"))
+    unknown = sorted(set(sections or ()) - set(SECTIONS))
+    if unknown:
+        raise ConfigError(f"bench sections: unknown {', '.join(unknown)} (expected some of {', '.join(SECTIONS)})")
+    want = set(sections or SECTIONS)
     if "batch" in want:
         log.info("bench: batch inference on %d samples", n_batch)
         res["batch_inference"] = bench_batch(model, n_batch, repeats)

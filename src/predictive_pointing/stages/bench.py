@@ -3,7 +3,9 @@
 Writes ``bench.json`` and ``bench.md`` (a Markdown table) into ``--out`` (default
 ``results/bench``); see :mod:`predictive_pointing.benchmarks`. ``--quick`` makes every size
 small (seconds; for tests), ``--workflow CONFIGFILE`` also times the whole workflow
-(``snakemake --cores 2`` from empty results). The streaming ``latency_p99_ms`` is what
+(``snakemake --cores 2`` from empty results), ``--bundles DIR`` the round trip of every
+exported controller bundle in ``DIR`` (``predictive-pointing export``'s folder) through the
+service. The streaming ``latency_p99_ms`` is what
 ``control.use_measured_latency`` takes as the model latency.
 """
 
@@ -37,21 +39,27 @@ def add_parser(sub) -> None:
                         "segment and compare their best validation MSE and wall time (slow)")
     p.add_argument("--simulation-of", default=None, metavar="RESULTS_DIR",
                    help="also time simulate + evaluate of every test segment of a finished run (e.g. results/synthetic)")
+    p.add_argument("--bundles", default=None, metavar="EXPORT_DIR",
+                   help="also serve and replay every bundle in this folder (e.g. results/quick/export): round trip "
+                        "and the service's compute per controller")
+    from ..benchmarks import SECTIONS
+
     p.add_argument("--sections", default=None,
-                   help="comma-separated subset of batch,training,streaming,controller,adaptation (default: all)")
+                   help=f"comma-separated subset of {','.join(SECTIONS)} (default: all)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     main(args.config, args.out, quick=args.quick, workflow=args.workflow, repeats=args.repeats,
          threads=args.threads or None, trainer_quality_s=args.trainer_quality, simulation_of=args.simulation_of,
-         sections=tuple(args.sections.split(",")) if args.sections else None, workflow_dir=args.workflow_dir)
+         sections=tuple(args.sections.split(",")) if args.sections else None, workflow_dir=args.workflow_dir,
+         bundles_of=args.bundles)
     return 0
 
 
 def main(config=None, out: str = "results/bench", *, quick: bool = False, workflow=None, repeats: int = 5,
          threads: int | None = 1, trainer_quality_s: float | None = None,
-         sections: tuple[str, ...] | None = None, simulation_of=None, workflow_dir=None) -> dict:
+         sections: tuple[str, ...] | None = None, simulation_of=None, workflow_dir=None, bundles_of=None) -> dict:
     """Run the benchmark with ``config`` (path, JSON string or dict); return the results dict."""
     from pathlib import Path
 
@@ -61,12 +69,16 @@ def main(config=None, out: str = "results/bench", *, quick: bool = False, workfl
     if int(repeats) < 1:
         raise ConfigError(f"--repeats must be >= 1, got {repeats}")
     cfg = load_config(config)
-    bad = sorted(set(sections or ()) - {"batch", "training", "streaming", "controller", "adaptation"})
+    from ..benchmarks import SECTIONS
+
+    bad = sorted(set(sections or ()) - set(SECTIONS))
     if bad:
-        raise ConfigError(f"--sections: unknown section(s) {', '.join(bad)}")
+        raise ConfigError(f"--sections: unknown section(s) {', '.join(bad)} (expected some of {', '.join(SECTIONS)})")
+    if bundles_of is not None and not any(Path(bundles_of).glob("*/manifest.json")):
+        raise ConfigError(f"--bundles {bundles_of}: no <controller>/manifest.json there (run predictive-pointing export)")
     res = run_bench(cfg, out, quick=quick, repeats=repeats, workflow=workflow, threads=threads,
                     trainer_quality_s=trainer_quality_s, sections=sections, simulation_of=simulation_of,
-                    workflow_dir=workflow_dir)
+                    workflow_dir=workflow_dir, bundles_of=bundles_of)
     for name in ("bench.json", "bench.md"):
         print(Path(out) / name)
     return res
