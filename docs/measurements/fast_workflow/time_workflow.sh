@@ -4,7 +4,7 @@
 #
 #   docs/measurements/fast_workflow/time_workflow.sh DEST [extra snakemake arguments]
 #
-# DEST must not exist (or be empty): the repository's committed HEAD is cloned there, then
+# DEST must not exist (or be empty): the repository's committed HEAD (or COMMIT=<rev>) is cloned there, then
 # `snakemake --cores 2` runs under `/usr/bin/time -v` with the active Python environment
 # (activate the venv first; `predictive-pointing` must be on PATH). Kept in DEST:
 #   snakemake.log   the workflow's output
@@ -22,8 +22,12 @@ if [ -e "$dest" ] && [ -n "$(ls -A "$dest")" ]; then
 fi
 git clone --quiet "$repo" "$dest"
 cd "$dest"
+[ -z "${COMMIT:-}" ] || git checkout --quiet "$COMMIT"
+# the clone's own package, whatever the environment has installed (an editable install of the
+# working tree would otherwise time the working tree, not the commit)
+export PYTHONPATH="$PWD/src${PYTHONPATH:+:$PYTHONPATH}"
 echo "commit $(git rev-parse --short HEAD), $(nproc) cores, $(date -u +%FT%TZ)" > time.txt
-python -c "import torch, sys; print('python', sys.version.split()[0], 'torch', torch.__version__)" >> time.txt
+python -c "import torch, sys, predictive_pointing as p; print('python', sys.version.split()[0], 'torch', torch.__version__, 'package', p.__file__)" >> time.txt
 /usr/bin/time -v -a -o time.txt snakemake --cores 2 "$@" > snakemake.log 2>&1 || {
     echo "snakemake failed: see $dest/snakemake.log" >&2
     exit 1
