@@ -68,12 +68,48 @@ def test_state_space_is_the_servo_filter(tiny):
 
 def test_unexportable_controllers_are_listed(tiny, tmp_path):
     cfg, res = tiny
-    out = export_bundles({**cfg, "controllers": ["feedforward", "linear_adaptive"]}, res, tmp_path / "e",
-                         controllers=["traditional", "linear_adaptive"], check_windows=10)
+    out = export_bundles({**cfg, "controllers": ["feedforward", "lqg_adaptive"]}, res, tmp_path / "e",
+                         controllers=["traditional", "lqg_adaptive"], check_windows=10)
     assert list(out["bundles"]) == ["traditional"]
-    assert "linear_adaptive" in out["skipped"] and out["skipped"]["linear_adaptive"]
+    assert "lqg_adaptive" in out["skipped"] and out["skipped"]["lqg_adaptive"]
     assert sorted(p.name for p in (tmp_path / "e").iterdir()) == ["traditional"]
     assert set(CONTROLLERS) <= {p.name for p in (res / "export").iterdir()}
+
+
+def test_linear_adaptive_and_the_simulated_plant(tiny, tmp_path):
+    """linear_adaptive: the linear predictor, its adaptation settings as the batch runs them; every bundle
+    records the simulated plant (sensing, mirror error, noise, actuator); the feedforward its model mirror."""
+    from predictive_pointing.config import load_config
+    from tiny_bundle import CFG
+
+    _, res = tiny
+    cfg = load_config({**CFG, "controllers": ["linear_adaptive"], "adaptive": {"linear": {"max_order": 3}}})
+    export_bundles(cfg, res, tmp_path / "e", controllers=["linear_adaptive"], check_windows=10)
+    m = json.loads((tmp_path / "e" / "linear_adaptive" / "manifest.json").read_text())
+    a = m["adaptive"]["linear"]
+    assert m["kind"] == "linear_adaptive" and m["predictor"]["type"] == "linear"
+    assert a["max_order"] == 3 and a["objective"] == cfg["adaptive"]["linear"]["objective"]
+    assert a["update_lag"] == m["predictor"]["horizon"] == m["reference"]["forecast_age"]
+    assert a["invalid_span"] == m["predictor"]["order"] - 1 + m["predictor"]["horizon"] + 128
+    assert m["servo"]["ref_to_mirror"]["b"] and m["schema_version"] == "1.1"
+    assert m["simulation"]["actuator"]["enabled"] is False and m["simulation"]["sensing"] == "upstream"
+    assert m["simulation"]["actuator"]["stroke"] == cfg["actuator"]["stroke"]
+    assert _m(res, "feedforward")["fir"]["mirror_model"]["a"][0] == 1.0
+
+
+@pytest.mark.parametrize("change,match", [({"actuator": {"enabled": True}}, "actuator.enabled"),
+                                          ({"control": {"mirror_error": {"f_pct": 5.0}}}, "mirror_error"),
+                                          ({"control": {"sensing": "downstream"}}, "sensing")])
+def test_refuses_what_a_bundle_cannot_reproduce(tiny, tmp_path, change, match):
+    from predictive_pointing.config import load_config
+    from predictive_pointing.errors import ConfigError
+    from tiny_bundle import CFG
+
+    _, res = tiny
+    cfg = load_config({**CFG, **change})
+    with pytest.raises(ConfigError, match=match):
+        export_bundles(cfg, res, tmp_path / "e", controllers=["traditional"], check_windows=10)
+    assert not (tmp_path / "e").exists()
 
 
 def test_supervisor_with_another_learned_candidate_is_skipped(tiny, tmp_path):
