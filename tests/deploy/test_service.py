@@ -81,3 +81,67 @@ def test_invalid_frame_is_held_and_stale_frame_changes_nothing(tiny):
         s.close(0)
         ctx.term()
         assert stop(p) == 0
+
+
+@pytest.mark.slow
+def test_bundle_serves_from_a_non_editable_install(tiny, tmp_path):
+    """``pip install .`` (a wheel, no source tree): the service runs a float64 bundle and the time-varying
+    linear_adaptive one from the installed package alone, in a folder outside the repository, and answers
+    the simulation's commands. The wheel is built and installed as tests/test_packaging.py does (no download)."""
+    import json
+    import shutil
+    import site
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from predictive_pointing.config import load_config
+    from predictive_pointing.deploy.export import export_bundles
+    from predictive_pointing.deploy.replay import simulate_signal
+    from tiny_bundle import CFG
+
+    root = Path(__file__).resolve().parents[2]
+
+    def run(cmd, cwd):
+        p = subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True, text=True, timeout=600)
+        assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+        return p.stdout
+
+    src = tmp_path / "src-copy"
+    src.mkdir()
+    for item in ("pyproject.toml", "README.md", "LICENSE", "src", "workflow", "config"):
+        path = root / item
+        if path.is_dir():
+            shutil.copytree(path, src / item, symlinks=True,
+                            ignore=shutil.ignore_patterns("__pycache__", "*.egg-info", "build"))
+        elif path.exists():
+            shutil.copy2(path, src / item)
+    run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-w", tmp_path / "dist", src],
+        tmp_path)
+    wheel = next((tmp_path / "dist").glob("predictive_pointing-*.whl"))
+    venv = tmp_path / "venv"
+    run([sys.executable, "-m", "venv", "--without-pip", venv], tmp_path)
+    py = venv / "bin" / "python"
+    purelib = Path(run([py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], tmp_path).strip())
+    (purelib / "outer_env.pth").write_text("\n".join(site.getsitepackages()) + "\n")
+    run([sys.executable, "-m", "pip", "--python", py, "install", "--no-deps", "--ignore-installed", wheel], tmp_path)
+    cfg0, res = tiny
+    cfg = load_config({**CFG, "controllers": ["linear_adaptive"], "adaptive": {"linear": {"block": 128}}})
+    bench = tmp_path / "bench"
+    export_bundles(cfg, res, bench, controllers=["linear_adaptive"], check_windows=10)
+    shutil.copytree(res / "export" / "linear", bench / "linear")
+    xy = recorded_xy(res)
+    np.savez(bench / "expected.npz", xy=xy, linear=simulate_signal(cfg0, res, xy, TS, "linear"),
+             linear_adaptive=simulate_signal(cfg, res, xy, TS, "linear_adaptive"))
+    code = ("import json, numpy as np, predictive_pointing\n"
+            "from predictive_pointing.deploy.replay import round_trip\n"
+            "z = np.load('expected.npz'); out = {'package': predictive_pointing.__file__}\n"
+            "for c in ('linear', 'linear_adaptive'):\n"
+            f"    r = round_trip(c, z['xy'], {TS!r}, z[c], pace='asap')\n"
+            "    out[c] = [r['max_abs_diff'], r['replies_out_of_order'], r['exit_status'], r['frames_sent']]\n"
+            "print(json.dumps(out))\n")
+    got = json.loads(run([py, "-c", code], bench).strip().splitlines()[-1])
+    assert str(purelib) in got["package"] and str(root) not in got["package"]
+    for c in ("linear", "linear_adaptive"):
+        diff, lost, status, frames = got[c]
+        assert diff <= 1e-9 and lost == 0 and status == 0 and frames == xy.shape[1], (c, got[c])
