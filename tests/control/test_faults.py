@@ -123,3 +123,33 @@ def test_hold_last_valid_is_causal_and_starts_on_the_first_valid():
     np.testing.assert_array_equal(F.hold_last_valid(x, valid), [[1, 1, 2, 2, 2, 5], [0, 1, 2, 3, 3, 5]])
     with pytest.raises(ConfigError, match="no valid frame"):
         F.hold_last_valid(x, np.zeros_like(valid))
+
+
+def test_fault_rows_measure_every_controller_about_one_centre():
+    """Two controllers whose residuals are the same over the fault's windows have the same RMS there,
+    even where their fault-free means differ (the centre is the fault-free traditional PID's mean)."""
+    from types import SimpleNamespace
+
+    from predictive_pointing.control.controllers import Result
+
+    n = 4000
+    xy = wave(n)
+    rng = np.random.default_rng(1)
+    r_pid = 0.1 * rng.normal(size=(2, n)) + 0.01  # fault-free residuals: PID mean 0.01, the other 0.21
+    r_other = r_pid.copy()
+    r_other[:, :2000] += 0.4
+
+    def res(r):
+        return Result(command=np.zeros((2, n)), mirror=xy - r)
+
+    clean = F._Clean(xy, {"traditional": res(r_pid), "other": res(r_other)}, 100)
+    sim = SimpleNamespace(results={"traditional": res(r_pid), "other": res(r_pid)}, valid_from=100)  # same under the fault
+    cfg = {"after_ms": 100.0, "recovery_window_ms": 10.0, "recovery_tol": 0.1}
+    rows = F.fault_rows("s", "blackout", (2500, 2600), xy, sim, clean, np.ones((2, n), bool), None, TS, cfg, 1.0, 0.6, 24.0)
+    by = {(r["controller"], r["axis"]): r for r in rows}
+    for axis in "xy":
+        for col in ("rms_fault", "rms_after", "p2v_fault", "p2v_after"):
+            assert by[("other", axis)][col] == by[("traditional", axis)][col]
+        mu = r_pid[0 if axis == "x" else 1, 100:].mean()
+        want = np.sqrt(np.mean((r_pid[0 if axis == "x" else 1, 2500:2600] - mu) ** 2))
+        assert by[("traditional", axis)]["rms_fault"] == pytest.approx(want, rel=1e-12)
