@@ -154,7 +154,8 @@ def garbage(xy: np.ndarray, valid: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("name,tol", [("traditional", 1e-9), ("persistence", 1e-9), ("linear", 1e-9),
-                                      ("feedforward", 1e-9), ("lqg", 1e-9), ("patchmlp", 1e-5)])
+                                      ("feedforward", 1e-9), ("lqg", 1e-9), ("patchmlp", 1e-5),
+                                      ("feedforward_neural", 1e-5), ("patchmlp_control", 1e-5)])
 def test_invalid_frames_equal_the_faulted_simulation(tiny, name, tol):
     """valid = 0 or NaN: the held frame, the bridges of the predictive PIDs and the feedforward, as
     simulate_controllers with loop.valid (controllers.run_faulted); the garbage never reaches a command."""
