@@ -56,7 +56,8 @@ def naive_servo(ref, loop, act, anti_windup):
 def test_defaults_are_the_schemas():
     assert_schema_defaults(Actuator, {"stroke": "actuator.stroke", "slew_per_ms": "actuator.slew_per_ms",
                                       "dac_bits": "actuator.dac_bits", "anti_windup": "actuator.anti_windup",
-                                      "centre_mode": "actuator.centre"}, not_config={"centre"})
+                                      "centre_mode": "actuator.centre",
+                                      "saturation_feedback": "actuator.saturation_feedback"}, not_config={"centre"})
 
 
 def test_from_config_is_off_by_default_and_reads_the_section():

@@ -392,6 +392,7 @@ properties:
       dac_bits: {type: integer, minimum: 0, maximum: 32, default: 16}
       anti_windup: {type: boolean, default: true}
       centre: {type: string, enum: [mean, start], default: mean}
+      saturation_feedback: {type: boolean, default: true}
   faults:
     type: object
     additionalProperties: false

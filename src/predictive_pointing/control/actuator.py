@@ -41,7 +41,9 @@ class Actuator:
     """Stroke (units, peak to peak), slew rate (units per ms), DAC bits; ``None`` / 0: that limit is off.
 
     ``centre`` is the per-axis centre of the stroke (set per segment by :meth:`centred`);
-    ``anti_windup`` switches the PID's conditional integration (clamping) on.
+    ``anti_windup`` switches the PID's conditional integration (clamping) on;
+    ``saturation_feedback``: the adaptive controllers leave the refit targets a limit touched
+    out of their fits (:func:`touched_targets`, docs/faults.md).
     """
 
     stroke: float | None = schema_default("actuator.stroke")
@@ -50,6 +52,7 @@ class Actuator:
     anti_windup: bool = schema_default("actuator.anti_windup")
     centre_mode: str = schema_default("actuator.centre")
     centre: np.ndarray | None = None  # (rows,) centre of the stroke per axis; None: 0
+    saturation_feedback: bool = schema_default("actuator.saturation_feedback")  # adaptive fits leave out touched targets
 
     def __post_init__(self):
         if self.stroke is not None:
@@ -74,7 +77,7 @@ class Actuator:
         sec = cfg.get("actuator") or {}
         if not sec.get("enabled", schema_default("actuator.enabled")):
             return None
-        keys = ("stroke", "slew_per_ms", "dac_bits", "anti_windup")
+        keys = ("stroke", "slew_per_ms", "dac_bits", "anti_windup", "saturation_feedback")
         kw = {k: sec[k] for k in keys if k in sec}
         if "centre" in sec:
             kw["centre_mode"] = sec["centre"]
@@ -123,7 +126,7 @@ class Actuator:
 
         Returns ``(v, saturated)``: ``saturated`` is True where the stroke or the slew rate
         changed the command (beyond the DAC's rounding). Vectorised; the slew limit, a
-        recursion, runs per sample only from the first sample where it acts.
+        recursion, runs per sample only where it acts (:func:`_slew_row`).
         """
         u = np.atleast_2d(np.asarray(u, dtype=float))
         rows = u.shape[0]
@@ -136,17 +139,9 @@ class Actuator:
         s = self.slew_per_sample(ts)
         if np.isfinite(s):
             for r in range(rows):
-                step = np.diff(v[r])
-                over = np.nonzero(np.abs(step) > s * (1 + 1e-12))[0]
+                over = np.nonzero(np.abs(np.diff(v[r])) > s * (1 + 1e-12))[0]
                 if over.size:
-                    row, srow = v[r].tolist(), sat[r].tolist()
-                    for k in range(int(over[0]) + 1, len(row)):
-                        prev, want = row[k - 1], row[k]
-                        if want > prev + s:
-                            row[k], srow[k] = prev + s, True
-                        elif want < prev - s:
-                            row[k], srow[k] = prev - s, True
-                    v[r], sat[r] = row, srow
+                    _slew_row(v[r], sat[r], int(over[0]) + 1, s)
         return v, sat
 
     def violated(self, u: np.ndarray, ts: float) -> np.ndarray:
@@ -165,6 +160,38 @@ class Actuator:
             bad[:, 1:] |= np.abs(np.diff(u, axis=1)) > s
         first = np.where(bad.any(axis=1), np.argmax(bad, axis=1), n)
         return first.astype(int)
+
+
+def _slew_row(v: np.ndarray, sat: np.ndarray, k0: int, s: float) -> None:
+    """The slew limit ``|v[k] - v[k-1]| <= s`` on one row in place, from sample ``k0``.
+
+    The recursion ``v[k] = clip(want[k], v[k-1] - s, v[k-1] + s)`` runs per sample only inside
+    an episode: once a sample passes unchanged, ``v`` equals the wanted sequence until the next
+    sample whose step from its (unchanged) predecessor exceeds ``s``, found vectorised. The same
+    floating-point comparisons as the plain per-sample loop (``tests/control/test_actuator.py``).
+    """
+    want = v.copy()
+    n = want.shape[0]
+    trig = np.flatnonzero((want[1:] > want[:-1] + s) | (want[1:] < want[:-1] - s)) + 1  # episode starts
+    k = k0
+    while k < n:
+        prev = float(v[k - 1])
+        while k < n:
+            w = float(want[k])
+            if w > prev + s:
+                w = prev + s
+            elif w < prev - s:
+                w = prev - s
+            else:  # passes unchanged: v follows want until the next trigger
+                k += 1
+                break
+            v[k], sat[k] = w, True
+            prev = w
+            k += 1
+        i = int(np.searchsorted(trig, k))
+        if i >= trig.size:
+            break
+        k = int(trig[i])
 
 
 def simulate_servo(ref: np.ndarray, loop, actuator: Actuator | None, anti_windup: bool | None = None,

@@ -176,6 +176,7 @@ def forgetting_ls(
     lam: float,
     lag: int,
     first: int = 0,
+    cache: "GramCache | None" = None,
 ) -> Adaptation:
     """Adapt ``theta`` causally over targets ``first..n-1`` and apply it to the output rows.
 
@@ -184,7 +185,8 @@ def forgetting_ls(
     ``out_rows(k0, k1)`` gives ``Psi (k1-k0, p)``. The solution after target ``J`` is used
     from output sample ``J + lag`` on (``lag >= 1``). Block mode applies
     ``settings.safety`` (:mod:`~predictive_pointing.control.safe_refit`); rls mode only its
-    conditioning ridge, at the batch start. See the module docstring.
+    conditioning ridge, at the batch start. See the module docstring. ``cache``: reuse the block
+    Gram matrices of chunks of targets whose rows did not change since a previous call (same numbers).
     """
     theta0 = np.asarray(theta0, dtype=float)
     p, m = theta0.shape
@@ -199,7 +201,7 @@ def forgetting_ls(
     V = int(safety.holdout)
     Phi1 = _weighted(rows(first, first + B))[0]
     R0 = (settings.prior_samples / B) * (Phi1.T @ Phi1)  # the prior: theta0 as N0 samples of the first block
-    D, d, held = _block_grams(rows, first, nb, B, lam, p, m, holdout=V)
+    D, d, held = _block_grams(rows, first, nb, B, lam, p, m, holdout=V, cache=cache)
     if settings.mode == "rls":
         decay = lam**B
         R1, r1 = decay * R0 + D[0], decay * (R0 @ theta0) + d[0]
@@ -259,7 +261,34 @@ def _weighted(block):
 _CHUNK_ROWS = 16384
 
 
-def _block_grams(rows, first: int, nb: int, B: int, lam: float, p: int, m: int, holdout: int = 0):
+class GramCache:
+    """Block Gram matrices of :func:`_block_grams`'s chunks, kept across the runs of one fixed point
+    (:func:`fixed_point`): a chunk whose rows did not change is not recomputed (the same numbers).
+
+    ``key(j0, j1)``: a hashable that changes whenever the rows of targets ``j0..j1-1`` do (the
+    caller's left-out mask over them); entries not used by the latest run are dropped."""
+
+    def __init__(self, key):
+        self.key = key
+        self._old, self._new = {}, {}
+
+    def new_run(self) -> None:
+        self._old, self._new = self._new, {}
+
+    def get(self, key):
+        hit = self._new.get(key)
+        if hit is None:
+            hit = self._old.get(key)
+            if hit is not None:
+                self._new[key] = hit
+        return hit
+
+    def put(self, key, value) -> None:
+        self._new[key] = value
+
+
+def _block_grams(rows, first: int, nb: int, B: int, lam: float, p: int, m: int, holdout: int = 0,
+                 cache: GramCache | None = None):
     """Per block ``b``: ``D_b = Phi_b^T W Phi_b`` ``(nb, p, p)`` and ``d_b = Phi_b^T W Y_b`` ``(nb, p, m)``,
     ``W = diag(lam^(B-1-i))`` (newest row weight 1); batched BLAS over chunks of blocks.
 
@@ -274,6 +303,13 @@ def _block_grams(rows, first: int, nb: int, B: int, lam: float, p: int, m: int, 
     per = max(1, _CHUNK_ROWS // B)
     for b0 in range(0, nb, per):
         b1 = min(nb, b0 + per)
+        key = None if cache is None else cache.key(first + b0 * B, first + b1 * B)
+        hit = None if key is None else cache.get(key)
+        if hit is not None:
+            D[b0:b1], d[b0:b1] = hit[0], hit[1]
+            if V:
+                Dv[b0:b1], dv[b0:b1], yy[b0:b1] = hit[2], hit[3], hit[4]
+            continue
         Phi, Y = _weighted(rows(first + b0 * B, first + b1 * B))
         Ps = Phi.reshape(b1 - b0, B, p) * sw[None, :, None]
         Ys = Y.reshape(b1 - b0, B, m) * sw[None, :, None]
@@ -291,6 +327,9 @@ def _block_grams(rows, first: int, nb: int, B: int, lam: float, p: int, m: int, 
         else:
             D[b0:b1] = PsT @ Ps
             d[b0:b1] = PsT @ Ys
+        if key is not None:
+            cache.put(key, (D[b0:b1].copy(), d[b0:b1].copy()) + ((Dv[b0:b1].copy(), dv[b0:b1].copy(), yy[b0:b1].copy())
+                                                                  if V else ()))
     held = (Dv, dv, yy, float(np.sum(sw[B - V :] ** 2))) if V else None
     return D, d, held
 
@@ -410,16 +449,70 @@ def invalid_targets(loop: Loop, shape, span: int):
     valid = getattr(loop, "valid", None)
     if valid is None or np.all(valid):
         return None
-    bad = (~np.asarray(valid, dtype=bool)).astype(np.int64)
+    return touched(~np.asarray(valid, dtype=bool)[:, : shape[1]], span)
+
+
+def touched(mask: np.ndarray, span: int) -> np.ndarray:
+    """``(rows, n)`` bool: samples ``j`` with a True in ``mask[:, j - span : j + 1]`` (causal window)."""
+    bad = np.atleast_2d(np.asarray(mask, dtype=bool)).astype(np.int64)
     c = np.concatenate([np.zeros((bad.shape[0], 1), np.int64), np.cumsum(bad, axis=1)], axis=1)
-    lo = np.maximum(np.arange(shape[1]) - span, 0)
+    lo = np.maximum(np.arange(bad.shape[1]) - span, 0)
     return (c[:, 1:] - c[:, lo]) > 0
 
 
+#: event of the adaptive controllers' saturation feedback (one row per axis where targets were left out)
+SATURATED = "saturated targets"
+
+
+def saturation_feedback(loop: Loop) -> bool:
+    """True where the loop's actuator has limits and ``actuator.saturation_feedback`` is on."""
+    act = getattr(loop, "actuator", None)
+    return act is not None and act.active and bool(act.saturation_feedback)
+
+
+def fixed_point(run, mask_of, limit: int):
+    """The causal answer of a controller whose refits leave out targets its own saturation touched.
+
+    ``run(left_out)`` simulates with the targets ``left_out`` (bool array, or None: none) left
+    out of the refits and returns ``(result, saturated)``; ``mask_of(saturated)`` gives the
+    targets a limit touched. Iterated from ``None`` until the left-out targets reproduce
+    themselves. That fixed point is the causal (sample-by-sample) answer, and it is reached: the
+    solution at ``k`` depends on left-out targets ``<= k - lag`` only, so each run fixes the
+    answer at least one refit block further (at most ``limit`` runs; typically 2-4).
+    Returns ``(result, saturated, left_out, runs)``.
+    """
+    left = None
+    for runs in range(1, int(limit) + 1):
+        res, sat = run(left)
+        new = mask_of(sat)
+        if (left is None and not new.any()) or (left is not None and np.array_equal(new, left)):
+            return res, sat, left, runs
+        left = new
+    raise RuntimeError(f"saturation feedback: no fixed point after {limit} runs (a bug: it must converge)")
+
+
+def saturation_event(left, ts: float, axis: str, runs: int) -> list:
+    """The event row of one axis's saturation feedback (none where no target was left out)."""
+    if left is None or not np.any(left):
+        return []
+    k = int(np.argmax(left))
+    return [{"sample": k, "time_s": k * ts, "event": SATURATED, "axis": axis, "from": "",
+             "to": f"{int(np.sum(left))} targets left out ({runs} runs)"}]
+
+
 class AdaptiveFeedforward(Controller):
-    """The control-aware FIR feedforward, adapted online (see the module docstring)."""
+    """The control-aware FIR feedforward, adapted online (see the module docstring).
+
+    With an actuator (``loop.actuator``) its command passes through it here, and with
+    ``actuator.saturation_feedback`` every refit target whose mirror position a limit touched
+    (stroke or slew acting within :data:`MIRROR_MEMORY` samples before it: there the mirror did
+    not do what the filtered-x model ``G_model u`` says) is left out of the fits, as an invalid
+    frame's targets are; the causal answer by :func:`fixed_point`. ``Result.extra['saturated']``.
+    """
 
     lti = False
+    #: handles ``loop.valid`` (refit targets left out) and ``loop.actuator`` (saturation feedback) itself
+    fault_aware = True
 
     def __init__(self, fir, settings: AdaptSettings, intercept: bool, name: str = "feedforward_adaptive"):
         self.fir = fir
@@ -444,51 +537,90 @@ class AdaptiveFeedforward(Controller):
 
         xy = np.asarray(xy, dtype=float)
         u_static = self.fir.command(xy)
-        lam = self.settings.forgetting(loop.ts)
-        L, taps = int(self.fir.L), self.fir.taps
+        tainted = invalid_targets(loop, xy.shape, int(self.fir.L) + self.fir.taps + MIRROR_MEMORY)
+        act = getattr(loop, "actuator", None)
+        feedback = saturation_feedback(loop)
         u = u_static.copy()
+        sat = np.zeros(xy.shape, dtype=bool)
         change = np.zeros_like(xy)
         events = []
-        tainted = invalid_targets(loop, xy.shape, L + taps + MIRROR_MEMORY)
         for i in range(xy.shape[0]):
-            d = xy[i]
-            n = d.shape[0]
-            c = float(d[0])
-            h0 = self.fir.h[i]
-            gd = mirror_filter(d[None, :], loop.mirror_model)[0]
-            phi_gd = _lag_rows(gd, L, taps)
-            psi_d = _lag_rows(d, L, taps)
-            err = d - phi_gd @ h0  # residual the offline filter leaves (model mirror)
-            one = 1 if self.intercept else 0
+            bad = None if tainted is None else tainted[i]
+            axis = "xy"[i] if i < 2 else str(i)
+            adapt = self._axis(xy[i], u_static[i], i, loop)
+            if act is None:
+                u[i], ad = adapt(bad)
+            else:
+                a = act.axis(i)
 
-            def rows(j0, j1, phi_gd=phi_gd, err=err, c=c, one=one, bad=None if tainted is None else tainted[i]):
-                Phi = np.empty((j1 - j0, taps + one))
-                if one:
-                    Phi[:, 0] = 1.0
-                np.subtract(phi_gd[j0:j1], c, out=Phi[:, one:])
-                target = err[j0:j1, None]
-                if bad is not None and bad[j0:j1].any():  # targets that saw an invalid frame: left out (zero rows)
-                    Phi[bad[j0:j1]] = 0.0
-                    target = np.where(bad[j0:j1, None], 0.0, target)
-                return Phi, target
+                mask = [bad]
+                cache = GramCache(lambda j0, j1: (j0, j1, None if mask[0] is None else mask[0][j0:j1].tobytes()))
 
-            def out_rows(k0, k1, psi_d=psi_d, c=c, one=one):
-                Psi = np.empty((k1 - k0, taps + one))
-                if one:
-                    Psi[:, 0] = 1.0
-                np.subtract(psi_d[k0:k1], c, out=Psi[:, one:])
-                return Psi
+                def run(left, bad=bad, a=a, mask=mask, cache=cache, adapt=adapt):
+                    mask[0] = left if bad is None else (bad if left is None else bad | left)
+                    cache.new_run()
+                    ui, adi = adapt(mask[0], cache)
+                    v, s = a.apply(ui[None], loop.ts)
+                    return (v[0], adi), s[0]
 
-            ad = forgetting_ls(rows, out_rows, n, np.zeros((taps + one, 1)), self.settings, lam,
-                               self.update_lag(loop), first=L + taps)
-            u[i] += ad.output[:, 0]
+                if feedback:
+                    blocks = max(1, xy.shape[1] // int(self.settings.block))
+                    (u[i], ad), sat[i], left, runs = fixed_point(run, lambda s: touched(s, MIRROR_MEMORY)[0],
+                                                                 2 * blocks + 3)
+                    events += saturation_event(left, loop.ts, axis, runs)
+                else:
+                    (u[i], ad), sat[i] = run(None)
             if ad.log is not None:
-                events += refit_events(ad.log, ad.starts, loop.ts, "xy"[i] if i < 2 else str(i))
-            norms = np.linalg.norm(ad.thetas[:, one:, 0], axis=1) / max(float(np.linalg.norm(h0)), 1e-300)
-            ends = np.append(ad.starts[1:], n)
+                events += refit_events(ad.log, ad.starts, loop.ts, axis)
+            one = 1 if self.intercept else 0
+            norms = np.linalg.norm(ad.thetas[:, one:, 0], axis=1) / max(float(np.linalg.norm(self.fir.h[i])), 1e-300)
+            ends = np.append(ad.starts[1:], xy.shape[1])
             change[i] = np.repeat(norms, ends - ad.starts)
-        return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events_frame(events),
-                      extra={"filter_change": change})
+        extra = {"filter_change": change}
+        if act is not None:
+            extra["saturated"] = sat.astype(float)
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events_frame(events), extra=extra)
+
+    def _axis(self, d: np.ndarray, u_static: np.ndarray, i: int, loop: Loop):
+        """Axis ``i``'s adaptation as a function ``adapt(bad, cache=None) -> (command, Adaptation)``:
+        the command before any actuator; ``bad`` (n,) bool: targets left out of the refits (invalid
+        frames, saturation), or None; ``cache``: see :class:`GramCache`."""
+        from .feedforward import mirror_filter
+
+        n = d.shape[0]
+        c = float(d[0])
+        L, taps = int(self.fir.L), self.fir.taps
+        h0 = self.fir.h[i]
+        gd = mirror_filter(d[None, :], loop.mirror_model)[0]
+        phi_gd = _lag_rows(gd, L, taps)
+        psi_d = _lag_rows(d, L, taps)
+        err = d - phi_gd @ h0  # residual the offline filter leaves (model mirror)
+        one = 1 if self.intercept else 0
+
+        def rows(j0, j1, bad=None):
+            Phi = np.empty((j1 - j0, taps + one))
+            if one:
+                Phi[:, 0] = 1.0
+            np.subtract(phi_gd[j0:j1], c, out=Phi[:, one:])
+            target = err[j0:j1, None]
+            if bad is not None and bad[j0:j1].any():  # targets left out (invalid frames, saturation): zero rows
+                Phi[bad[j0:j1]] = 0.0
+                target = np.where(bad[j0:j1, None], 0.0, target)
+            return Phi, target
+
+        def out_rows(k0, k1):
+            Psi = np.empty((k1 - k0, taps + one))
+            if one:
+                Psi[:, 0] = 1.0
+            np.subtract(psi_d[k0:k1], c, out=Psi[:, one:])
+            return Psi
+
+        def adapt(bad, cache=None):
+            ad = forgetting_ls(lambda j0, j1: rows(j0, j1, bad), out_rows, n, np.zeros((taps + one, 1)), self.settings,
+                               self.settings.forgetting(loop.ts), self.update_lag(loop), first=L + taps, cache=cache)
+            return u_static + ad.output[:, 0], ad
+
+        return adapt
 
 
 # ---------------------------------------------------------------------------- linear predictor
@@ -533,9 +665,10 @@ class AdaptiveLinearForecaster:
     def warmup(self) -> int:
         return int(self.base.warmup)
 
-    def predict(self, xy: np.ndarray, servo=None, loop=None) -> np.ndarray:
+    def predict(self, xy: np.ndarray, servo=None, loop=None, exclude=None) -> np.ndarray:
         """Forecasts ``(2, n)``; ``servo`` (the :class:`ServoLoop` fed) is needed for ``objective='residual'``;
-        targets whose window saw a frame ``loop.valid`` marks invalid are left out of the refits (zero rows)."""
+        targets whose window saw a frame ``loop.valid`` marks invalid, and those ``exclude`` ``(n,)`` marks
+        (saturation, :class:`AdaptiveLinearPID`), are left out of the refits (zero rows)."""
         from types import SimpleNamespace
 
         xy = np.asarray(xy, dtype=np.float64)
@@ -572,6 +705,9 @@ class AdaptiveLinearForecaster:
         valid = None if loop is None or loop.valid is None else SimpleNamespace(valid=np.asarray(loop.valid)[:, :n])
         tainted = None if valid is None else invalid_targets(valid, xy.shape, span)  # (bridging forecasts prefixes)
         bad = None if tainted is None else tainted.any(axis=0)  # one row uses both axes' windows
+        if exclude is not None:
+            ex = np.asarray(exclude, dtype=bool)[:n]
+            bad = ex if bad is None else bad | ex
 
         def rows(j0, j1):
             Phi, target = design(zr, j0, j1), err[j0:j1]
@@ -602,14 +738,22 @@ def lag_windows(z: np.ndarray, p: int, h: int) -> list[np.ndarray]:
 
 
 class AdaptiveLinearPID(PredictivePID):
-    """The predictive PID on the adaptive linear predictor (``linear_adaptive``)."""
+    """The predictive PID on the adaptive linear predictor (``linear_adaptive``).
+
+    With an actuator its PID servo runs with the actuator inside (as every PID), and with
+    ``actuator.saturation_feedback`` and the ``residual`` objective (whose regressors and
+    targets model the PID-mirror loop as linear, ``T``) every refit target within
+    :data:`MIRROR_MEMORY` samples after a sample where a limit acted (either axis: one refit
+    row uses both) is left out of the fits; the causal answer by :func:`fixed_point`. The
+    ``forecast`` objective models the disturbance only: saturation leaves its targets valid.
+    """
 
     lti = False
 
     def __init__(self, forecaster: AdaptiveLinearForecaster, warmup: int | None = None,
                  name: str = "linear_adaptive"):
         super().__init__(name, forecaster, warmup=warmup)
-        self._servo = self._loop = None
+        self._servo = self._loop = self._exclude = None
 
     def reference(self, xy, loop):
         if self._forecast.objective == "residual" and loop.timing.lead != 0:
@@ -618,12 +762,44 @@ class AdaptiveLinearPID(PredictivePID):
         return super().reference(xy, loop)
 
     def forecast(self, xy):
-        return self._forecast.predict(xy, servo=self._servo, loop=self._loop)
+        return self._forecast.predict(xy, servo=self._servo, loop=self._loop, exclude=self._exclude)
+
+    def bridged(self, xy: np.ndarray, valid: np.ndarray) -> np.ndarray:
+        """As :meth:`PredictivePID.bridged`, the forecast made over the whole prefix up to the last gap:
+        the adaptive solution in force at a gap depends on every earlier target (and ``loop.valid`` /
+        the left-out targets are indexed from the segment's start)."""
+        from .controllers import bridge_gaps
+
+        xy = np.array(xy, dtype=float)
+        bad = ~np.asarray(valid, dtype=bool)
+        if not bad.any():
+            return xy
+        s1 = int(np.nonzero(bad.any(axis=0))[0][-1]) + 1
+        f = np.full(xy.shape, np.nan)
+        f[:, :s1] = self.forecast(xy[:, :s1])  # causal: the prefix is enough
+        return bridge_gaps(xy, bad, f, int(self._forecast.horizon))
 
     def run(self, xy, loop, done=None) -> Result:
         self._forecast.events = []
-        res = super().run(xy, loop, done)
-        res.events = events_frame(self._forecast.events)
+        if not (saturation_feedback(loop) and self._forecast.objective == "residual"):
+            self._exclude = None
+            res = super().run(xy, loop, done)
+            res.events = events_frame(self._forecast.events)
+            return res
+
+        def run(left):
+            self._exclude = left
+            self._forecast.events = []
+            r = super(AdaptiveLinearPID, self).run(xy, loop, done)
+            return (r, self._forecast.events), r.extra["saturated"] > 0
+
+        blocks = max(1, np.shape(xy)[1] // int(self._forecast.settings.block))
+        try:
+            (res, events), _sat, left, runs = fixed_point(run, lambda s: touched(s.any(axis=0), MIRROR_MEMORY)[0],
+                                                         2 * blocks + 3)
+        finally:
+            self._exclude = None
+        res.events = events_frame(list(events) + saturation_event(left, loop.ts, "both", runs))
         return res
 
 

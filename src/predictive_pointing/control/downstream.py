@@ -839,7 +839,30 @@ def configure_loop(loop, cfg: dict, info: Mapping, segment_id: str, n: int):
     DESIGN rule), or with ``upstream`` the upstream ones (their loop ``C G_model`` has no
     delay inside; faster, but ``|(G - G_model) K|`` is larger: with a 10 % mirror error the
     loop through ``d_hat`` can become unstable, or too close for the relaxation).
+
+    ``cfg['actuator']`` (``enabled: true``): the loop carries the
+    :class:`~predictive_pointing.control.actuator.Actuator`, so every controller runs through
+    it (:func:`~predictive_pointing.control.controllers.run_faulted`; the stroke is centred per
+    ``actuator.centre`` there); refused with downstream sensing or sensor noise (not simulated).
     """
+    from .actuator import Actuator
+
+    ctl = cfg["control"]
+    out = _configured(loop, cfg, info, segment_id, n)
+    act = Actuator.from_config(cfg)
+    if act is None:
+        return out
+    if out.sensing != "upstream" or out.noise is not None:
+        raise ConfigError(
+            "actuator.enabled: true is simulated with upstream sensing and no sensor noise only; this config has "
+            f"control.sensing: {ctl['sensing']}, control.noise.level: {ctl['noise']['level']}, control.noise.floor: "
+            f"{str(bool(ctl['noise']['floor'])).lower()} (set control.sensing: upstream, control.noise.level: 0 and "
+            "control.noise.floor: false, or actuator.enabled: false; docs/faults.md)")
+    return replace(out, actuator=act)
+
+
+def _configured(loop, cfg: dict, info: Mapping, segment_id: str, n: int):
+    """:func:`configure_loop` without the actuator."""
     ctl = cfg["control"]
     return sensed_loop(loop, info, segment_id, n, sensing=ctl["sensing"], level=ctl["noise"]["level"],
                        floor=ctl["noise"]["floor"], seed=ctl["noise"]["seed"],

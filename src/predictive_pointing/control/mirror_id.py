@@ -107,9 +107,17 @@ def identify_mirror(u: np.ndarray, m: np.ndarray, ts: float, f0_hz: float, zeta0
 
 
 class IdentifiedFeedforward(Controller):
-    """The adaptive feedforward that identifies the mirror from its readback (module docstring)."""
+    """The adaptive feedforward that identifies the mirror from its readback (module docstring).
+
+    With an actuator (``loop.actuator``) both adaptive runs pass their commands through it (and
+    leave out the refit targets a limit touched, :class:`~.adaptive.AdaptiveFeedforward`), so the
+    mirror is identified from what it was really driven with and its readback; the spliced
+    command passes through the actuator once more (the slew limit at the splice).
+    """
 
     lti = False
+    #: hands ``loop.valid`` and ``loop.actuator`` to its adaptive feedforward
+    fault_aware = True
 
     def __init__(self, adaptive, f0_hz: float, zeta0: float, identify_s: float, readback_noise: float = 0.0,
                  seed: int = 0, name: str = "feedforward_identified"):
@@ -170,6 +178,9 @@ class IdentifiedFeedforward(Controller):
         u[:, n_id:] = second.command[:, n_id:]
         extra = {k: np.where(np.arange(n) < n_id, v, second.extra[k]) for k, v in first.extra.items()
                  if k in second.extra}
+        if getattr(loop, "actuator", None) is not None:  # each part is within the limits; the splice may not be
+            u, sat = loop.actuator.apply(u, loop.ts)
+            extra["saturated"] = np.maximum(extra["saturated"], sat.astype(float))
         ident = pd.DataFrame([{
             "sample": n_id, "time_s": n_id * loop.ts, "event": "mirror identified", "axis": "both",
             "from": f"model f {self.f0_hz:.1f} Hz, zeta {self.zeta0:.3f}",
