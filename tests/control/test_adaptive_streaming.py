@@ -69,3 +69,80 @@ def test_refuses_rls(loop, case):
     with pytest.raises(ConfigError, match="mode"):
         StreamingAdaptiveFeedforward(fir.h, fir.L, [0.0, 1.0], [1.0, 0.0],
                                      settings(mode="rls", holdout=0, trust=np.inf, crossfade=0), True, 3, TS)
+
+
+# ---------------------------------------------------------------- the adaptive linear predictor (linear_adaptive)
+from types import SimpleNamespace  # noqa: E402
+
+from predictive_pointing.control.adaptive import AdaptiveLinearForecaster  # noqa: E402
+from predictive_pointing.control.adaptive_streaming import StreamingAdaptiveLinearForecaster  # noqa: E402
+from predictive_pointing.forecast.linear import LinearForecaster  # noqa: E402
+
+
+def linear_settings(**kw):
+    base = {k: schema_default(f"adaptive.linear.{k}") for k in KEYS}
+    base.update(kw)
+    return AdaptSettings.from_config(base)
+
+
+@pytest.fixture(scope="module")
+def linear_case(request, loop):
+    out = {}
+    for name in ("twin", "bandlimited", "transient"):
+        c = sc.make(name, duration_s=1.5)
+        out[name] = (c, LinearForecaster(horizon=5, orders=(16, 48), window=200).fit(c.train, TS))
+    return out
+
+
+def gaps(n):
+    valid = np.ones((2, n), dtype=bool)
+    valid[:, 3] = False
+    valid[0, 2000:2010] = False
+    valid[:, 4000:4003] = False
+    return valid
+
+
+@pytest.mark.parametrize("name", ["twin", "bandlimited", "transient"])
+@pytest.mark.parametrize("objective", ["residual", "forecast"])
+@pytest.mark.parametrize("invalid", [False, True])
+def test_linear_forecaster_equals_the_batch(loop, linear_case, name, objective, invalid):
+    """Forecasts of d[k] equal AdaptiveLinearForecaster.predict (refits, rejections, crossfades; targets that
+    saw an invalid frame left out), with the refit steps spread over the horizon samples before use."""
+    c, lf = linear_case[name]
+    s = linear_settings(block=128)
+    valid = gaps(c.test.shape[1]) if invalid else None
+    want = AdaptiveLinearForecaster(lf, s, 32, TS, objective).predict(
+        c.test, servo=loop.servo, loop=None if valid is None else SimpleNamespace(valid=valid))
+    st = StreamingAdaptiveLinearForecaster(lf.coef, lf.scaler.lo, lf.scaler.hi, lf.horizon, 32, s, TS, objective,
+                                           loop.servo._bm, loop.servo._am)
+    got = st.run(c.test, valid)
+    ok = np.isfinite(want)
+    assert np.array_equal(ok, np.isfinite(got))
+    assert np.max(np.abs(got[ok] - want[ok])) <= 1e-9 * np.abs(want[ok]).max()
+    assert len(st.log) >= c.test.shape[1] // 128 - 2
+    assert any(not e["accepted"] for e in st.log) or name == "bandlimited"
+
+
+def test_refit_steps_are_spread(loop, linear_case):
+    """No sample does more than its share of a refit: at most two steps per sample for the feedforward (4
+    samples of update lag, 2 axes) and one per sample for the predictor (5 samples of horizon)."""
+    c, lf = linear_case["twin"]
+    st = StreamingAdaptiveLinearForecaster(lf.coef, lf.scaler.lo, lf.scaler.hi, lf.horizon, 32,
+                                           linear_settings(block=128), TS, "residual", loop.servo._bm, loop.servo._am)
+    st.reset()
+    per = []
+    for k in range(c.test.shape[1]):
+        before = st.engine.steps
+        st.step(c.test[:, k])
+        per.append(st.engine.steps - before)
+    assert max(per) == 1  # older rows, held rows, ridge, solve: one a sample
+    assert 4 * len(st.log) <= sum(per) <= 4 * len(st.log) + 4  # (the last block's older rows may be done)
+    fir = fit_feedforward(c.train, loop.mirror_model, loop.timing.latency_samples, taps=32)
+    ff = StreamingAdaptiveFeedforward.from_controller(AdaptiveFeedforward(fir, settings(block=128), True), loop)
+    ff.reset()
+    per = []
+    for k in range(c.test.shape[1]):
+        before = ff.engine.steps
+        ff.step(c.test[:, k])
+        per.append(ff.engine.steps - before)
+    assert max(per) <= 2 and 4 * len(ff.log) <= sum(per) <= 4 * len(ff.log) + 2

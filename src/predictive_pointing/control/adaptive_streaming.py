@@ -146,6 +146,7 @@ class BlockRefits:
         self.fade = None  # (start sample, deltas)
         self.log: list[dict] = []
         self._job = None
+        self.steps = 0  # refit steps done (diagnostics: which samples did refit work)
 
     # ---------------------------------------------------------------- per sample
     def begin(self, k: int) -> None:
@@ -215,6 +216,7 @@ class BlockRefits:
             self._do()
 
     def _do(self) -> None:
+        self.steps += 1
         _, name, job, i, _cost = self.jobs.popleft()
         getattr(self, name)(job, i)
 
