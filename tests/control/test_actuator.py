@@ -83,6 +83,31 @@ def test_apply_clips_rounds_and_limits_the_slew():
     np.testing.assert_allclose(v2, [[0.0, 0.25, 0.25]])  # on the grid -1 + i / 4
 
 
+def test_slew_limit_is_the_plain_per_sample_recursion():
+    """The episode-wise slew limit equals ``v[k] = clip(want[k], v[k-1] -+ s)`` run over every sample from
+    the first step beyond the limit (the same comparisons), on random walks with steps at the limit."""
+    rng = np.random.default_rng(1)
+    for trial in range(60):
+        n = int(rng.integers(2, 400))
+        u = np.cumsum(rng.normal(0, rng.uniform(0.1, 3), size=(2, n)), axis=1) + rng.normal(0, 2, size=(2, n))
+        u[:, ::7] += 1.0 if trial % 2 else 0.0
+        act = Actuator(stroke=float(rng.choice([20.0, 100.0])), slew_per_ms=float(rng.choice([0.5, 1.0, 4.0])),
+                       dac_bits=int(rng.choice([0, 8]))).centred(u)
+        v, sat = act.apply(u, 1e-3)
+        s = act.slew_per_sample(1e-3)
+        w, wsat = Actuator(stroke=act.stroke, slew_per_ms=None, dac_bits=act.dac_bits, centre=act.centre).apply(u, 1e-3)
+        for r in range(2):
+            over = np.nonzero(np.abs(np.diff(w[r])) > s * (1 + 1e-12))[0]
+            row, srow = w[r].tolist(), wsat[r].tolist()
+            for k in range(int(over[0]) + 1 if over.size else n, n):
+                if row[k] > row[k - 1] + s:
+                    row[k], srow[k] = row[k - 1] + s, True
+                elif row[k] < row[k - 1] - s:
+                    row[k], srow[k] = row[k - 1] - s, True
+            np.testing.assert_array_equal(v[r], row)
+            np.testing.assert_array_equal(sat[r], srow)
+
+
 def test_violated_finds_the_first_sample_per_axis():
     act = Actuator(stroke=2.0, slew_per_ms=None, dac_bits=0, centre=np.zeros(2))
     u = np.array([[0.0, 0.5, 1.5, 0.0], [0.0, 0.0, 0.0, 0.0]])

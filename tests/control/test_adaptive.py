@@ -269,3 +269,139 @@ def test_adaptive_linear_does_not_learn_from_invalid_frames(loop, objective):
     a = pid.run(junk, replace(loop, valid=valid), {}).command[:, after]
     b = pid.run(xy, replace(loop, valid=valid), {}).command[:, after]
     assert np.max(np.abs(a - b)) < tol * np.max(np.abs(b))
+
+
+# ---------------------------------------------------------------------------- saturation feedback (actuator)
+
+
+def _stepped(n=6000, seed=2, a=2500, b=2800, height=12.0):
+    """Damped modes (std ~1.7) with a step of ``height`` over ``[a, b)``: a stroke of 90 saturates the
+    feedforward's command (an inverse of the mirror: ~1600 at the step, < 40 elsewhere) there only."""
+    xy = modes(n, seed, offset=(0.0, 0.0))
+    xy[:, a:b] += height
+    return xy
+
+
+def _act(xy, **kw):
+    from predictive_pointing.control.actuator import Actuator
+
+    base = dict(stroke=90.0, slew_per_ms=None, dac_bits=0)
+    base.update(kw)
+    return Actuator(**base).centred(xy)
+
+
+def _sequential(run, mask_of, n, starts):
+    """The brute-force causal answer: the left-out mask fixed one refit at a time (``starts``: the
+    first target of each block after the first), each from a run with the earlier ones fixed."""
+    left = np.zeros(n, dtype=bool)
+    for t in list(starts) + [n]:
+        _res, sat = run(left)
+        left[:t] = mask_of(sat)[:t]
+    return run(left)
+
+
+@pytest.mark.parametrize("safe", [False, True])
+def test_saturation_feedback_is_the_sequential_causal_answer(loop, fir, safe):
+    """The fixed point equals the answer built one refit at a time (each refit from what the
+    earlier ones left: the causal, sample-by-sample loop), to the last bit."""
+    from dataclasses import replace
+
+    from predictive_pointing.control.adaptive import MIRROR_MEMORY, touched
+
+    xy = _stepped(3000)
+    kw = dict(max_condition=1e6, holdout=16, trust=4.0, crossfade=16) if safe else {}
+    ff = AdaptiveFeedforward(fir, settings(**kw), intercept=True)
+    act = _act(xy)
+    res = ff.run(xy, replace(loop, actuator=act), {})
+    first = fir.L + fir.taps
+    starts = first + 128 * np.arange(1, (3000 - first) // 128 + 1)
+    for i in range(2):
+        adapt = ff._axis(xy[i], fir.command(xy)[i], i, loop)
+        a = act.axis(i)
+
+        def run(left, adapt=adapt, a=a):
+            v, s = a.apply(adapt(left)[0][None], loop.ts)
+            return v[0], s[0]
+
+        v, sat = _sequential(run, lambda s: touched(s, MIRROR_MEMORY)[0], xy.shape[1], starts)
+        assert sat.any()
+        np.testing.assert_array_equal(res.command[i], v)
+        np.testing.assert_array_equal(res.extra["saturated"][i] > 0, sat)
+
+
+def test_saturation_feedback_fit_is_the_fit_without_the_saturated_targets(loop, fir):
+    """Known answer: with a stroke that saturates over a step, the adaptive filter after the step is
+    the one an ideal-mirror run learns with exactly the touched targets left out (the mirror's
+    memory after each saturated sample), and measurably not the one it learns with them (feedback off)."""
+    from dataclasses import replace
+
+    from predictive_pointing.control.adaptive import MIRROR_MEMORY, SATURATED, touched
+
+    xy = _stepped()
+    ff = AdaptiveFeedforward(fir, settings(), intercept=True)
+    act = _act(xy)
+    on = ff.run(xy, replace(loop, actuator=act), {})
+    off = ff.run(xy, replace(loop, actuator=replace(act, saturation_feedback=False)), {})
+    ideal = ff.run(xy, loop, {})
+    sat = on.extra["saturated"] > 0
+    assert sat[:, 2500:2800].any() and not sat[:, :2400].any()
+    left = touched(sat, MIRROR_MEMORY)
+    after = slice(3200, None)
+    for i in range(2):
+        u, ad = ff._axis(xy[i], fir.command(xy)[i], i, loop)(left[i])
+        np.testing.assert_array_equal(on.command[i], act.axis(i).apply(u[None], loop.ts)[0][0])
+        change = np.repeat(np.linalg.norm(ad.thetas[:, 1:, 0], axis=1) / np.linalg.norm(fir.h[i]),
+                           np.diff(np.append(ad.starts, xy.shape[1])))
+        np.testing.assert_allclose(on.extra["filter_change"][i, after], change[after], rtol=1e-12)
+    # feedback off: the ideal mirror's fit, its command clipped afterwards (the behaviour before)
+    np.testing.assert_array_equal(off.extra["filter_change"], ideal.extra["filter_change"])
+    np.testing.assert_array_equal(off.command, act.apply(ideal.command, loop.ts)[0])
+    diff = np.abs(on.extra["filter_change"][:, after] - off.extra["filter_change"][:, after])
+    assert np.all(diff.max(axis=1) > 0.05 * off.extra["filter_change"][:, after].max(axis=1))
+    ev = on.events[on.events["event"] == SATURATED]
+    assert list(ev["axis"]) == ["x", "y"] and all(f"{int(left[i].sum())} targets left out" in t
+                                                   for i, t in enumerate(ev["to"]))
+    assert "saturated" not in ideal.extra
+
+
+@pytest.mark.parametrize("k", [2400, 2600, 2900, 4000])
+def test_saturation_feedback_is_causal(loop, fir, k):
+    from dataclasses import replace
+
+    xy = _stepped()
+    ff = AdaptiveFeedforward(fir, settings(), intercept=True)
+    assert causality_violation(ff, xy, replace(loop, actuator=_act(xy)), k) == 0.0
+
+
+def test_adaptive_linear_saturation_feedback(loop):
+    """``residual`` objective: the fixed point's forecasts are the forecaster's with the touched targets
+    (either axis) left out, causal, and differ from feedback off; ``forecast`` objective: unchanged."""
+    from dataclasses import replace
+
+    from predictive_pointing.control.actuator import simulate_servo
+    from predictive_pointing.control.adaptive import MIRROR_MEMORY, SATURATED, touched
+
+    lin = LinearForecaster(5, orders=(8, 16), window=64).fit(modes(8000, 4), TS)
+    xy = _stepped()
+    act = _act(xy)
+    lp = replace(loop, actuator=act)
+    pid = AdaptiveLinearPID(AdaptiveLinearForecaster(lin, settings(block=64), 8, TS, "residual"), warmup=lin.warmup)
+    on = pid.run(xy, lp, {})
+    off = pid.run(xy, replace(loop, actuator=replace(act, saturation_feedback=False)), {})
+    sat = on.extra["saturated"] > 0
+    assert sat[:, 2500:2800].any()
+    left = touched(sat.any(axis=0), MIRROR_MEMORY)[0]
+    f = AdaptiveLinearForecaster(lin, settings(block=64), 8, TS, "residual").predict(xy, servo=loop.servo, loop=lp,
+                                                                                      exclude=left)
+    ref = loop.timing.predictive_reference(f)
+    switch = lin.warmup
+    ref[:, :switch] = loop.timing.delayed(xy)[:, :switch]
+    np.testing.assert_array_equal(on.reference, ref)
+    np.testing.assert_array_equal(on.command, simulate_servo(ref, loop, act)[2])
+    assert np.max(np.abs(on.reference[:, 3200:] - off.reference[:, 3200:])) > 1e-3 * np.std(xy)
+    assert SATURATED in set(on.events["event"])
+    for k in (2600, 3300):
+        assert causality_violation(pid, xy, lp, k) == 0.0
+    fc = AdaptiveLinearPID(AdaptiveLinearForecaster(lin, settings(block=64), 8, TS, "forecast"), warmup=lin.warmup)
+    np.testing.assert_array_equal(fc.run(xy, lp, {}).command,
+                                  fc.run(xy, replace(loop, actuator=replace(act, saturation_feedback=False)), {}).command)

@@ -334,6 +334,20 @@ def test_every_fault_kind_on_the_adaptive_feedforward_and_the_supervisor(loop, a
         assert np.all(np.abs(res.command - centre) <= act.stroke / 2 + 1e-9), c
 
 
+def test_every_result_says_where_a_limit_acted(loop, feedforward, linear, adaptive_ff):
+    """With an actuator every controller's Result carries ``extra['saturated']`` (the supervisor reads
+    its candidates'); the adaptive feedforward (fault-aware) drives the mirror with what it got through."""
+    xy = signal(0, 5000)
+    act = Actuator(stroke=1.2 * float(np.ptp(xy, axis=1).min()), slew_per_ms=1000.0, dac_bits=16)
+    sim = simulate_controllers(xy, replace(loop, actuator=act), every_controller(feedforward, linear)
+                               + [adaptive_ff, supervisor()])
+    centre = xy.mean(axis=1, keepdims=True)
+    for c, res in sim.results.items():
+        assert res.extra["saturated"].shape == xy.shape, c
+        assert np.all(np.abs(res.command - centre) <= act.stroke / 2 + 1e-9), c
+    assert sim.results["feedforward_adaptive"].extra["saturated"].any()
+
+
 def test_the_adaptive_feedforward_does_not_learn_from_invalid_frames(loop, adaptive_ff):
     """Garbage inside frames marked invalid changes the adaptation after them (almost) not at all;
     the same garbage in frames it trusts does."""

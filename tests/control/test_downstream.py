@@ -423,3 +423,41 @@ def test_lti_loop_with_a_readback_dropout_is_the_per_sample_loop():
     lpf = _readback(loop(true=mirror_tf(230.0 * 0.98, 0.3 * 1.02, TS)), valid=ds.readback_valid(700, TS, 0.1, 0.05))
     np.testing.assert_allclose(ds.sense_one(ff, e, lpf, {ff.name: ff}).command, ds.simulate_per_sample(ff, e, None, lpf)[1],
                                rtol=0, atol=1e-9 * np.max(np.abs(e)))
+
+
+# ---- the actuator on the simulate path (configure_loop) ----------------------------------
+def test_configure_loop_carries_the_actuator_only_when_enabled(fir):
+    """Off (the default) the loop is today's, no actuator; ``actuator.enabled: true`` runs every
+    controller through it (run_faulted: the PID servo with the actuator inside, open-loop commands
+    clipped), its stroke centred on the segment's mean; refused, naming the keys, where the loop
+    senses downstream or has sensor noise."""
+    from dataclasses import replace
+
+    from predictive_pointing.config import load_config
+    from predictive_pointing.control.actuator import Actuator, simulate_servo
+
+    info = {"mirror": {"f_hz": 230.0, "zeta": 0.3}, "raw_rms": [2.0, 1.0], "noise_floor": [0.01, 0.02], "by_sensing": {}}
+    base = loop(sensing="upstream")
+    assert ds.configure_loop(base, load_config({}), info, "s1", 500).actuator is None
+    cfg = load_config({"actuator": {"enabled": True, "stroke": 2.0, "slew_per_ms": None, "dac_bits": 0}})
+    lp = ds.configure_loop(base, cfg, info, "s1", 500)
+    assert lp.actuator == Actuator(stroke=2.0, slew_per_ms=None, dac_bits=0)
+    plain = ds.configure_loop(base, load_config({}), info, "s1", 500)
+    assert ds.mirrors_equal(lp.mirror, plain.mirror) and ds.mirrors_equal(lp.mirror_model, plain.mirror_model)
+    assert replace(lp, actuator=None, mirror=plain.mirror, mirror_model=plain.mirror_model) == plain
+    d = signal(1500)
+    res = simulate_controllers(d, lp, [TraditionalPID(), Feedforward(fir)]).results
+    act = lp.actuator.centred(d)
+    lo, hi = act.bounds(2)
+    for name, r in res.items():
+        assert np.all(r.command >= lo[:, None]) and np.all(r.command <= hi[:, None]), name
+        assert r.extra["saturated"].any(), name  # a stroke of 2 clips signals of P2V 2.6-3.4
+    np.testing.assert_array_equal(res["traditional"].command, simulate_servo(TIMING.delayed(d), lp, act)[2])
+    np.testing.assert_array_equal(res["feedforward"].command, act.apply(fir.command(d), TS)[0])
+    for over, key in (({"sensing": "downstream"}, "control.sensing: downstream"),
+                      ({"noise": {"level": 0.1}}, "control.noise.level: 0.1"),
+                      ({"noise": {"floor": True}}, "control.noise.floor: true")):
+        bad = load_config({"actuator": {"enabled": True}, "control": over})
+        with pytest.raises(ConfigError, match="actuator.enabled: true") as err:
+            ds.configure_loop(base, bad, info, "s1", 500)
+        assert key in str(err.value) and "actuator.enabled: false" in str(err.value)

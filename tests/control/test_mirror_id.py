@@ -149,3 +149,30 @@ def test_refit_events_are_those_of_the_run_in_force(adaptive):
     rej = ev[ev["event"] == "rejected refit"]
     early = first[(first["event"] == "rejected refit") & (first["sample"] < n_id)]
     np.testing.assert_array_equal(rej[rej["sample"] < n_id]["sample"].to_numpy(), early["sample"].to_numpy())
+
+
+def test_identified_from_what_the_mirror_was_driven_with(adaptive):
+    """With an actuator that clips the commands, the mirror is identified from the clipped command
+    and its readback (exact without readback noise); from the commands computed it is biased."""
+    from dataclasses import replace
+
+    from predictive_pointing.control.actuator import Actuator
+
+    xy, loop = modes(12000, 5), _loop(180.0)
+    ideal = adaptive.run(xy, loop, {}).command
+    n_id = int(round(0.5 / TS))
+    c = xy.mean(axis=1, keepdims=True)
+    stroke = 2 * float(np.quantile(np.abs(ideal[:, :n_id] - c), 0.9))  # the limit acts on ~10 % of the samples
+    act = Actuator(stroke=stroke, slew_per_ms=None, dac_bits=0).centred(xy)
+    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.5, readback_noise=0.0)
+    res = ident.run(xy, replace(loop, actuator=act), {})
+    assert res.extra["saturated"][:, :n_id].mean() > 0.02
+    np.testing.assert_allclose(res.extra["identified_f_hz"], 180.0, rtol=1e-4)
+    first = adaptive.run(xy, replace(loop, actuator=act), {}).command[:, :n_id]
+    np.testing.assert_array_equal(res.command[:, :n_id], first)
+    computed = adaptive.run(xy, replace(loop, actuator=replace(act, saturation_feedback=False)), {})
+    u = ideal[:, :n_id]  # what feedback-off computed before the actuator
+    biased = identify_mirror(u, mirror_filter(computed.command[:, :n_id], loop.mirror), TS, 200.0, 0.35)
+    assert abs(biased.f_hz / 180.0 - 1) > 1e-2 or abs(biased.gain - 1) > 1e-2
+    lo, hi = act.bounds(2)
+    assert np.all(res.command >= lo[:, None] - 1e-12) and np.all(res.command <= hi[:, None] + 1e-12)
