@@ -179,3 +179,28 @@ def test_anti_windup_recovers_at_least_twice_as_fast(loop):
         assert np.max(np.abs(r[:, b + 4000:])) < 2 * np.max(np.abs(d0))  # no run-away
         times[aw] = max(recovery_samples(r[i], r0[i], b) for i in range(2))
     assert times[True] * 2 <= times[False], times
+
+
+@pytest.mark.parametrize("anti_windup", [True, False])
+@pytest.mark.parametrize("reentry", [None, 7])
+def test_compiled_servo_steps_are_the_python_loop(loop, anti_windup, reentry):
+    """The compiled per-sample loop gives pid.servo_steps's numbers bit for bit (stroke, DAC, slew, clamping)."""
+    from predictive_pointing.control.actuator import servo_steps_compiled
+    from predictive_pointing.control.pid import servo_steps
+
+    bg, ag = tf_coefficients(loop.mirror)
+    rng = np.random.default_rng(4)
+    for trial in range(12):
+        ref = wave(1500, seed=trial)[0] * rng.uniform(0.5, 3.0)
+        m, u = loop.servo.simulate(ref[None])
+        m, u = m[0], u[0]
+        v = u.copy()
+        act = Actuator(stroke=float(rng.choice([3.0, 6.0, 50.0])), slew_per_ms=[None, 2.0, 20.0][trial % 3],
+                       dac_bits=[0, 8, 16][trial % 3]).centred(ref[None])
+        lo, hi = act.bounds(1)
+        args = (ref, m, u, v, int(rng.integers(0, 200)), loop.gains, loop.ts, bg, ag, float(lo[0]), float(hi[0]),
+                act.quantum, act.slew_per_sample(loop.ts), anti_windup, reentry)
+        a, b = servo_steps(*args), servo_steps_compiled(*args)
+        assert a[-1] == b[-1]
+        for x, y in zip(a[:-1], b[:-1]):
+            np.testing.assert_array_equal(x, y)

@@ -194,6 +194,105 @@ def _slew_row(v: np.ndarray, sat: np.ndarray, k0: int, s: float) -> None:
         k = int(trig[i])
 
 
+def _servo_kernel():
+    """The per-sample loop of :func:`~predictive_pointing.control.pid.servo_steps`, compiled (numba;
+    cached on disk): the same operations in the same order, so the same numbers (tested)."""
+    import numba
+
+    @numba.njit(cache=True, fastmath=False)
+    def kernel(ref, m, u, v, k0, kp, ki, kdn, b1, b2, a1, a2, r0, ss_u, lo, hi, q, s, aw, reentry, mo, uo, vo, so):
+        n = ref.shape[0]
+        if k0 >= 1:
+            m1, u1, v1, e1 = m[k0 - 1], u[k0 - 1], v[k0 - 1], ref[k0 - 1] - m[k0 - 1]
+        else:
+            m1, u1, v1, e1 = r0, ss_u, ss_u, 0.0
+        if k0 >= 2:
+            m2, v2, e2 = m[k0 - 2], v[k0 - 2], ref[k0 - 2] - m[k0 - 2]
+        else:
+            m2, v2, e2 = r0, ss_u, 0.0
+        integ = u1 - kp * e1 - kdn * (e1 - e2)
+        clean = 0
+        k1 = n
+        i = 0
+        for k in range(k0, n):
+            rk = ref[k]
+            mk = b1 * v1 + b2 * v2 - a1 * m1 - a2 * m2
+            ek = rk - mk
+            pd_ = kp * ek + kdn * (ek - e1)
+            ic = integ + ki * ek
+            uk = pd_ + ic
+            w = lo if uk < lo else (hi if uk > hi else uk)
+            limited = w != uk
+            if q != 0.0:
+                w = lo + np.rint((w - lo) / q) * q
+                w = lo if w < lo else (hi if w > hi else w)
+            if w > v1 + s:
+                w = v1 + s
+                limited = True
+            elif w < v1 - s:
+                w = v1 - s
+                limited = True
+            clamped = False
+            if aw and limited and ((uk > w and ki * ek > 0) or (uk < w and ki * ek < 0)):
+                ic = integ
+                clamped = True
+                uk = pd_ + ic
+                w = lo if uk < lo else (hi if uk > hi else uk)
+                if q != 0.0:
+                    w = lo + np.rint((w - lo) / q) * q
+                    w = lo if w < lo else (hi if w > hi else w)
+                if w > v1 + s:
+                    w = v1 + s
+                elif w < v1 - s:
+                    w = v1 - s
+            integ = ic
+            mo[i], uo[i], vo[i], so[i] = mk, uk, w, limited
+            i += 1
+            m2, m1, v2, v1, e1 = m1, mk, v1, w, ek
+            if reentry >= 0:
+                clean = clean + 1 if (not limited and not clamped and w == uk) else 0
+                if clean >= reentry:
+                    k1 = k + 1
+                    break
+        return k1
+
+    return kernel
+
+
+_KERNEL = None
+
+
+def servo_steps_compiled(ref, m, u, v, k0: int, gains, ts: float, bg, ag, lo: float, hi: float, q: float, s: float,
+                         anti_windup: bool, reentry_after: int | None):
+    """:func:`~predictive_pointing.control.pid.servo_steps` (same arguments and returns, same numbers),
+    compiled: ~5 us -> ~0.05 us a sample, which matters with a DAC (every sample rounded, no linear
+    stretch). Falls back to the Python loop where numba is missing."""
+    global _KERNEL
+    from .pid import servo_steps
+
+    if _KERNEL is None:
+        try:
+            _KERNEL = _servo_kernel()
+        except ImportError:  # pragma: no cover - numba is a dependency
+            _KERNEL = False
+    if _KERNEL is False:  # pragma: no cover
+        return servo_steps(ref, m, u, v, k0, gains, ts, bg, ag, lo, hi, q, s, anti_windup, reentry_after)
+    bg = [float(x) for x in bg] + [0.0] * (3 - len(bg))
+    ag = [float(x) for x in ag] + [0.0] * (3 - len(ag))
+    if len(bg) > 3 or len(ag) > 3 or bg[0] != 0.0:
+        raise ValueError("servo_steps: expects a strictly proper mirror of order <= 2")
+    b1, b2, a1, a2 = bg[1], bg[2], ag[1], ag[2]
+    kp, ki, kdn = gains.kp, gains.ki, gains.kd / ts
+    dc = (b1 + b2) / (1.0 + a1 + a2)
+    r0 = float(ref[0])
+    ref, m, u, v = (np.ascontiguousarray(x, dtype=float) for x in (ref, m, u, v))
+    k = int(k0)
+    out = [np.empty(len(ref) - k) for _ in range(3)] + [np.empty(len(ref) - k, dtype=np.bool_)]
+    k1 = _KERNEL(ref, m, u, v, k, float(kp), float(ki), float(kdn), b1, b2, a1, a2, r0, r0 / dc, float(lo), float(hi),
+                 float(q), float(s), bool(anti_windup), -1 if reentry_after is None else int(reentry_after), *out)
+    return tuple(x[: k1 - k] for x in out) + (int(k1),)
+
+
 def simulate_servo(ref: np.ndarray, loop, actuator: Actuator | None, anti_windup: bool | None = None,
                    reentry: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The PID-mirror loop following ``ref (rows, n)`` with the actuator in it.
@@ -209,8 +308,8 @@ def simulate_servo(ref: np.ndarray, loop, actuator: Actuator | None, anti_windup
     from scipy.signal import lfilter, lfiltic
 
     from .closed_loop import tf_coefficients
-    from .pid import servo_steps
 
+    servo_steps = servo_steps_compiled
     ref = np.atleast_2d(np.asarray(ref, dtype=float))
     m, u = loop.servo.simulate(ref)
     if actuator is None or not actuator.active:
