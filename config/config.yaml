@@ -286,7 +286,7 @@ faults:                    # sensor faults (control/faults.py, snakemake faults 
   after_ms: 100.0          # the window after each fault that the table reports
   recovery_tol: 0.1        # recovered: the residual's deviation from its fault-free run is within this x the fault-free residual
   recovery_window_ms: 10.0 # RMS window of that comparison
-  controllers: [feedforward]   # beyond the PIDs (null: the top-level list; the adaptive ones cost ~10 s CPU per second simulated)
+  controllers: [feedforward]   # beyond the PIDs (null: the top-level list; the adaptive ones cost 0.02-0.07 s CPU per simulated second and run, docs/faults.md)
   windup:                  # the anti-windup check: stroke = stroke_p2v x the segment's P2V, a step of step_p2v x P2V
     stroke_p2v: 1.5        # the mirror's stroke, x the segment's raw P2V
     step_p2v: 2.0          # the beam's step, x that P2V (saturates the mirror)
