@@ -36,13 +36,16 @@ def report(variant):
     print(f"rows {len(t)}; all numbers finite: {bool(np.all(np.isfinite(num)))}; every residual within its bound: "
           f"{bool(t['bounded'].all())}; largest |residual| / bound: {float((t['max_abs_residual'] / t['bound']).max()):.3f}")
     supervisor_vs_pid(t)
-    m = t.groupby(["fault", "controller"])[["rms_fault", "rms_after", "recovery_ms"]].mean()
-    print("\nblackout (30 ms): RMS over the blackout / the 100 ms after, and the reduction vs the traditional PID "
-          "(mean over segments and axes)")
+    m = t.groupby(["fault", "controller"])[["rms_fault", "rms_after", "rms_fault_clean", "rms_after_clean",
+                                             "recovery_ms"]].mean()
+    print("\nblackout (30 ms): RMS over the blackout / the 100 ms after, the reduction vs the traditional PID, and the same "
+          "windows without the fault (mean over segments and axes)")
     b = m.loc["blackout"]
     for c in b.index:
-        print(f"   {c:26s} {b.loc[c, 'rms_fault']:.3f} ({100 * (1 - b.loc[c, 'rms_fault'] / b.loc['traditional', 'rms_fault']):+.1f} %)"
-              f"  after {b.loc[c, 'rms_after']:.3f} ({100 * (1 - b.loc[c, 'rms_after'] / b.loc['traditional', 'rms_after']):+.1f} %)")
+        print(f"   {c:26s} {b.loc[c, 'rms_fault']:.3f} ({100 * (1 - b.loc[c, 'rms_fault'] / b.loc['traditional', 'rms_fault']):+.1f} %,"
+              f" fault-free {b.loc[c, 'rms_fault_clean']:.3f})"
+              f"  after {b.loc[c, 'rms_after']:.3f} ({100 * (1 - b.loc[c, 'rms_after'] / b.loc['traditional', 'rms_after']):+.1f} %,"
+              f" fault-free {b.loc[c, 'rms_after_clean']:.3f})")
     w = t[t["fault"] == "windup"].set_index(["segment_id", "axis", "controller"])["recovery_ms"].unstack()
     print("\nwindup: recovery (ms) after the step's removal, per segment and axis")
     print(w[["traditional", "traditional_no_antiwindup"]].round(1).to_string())
