@@ -315,8 +315,8 @@ def transfer(u, u_p, blended, trip_at, loop: Loop, sat=None):
 
     A trip switches the command to the PID's at once; the mirror, a dynamic system, would still
     carry the state the learned commands gave it and ring for a few ms beside where the PID's
-    own mirror is. Here the command at the trip and the next ``order`` samples is the PID's plus
-    the deadbeat correction of that state difference: with ``w = (1 / A) (u - u_p)`` (``A`` the
+    own mirror is. Here the command on ``order`` samples from the trip on is the PID's plus the
+    deadbeat correction of that state difference: with ``w = (1 / A) (u - u_p)`` (``A`` the
     model mirror's denominator; its last ``order`` values are the state of ``G_model`` driven by
     ``u - u_p``), ``u[k] = u_p[k] - z0[k]``, the value that makes ``w[k] = 0``; after ``order``
     such samples the state difference is zero and the mirror is where the PID's is (exactly
