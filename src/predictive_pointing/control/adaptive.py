@@ -765,19 +765,16 @@ class AdaptiveLinearPID(PredictivePID):
         return self._forecast.predict(xy, servo=self._servo, loop=self._loop, exclude=self._exclude)
 
     def bridged(self, xy: np.ndarray, valid: np.ndarray) -> np.ndarray:
-        """As :meth:`PredictivePID.bridged`, the forecast made over the whole prefix up to the last gap:
-        the adaptive solution in force at a gap depends on every earlier target (and ``loop.valid`` /
-        the left-out targets are indexed from the segment's start)."""
-        from .controllers import bridge_gaps
-
-        xy = np.array(xy, dtype=float)
-        bad = ~np.asarray(valid, dtype=bool)
-        if not bad.any():
-            return xy
-        s1 = int(np.nonzero(bad.any(axis=0))[0][-1]) + 1
-        f = np.full(xy.shape, np.nan)
-        f[:, :s1] = self.forecast(xy[:, :s1])  # causal: the prefix is enough
-        return bridge_gaps(xy, bad, f, int(self._forecast.horizon))
+        """As :meth:`PredictivePID.bridged` (a forecast over the span before each gap: a restarted
+        adaptation there), without the saturation mask, which is indexed from the segment's start.
+        (Forecasting the whole prefix instead was measured worse: with the ``residual`` objective
+        the adapted output is a reference for the PID loop, not a forecast of ``d``, and bridging
+        frames with it raised linear_adaptive's RMS over dropped frames 1.6 -> 3.9 on the quick twin.)"""
+        keep, self._exclude = self._exclude, None
+        try:
+            return super().bridged(xy, valid)
+        finally:
+            self._exclude = keep
 
     def run(self, xy, loop, done=None) -> Result:
         self._forecast.events = []
