@@ -491,6 +491,13 @@ def fixed_point(run, mask_of, limit: int):
     raise RuntimeError(f"saturation feedback: no fixed point after {limit} runs (a bug: it must converge)")
 
 
+def run_limit(settings: AdaptSettings, n: int) -> int:
+    """A bound on the runs :func:`fixed_point` needs: each run fixes the answer at least one refit
+    block further (one sample in ``rls`` mode, a new solution every sample); twice that, plus 3."""
+    per = 1 if settings.mode == "rls" else int(settings.block)
+    return 2 * max(1, int(n) // per) + 3
+
+
 def saturation_event(left, ts: float, axis: str, runs: int) -> list:
     """The event row of one axis's saturation feedback (none where no target was left out)."""
     if left is None or not np.any(left):
@@ -564,9 +571,8 @@ class AdaptiveFeedforward(Controller):
                     return (v[0], adi), s[0]
 
                 if feedback:
-                    blocks = max(1, xy.shape[1] // int(self.settings.block))
                     (u[i], ad), sat[i], left, runs = fixed_point(run, lambda s: touched(s, MIRROR_MEMORY)[0],
-                                                                 2 * blocks + 3)
+                                                                 run_limit(self.settings, xy.shape[1]))
                     events += saturation_event(left, loop.ts, axis, runs)
                 else:
                     (u[i], ad), sat[i] = run(None)
@@ -790,10 +796,9 @@ class AdaptiveLinearPID(PredictivePID):
             r = super(AdaptiveLinearPID, self).run(xy, loop, done)
             return (r, self._forecast.events), r.extra["saturated"] > 0
 
-        blocks = max(1, np.shape(xy)[1] // int(self._forecast.settings.block))
         try:
             (res, events), _sat, left, runs = fixed_point(run, lambda s: touched(s.any(axis=0), MIRROR_MEMORY)[0],
-                                                         2 * blocks + 3)
+                                                         run_limit(self._forecast.settings, np.shape(xy)[1]))
         finally:
             self._exclude = None
         res.events = events_frame(list(events) + saturation_event(left, loop.ts, "both", runs))
