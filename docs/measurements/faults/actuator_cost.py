@@ -17,7 +17,7 @@ from predictive_pointing.control.downstream import configure_loop
 from predictive_pointing.control.registry import Artefacts, build_controllers, load_loop, read_pid_info
 from predictive_pointing.control.actuator import Actuator
 
-import os; R = Path(os.environ.get("RES", "/work/main/results/synthetic"))
+import os; R = Path(os.environ.get("RES", "results/synthetic"))
 seg_id, dur = sys.argv[1], float(sys.argv[2])
 over = json.loads(sys.argv[3]) if len(sys.argv) > 3 else {}
 cfg = load_config(os.environ["CFG"]) if "CFG" in os.environ else load_config()
