@@ -152,3 +152,20 @@ def test_adding_the_retrained_predictor_plans_its_checkpoint_and_every_segment(w
         workdir, "-n", "--config", 'predictors=["persistence","linear","patchmlp","patchmlp_retrained"]'))
     assert {"retrain_plan", "simulate", "evaluate"} <= planned
     assert not planned & {"prepare", "train_patchmlp", "train_linear", "tune"}
+
+
+@pytest.mark.parametrize("key, value", [("actuator.enabled", True), ("bound.order", 256)])
+def test_every_section_a_simulate_job_reads_reaches_it(workdir, key, value):
+    """A section the simulate stage reads but its rule does not pass would be filled from the
+    schema's defaults in the job: the setting silently ignored. Changing it must plan the batches."""
+    quick = workdir / "config" / "quick.yaml"
+    original = quick.read_text()
+    cfg = yaml.safe_load(original)
+    section, name = key.split(".")
+    cfg.setdefault(section, {})[name] = value
+    try:
+        quick.write_text(yaml.safe_dump(cfg))
+        planned = _planned_rules(_snakemake(workdir, "-n"))
+    finally:
+        quick.write_text(original)
+    assert "simulate" in planned

@@ -81,7 +81,7 @@ rule simulate:
         simdir=lambda wc, input: sibling(input.pid, "simulate"),
         forecasts=lambda wc, input: sibling(input.pid, "forecasts"),
         cfg=cfg_json("model", "linear", "predictors", "controllers", "control", "metrics", "adaptive", "supervisor",
-                     "control_learning", "identification", "lqg", "bound"),
+                     "control_learning", "identification", "lqg", "bound", "actuator"),
     log:
         f"{LOGS}/simulate/batch_{{batch}}.log",
     benchmark:
