@@ -109,6 +109,30 @@ def test_engine_update_path_is_causal(mode):
             assert np.max(np.abs(out[k + 1 :] - base.output[k + 1 :])) > 0.0
 
 
+@pytest.mark.parametrize("crossfade", [0, 16])
+def test_engine_output_does_not_depend_on_where_the_series_ends(crossfade):
+    """Causality w.r.t. the series' length: the output on samples 0..k of a series equals the output of
+    the same series cut after k, for k at, inside and just past the last solution's crossfade (the end
+    crossfade ramps over the first samples of the full ``crossfade``, not over the samples left)."""
+    Phi, Y, Psi, theta0 = problem(seed=6)
+    s = settings(block=50, prior_samples=10.0, holdout=8, trust=4.0, crossfade=crossfade, max_condition=1e6)
+    lam, lag, first = 0.99, 4, 0
+    full = run_engine(Phi, Y, Psi, theta0, s, lam, lag, first)
+    st = full.starts
+    ks = sorted({int(st[-1]), int(st[-1]) + 1, int(st[-1]) + 5, int(st[-1]) + 15, int(st[-1]) + 16, int(st[-2]) + 3,
+                 Phi.shape[0] - 2})
+    for k in ks:
+        cut = run_engine(Phi[: k + 1], Y[: k + 1], Psi[: k + 1], theta0, s, lam, lag, first)
+        np.testing.assert_allclose(cut.output, full.output[: k + 1], rtol=0, atol=1e-12 * np.abs(full.output).max())
+    # the known answer of the end crossfade: sample st[-1] + i is (1 - a_i) old + a_i new, a_i = (i + 1) / 17
+    if crossfade:
+        k0 = int(st[-1])
+        cut = run_engine(Phi[: k0 + 3], Y[: k0 + 3], Psi[: k0 + 3], theta0, s, lam, lag, first)
+        old, new = Psi[k0 : k0 + 3] @ cut.thetas[-2], Psi[k0 : k0 + 3] @ cut.thetas[-1]
+        a = (np.arange(3) + 1.0)[:, None] / 17.0
+        np.testing.assert_allclose(cut.output[k0:], (1 - a) * old + a * new, rtol=1e-12, atol=1e-12)
+
+
 def test_settings_refuse_impossible_values():
     with pytest.raises(ConfigError, match="mode"):
         settings(mode="kalman")

@@ -243,8 +243,8 @@ def forgetting_ls(
     last = out_rows(starts[nb], n)
     out[starts[nb] :] = last @ thetas[nb]
     if F:
-        f = min(F, last.shape[0])
-        out[starts[nb] : starts[nb] + f] += crossfade_correction(last[None], (thetas[nb] - thetas[nb - 1])[None], f)[0]
+        f = min(F, last.shape[0])  # the first f samples of the F-sample ramp (causal: not a shorter ramp)
+        out[starts[nb] : starts[nb] + f] += crossfade_correction(last[None], (thetas[nb] - thetas[nb - 1])[None], F)[0]
     return Adaptation(output=out, starts=starts, thetas=thetas, log=log)
 
 

@@ -196,9 +196,12 @@ def validate(candidates: np.ndarray, theta0: np.ndarray, Dv: np.ndarray, dv: np.
 def crossfade_correction(Psi: np.ndarray, delta: np.ndarray, fade: int) -> np.ndarray:
     """What to add to the outputs ``Psi_b @ theta_b`` of blocks stacked as ``Psi (nb, B, p)`` so that
     their first ``fade`` samples move linearly from the old solution's (``theta_b - delta_b``) to
-    the new one's: ``-(1 - a_i) Psi_b[i] delta_b`` with ``a_i = (i + 1) / (fade + 1)``. ``(nb, fade, m)``."""
-    a = (np.arange(fade) + 1.0) / (fade + 1.0)
-    return -(1.0 - a)[None, :, None] * (Psi[:, :fade] @ delta)
+    the new one's: ``-(1 - a_i) Psi_b[i] delta_b`` with ``a_i = (i + 1) / (fade + 1)``. ``(nb, f, m)``,
+    ``f = min(fade, B)``: blocks shorter than ``fade`` (the series' last, cut by its end) get the first
+    ``f`` samples of the same ramp, so a sample's output does not depend on where the series ends."""
+    f = min(int(fade), Psi.shape[1])
+    a = (np.arange(f) + 1.0) / (fade + 1.0)
+    return -(1.0 - a)[None, :, None] * (Psi[:, :f] @ delta)
 
 
 def refit_events(log: RefitLog, starts: np.ndarray, ts: float, axis: str):
