@@ -290,7 +290,8 @@ def test_a_saturating_candidate_trips_where_the_pid_does_not(loop):
     xy = modes(12000, 25)
     sat = np.zeros(xy.shape, bool)
     sat[0, 7000], sat[:, 9000] = True, True
-    sup = supervisor("saturating", ratio=1.0, dwell_ms=5.0, window_ms=20.0, guard=np.inf, guard_hold_ms=50.0)
+    sup = supervisor("saturating", ratio=1.0, dwell_ms=5.0, window_ms=20.0, guard=np.inf, guard_hold_ms=50.0,
+                     saturation_ms=0.0)  # every saturated sample trips
     done = simulate_controllers(xy, loop, [TraditionalPID(), Saturating(sat)]).results
     pid_sat = np.zeros(xy.shape, float)
     pid_sat[1, 9000] = 1.0  # the PID saturates there too on y: no reason to trip y
@@ -299,6 +300,31 @@ def test_a_saturating_candidate_trips_where_the_pid_does_not(loop):
     ev = sup.run(xy, loop, done).events
     trips = ev[ev["event"] == "guard trip"]
     assert sorted(zip(trips["sample"], trips["axis"])) == [(7000, "x"), (9000, "x")]
+
+
+def test_brief_saturation_is_tolerated_persistent_saturation_trips(loop):
+    """saturation_ms 5 of 50 ms (20 of 205 samples at Ts 0.244 ms): a 3-sample touch does not trip; a 60-sample
+    episode trips at its 21st sample; one-sample touches every 5th sample trip at the 21st within the window."""
+    xy = modes(12000, 25)
+    sat = np.zeros(xy.shape, bool)
+    sat[0, 7000:7003] = True
+    sat[0, 9000:9060] = True
+    sat[1, 7000:7200:5] = True
+    sup = supervisor("saturating", ratio=1.0, dwell_ms=5.0, window_ms=20.0, guard=np.inf, guard_hold_ms=50.0,
+                     saturation_ms=5.0, saturation_window_ms=50.0)
+    assert sup.saturation_samples(loop) == (20, 205)
+    done = simulate_controllers(xy, loop, [TraditionalPID(), Saturating(sat)]).results
+    res = sup.run(xy, loop, done)
+    trips = res.events[res.events["event"] == "guard trip"]
+    assert sorted(zip(trips["sample"], trips["axis"])) == [(7100, "y"), (9020, "x")]
+    assert res.extra["active"][0, 7000:7010].min() == 1.0  # the touch left the learned candidate the mirror
+
+
+def test_saturation_settings_are_checked():
+    with pytest.raises(ConfigError, match="saturation_ms"):
+        supervisor("feedforward", saturation_ms=-1.0)
+    with pytest.raises(ConfigError, match="saturation_window_ms"):
+        supervisor("feedforward", saturation_window_ms=0.0)
 
 
 @pytest.mark.parametrize("name", ["twin", "bandlimited", "transient"])

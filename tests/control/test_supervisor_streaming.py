@@ -105,23 +105,38 @@ def test_invalid_frames_as_the_faulted_simulation(loop, transient):
     assert sum(e[2] == "guard trip" for e in want) >= 2  # the faults tripped it
 
 
-def test_saturation_trips_as_the_batch(loop, transient):
-    """The learned candidate's saturated samples (where the PID's are not) trip both forms alike."""
+@pytest.mark.parametrize("saturation_ms, trips", [(0.0, [(5000, "x"), (6500, "x"), (7800, "x")]),
+                                                   (5.0, [(7820, "x")])])
+def test_saturation_trips_as_the_batch(loop, transient, saturation_ms, trips):
+    """The learned candidate's saturated samples (where the PID's are not) trip both forms alike: every one
+    with saturation_ms 0; with 5 ms (20 samples) of 50 ms only the 21st of a persistent episode, not the
+    brief touches (3 samples, 1 sample)."""
     from predictive_pointing.control.controllers import Result
 
     xy, done = transient
     sat_l = np.zeros(xy.shape, bool)
-    sat_l[:, 5000:5003], sat_l[0, 6500] = True, True
+    sat_l[:, 5000:5003], sat_l[0, 6500], sat_l[0, 7800:7860] = True, True, True
     sat_p = np.zeros(xy.shape, bool)
     sat_p[1, 5000:5003] = True
     cands = {"traditional": Result(done["traditional"].command, done["traditional"].mirror,
                                    extra={"saturated": sat_p.astype(float)}),
              "feedforward_adaptive": Result(done["feedforward_adaptive"].command, done["feedforward_adaptive"].mirror,
                                             extra={"saturated": sat_l.astype(float)})}
-    sup = Supervisor("feedforward_adaptive", 50.0, 1.2, 100.0, 10.0, 0.0, guard=np.inf, guard_hold_ms=50.0)
+    sup = Supervisor("feedforward_adaptive", 50.0, 1.2, 100.0, 10.0, 0.0, guard=np.inf, guard_hold_ms=50.0,
+                     saturation_ms=saturation_ms, saturation_window_ms=50.0)
     res = sup.run(xy, loop, cands)
     got, st = _stream(sup, loop, xy, cands["traditional"].command, cands["feedforward_adaptive"].command,
                       sat_p=sat_p, sat_l=sat_l)
     np.testing.assert_array_equal(got, res.command)
     want = _same_events(res, st)
-    assert sorted(e[:2] for e in want if e[2] == "guard trip") == [(5000, "x"), (6500, "x")]  # y: the PID saturated too
+    assert sorted(e[:2] for e in want if e[2] == "guard trip") == trips  # y: the PID saturated too
+
+
+def test_saturation_defaults_are_the_schema_ones(loop):
+    """Built without saturation arguments (as a bundle's runtime builds it), the tolerance is the configured one."""
+    sup = Supervisor("feedforward_adaptive", 50.0, 1.2, 100.0, 10.0, 0.0)
+    st = StreamingSupervisor.from_supervisor(sup, loop)
+    bare = StreamingSupervisor("feedforward_adaptive", st.window, st.dwell, st.blend, st.hold, st.guard_hold, st.ratio,
+                               st.peaks, st.guard, st.guard_w, st.lag, st.guard_lag, *st.mirror, TS)
+    assert (bare.sat_allowed, bare.sat_window) == (st.sat_allowed, st.sat_window) == sup.saturation_samples(loop)
+    assert st.sat_allowed == round(schema_default("supervisor.saturation_ms") / (TS * 1e3))

@@ -39,8 +39,10 @@ to whichever would have left the smaller residual recently:
 * faults (:meth:`Supervisor.fault_trips`; docs/faults.md): an invalid frame (``loop.valid``)
   trips the guard from the sample it is known (``ceil(delay / Ts)`` after it), and so does the
   learned command where the actuator saturated it and not the PID's (``Result.extra
-  ["saturated"]``; the candidates' ``Result.command`` is what the actuator let through, so the
-  windows compare the mirrors the commands really gave).
+  ["saturated"]``) for more than ``saturation_ms`` within ``saturation_window_ms``: a brief
+  touch of a limit is tolerated (the candidates' ``Result.command`` is what the actuator let
+  through, so the windows still compare the mirrors the commands really gave and judge its cost),
+  a candidate that stays on a limit (windup, a runaway) is not.
 * a trip hands over the mirror's *state* too (:func:`transfer`): the PID's command plus the
   deadbeat correction of the state the learned commands left in the model mirror, for the
   mirror's order in samples, so from the second sample after the trip the mirror is where the
@@ -80,7 +82,9 @@ class Supervisor(Controller):
                  guard: float = schema_default("supervisor.guard"),
                  guard_window_ms: float = schema_default("supervisor.guard_window_ms"),
                  guard_hold_ms: float = schema_default("supervisor.guard_hold_ms"),
-                 peaks: bool = schema_default("supervisor.peaks")):
+                 peaks: bool = schema_default("supervisor.peaks"),
+                 saturation_ms: float = schema_default("supervisor.saturation_ms"),
+                 saturation_window_ms: float = schema_default("supervisor.saturation_window_ms")):
         if learned == SHADOW:
             raise ConfigError(f"supervisor.learned: expected a learned controller, not {SHADOW!r}")
         for key, value, ok in (("window_ms", window_ms, window_ms > 0), ("ratio", ratio, ratio >= 1),
@@ -88,7 +92,9 @@ class Supervisor(Controller):
                                ("fallback_hold_ms", fallback_hold_ms, fallback_hold_ms >= 0),
                                ("guard", guard, guard > 0 or guard == np.inf),
                                ("guard_window_ms", guard_window_ms, guard_window_ms > 0),
-                               ("guard_hold_ms", guard_hold_ms, guard_hold_ms >= 0)):
+                               ("guard_hold_ms", guard_hold_ms, guard_hold_ms >= 0),
+                               ("saturation_ms", saturation_ms, saturation_ms >= 0),
+                               ("saturation_window_ms", saturation_window_ms, saturation_window_ms > 0)):
             if key == "guard" and value == np.inf:
                 continue
             if not (np.isfinite(value) and ok):
@@ -99,6 +105,7 @@ class Supervisor(Controller):
         self.fallback_hold_ms = float(fallback_hold_ms)
         self.guard, self.guard_window_ms, self.guard_hold_ms = float(guard), float(guard_window_ms), float(guard_hold_ms)
         self.peaks = bool(peaks)
+        self.saturation_ms, self.saturation_window_ms = float(saturation_ms), float(saturation_window_ms)
         self.name = name
         self.requires = (SHADOW, self.learned)
 
@@ -120,6 +127,10 @@ class Supervisor(Controller):
         ts_ms = loop.ts * 1e3
         return (max(int(round(self.window_ms / ts_ms)), 2), int(round(self.dwell_ms / ts_ms)),
                 int(round(self.blend_ms / ts_ms)))
+
+    def saturation_samples(self, loop: Loop) -> tuple[int, int]:
+        """``(allowed, window)``: saturated samples tolerated within the trailing window, in samples."""
+        return saturation_samples(self.saturation_ms, self.saturation_window_ms, loop.ts)
 
     def hold_samples(self, loop: Loop) -> int:
         """Minimum stay on the PID after a fallback from the learned controller, in samples."""
@@ -183,8 +194,12 @@ class Supervisor(Controller):
         * an invalid frame ``j`` (``loop.valid`` False: the camera's flag or the detector's
           verdict) from the sample it is known, ``j + ceil(delay / Ts)``, on both axes;
         * the learned candidate's command saturated at ``k`` (its ``Result.extra["saturated"]``:
-          stroke or slew, as the actuator applied it) where the PID's did not: the supervisor's
-          residual estimates are then of a mirror that is not where the candidate meant it.
+          stroke or slew, as the actuator applied it) where the PID's did not, *persistently*: on
+          more than ``saturation_ms`` of the samples of the trailing ``saturation_window_ms``
+          (``k`` included). A brief touch the candidate recovers from is no failure (the windows
+          compare the realised commands, so whatever it costs still counts there); a candidate that
+          stays on a limit (windup, a runaway) is handed over. ``saturation_ms: 0`` trips on every
+          such sample.
         """
         n = shape[1]
         fault = np.zeros(shape, dtype=bool)
@@ -196,7 +211,11 @@ class Supervisor(Controller):
         sat_l = done[self.learned].extra.get("saturated")
         if sat_l is not None:
             sat_p = done[SHADOW].extra.get("saturated")
-            fault |= np.asarray(sat_l) > 0 if sat_p is None else (np.asarray(sat_l) > 0) & ~(np.asarray(sat_p) > 0)
+            sat = np.asarray(sat_l) > 0 if sat_p is None else (np.asarray(sat_l) > 0) & ~(np.asarray(sat_p) > 0)
+            allowed, w = self.saturation_samples(loop)
+            count = np.cumsum(sat, axis=-1, dtype=np.int64)
+            count[:, w:] -= count[:, :-w].copy()  # saturated samples in k - w + 1 .. k
+            fault |= sat & (count > allowed)
         return fault
 
     def trips(self, xy, m_l, loop: Loop) -> tuple[np.ndarray, np.ndarray]:
@@ -310,6 +329,12 @@ class Supervisor(Controller):
         return a, switches
 
 
+def saturation_samples(saturation_ms: float, saturation_window_ms: float, ts: float) -> tuple[int, int]:
+    """``(allowed, window)`` in samples of ``ts``: saturated samples tolerated within the trailing window."""
+    ts_ms = ts * 1e3
+    return int(round(saturation_ms / ts_ms)), max(int(round(saturation_window_ms / ts_ms)), 1)
+
+
 def transfer(u, u_p, blended, trip_at, loop: Loop, sat=None):
     """``(u, sat)`` with the mirror handed to the PID bumplessly at every guard trip.
 
@@ -404,7 +429,8 @@ def _register():
         return Supervisor(s["learned"], float(s["window_ms"]), float(s["ratio"]), float(s["dwell_ms"]),
                           float(s["blend_ms"]), float(s["fallback_hold_ms"]), guard=float(s["guard"]),
                           guard_window_ms=float(s["guard_window_ms"]), guard_hold_ms=float(s["guard_hold_ms"]),
-                          peaks=bool(s["peaks"]))
+                          peaks=bool(s["peaks"]), saturation_ms=float(s["saturation_ms"]),
+                          saturation_window_ms=float(s["saturation_window_ms"]))
 
 
 _register()

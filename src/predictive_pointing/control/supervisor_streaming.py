@@ -17,6 +17,14 @@ the PID bumplessly (``supervisor.transfer``: ``u = u_p - z0`` for the model mirr
 samples, ``z0`` the state of ``(1 / A)(u - u_p)``), and the learned candidate waits
 ``Supervisor.trip_wait`` after the last trip, also one while the PID has the mirror.
 
+Saturation (``supervisor.saturation_ms`` within ``saturation_window_ms``, as ``Supervisor.fault_trips``):
+a ring of the last ``saturation_window`` samples' "learned saturated, PID not" flags and its count;
+a trip where the flag is set and the count exceeds ``saturation_allowed``.
+
+Cost: one method per sample with the per-axis arithmetic inline (the mirror filters, the running
+sums, the trailing max/min), Python floats only, no numpy call on a scalar; the same operations in
+the same order as the helper classes, so the output is bit-identical to them and to the batch.
+
 Differences, outside normal operation: at the very last sample of a segment the batch compares
 ``m[n - 1]`` (it has no ``m[n]``), where this compares ``m[n]``; before the first valid frame the
 batch holds that (later) frame, this holds the first frame it got. Not covered: an actuator after
@@ -30,7 +38,6 @@ from collections import deque
 
 import numpy as np
 
-from .adaptive_streaming import _DF2T
 from .supervisor import SHADOW, SWITCH, TRIP
 
 
@@ -95,24 +102,65 @@ class _MaxMin:
         return hi[0][1], lo[0][1]
 
 
+def _filter(b, a) -> tuple[list, list, list]:
+    """``(b, a, zi)`` of ``lfilter``'s direct form II transposed (normalised, padded), ``zi`` its steady state
+    for a unit input (``_DF2T`` of ``adaptive_streaming``)."""
+    from .closed_loop import _steady_zi
+
+    b = np.atleast_1d(np.asarray(b, dtype=float))
+    a = np.atleast_1d(np.asarray(a, dtype=float))
+    b, a = b / a[0], a / a[0]
+    n = max(b.size, a.size)
+    b = np.concatenate([b, np.zeros(n - b.size)])
+    a = np.concatenate([a, np.zeros(n - a.size)])
+    zi = _steady_zi(b, a) if n > 1 else np.zeros(0)
+    return b.tolist(), a.tolist(), zi.tolist()
+
+
+def _df2t(b, a, z, x: float) -> float:
+    """One sample of the direct form II transposed filter ``(b, a)`` with state ``z`` (updated in place)."""
+    n = len(b)
+    if n == 1:
+        return x * b[0]
+    y = z[0] + b[0] * x
+    for i in range(n - 2):
+        z[i] = z[i + 1] + x * b[i + 1] - y * a[i + 1]
+    z[n - 2] = x * b[n - 1] - y * a[n - 1]
+    return y
+
+
 class _Axis:
-    """The supervisor's state on one axis."""
+    """The supervisor's state on one axis (plain attributes: ``StreamingSupervisor.step`` works on them inline)."""
+
+    __slots__ = ("zp", "zl", "zw", "c1p", "c2p", "c1l", "c2l", "h1p", "h2p", "h1l", "h2l", "hip", "lop", "hil", "lol",
+                 "past", "c1g", "c2g", "h1g", "h2g", "hig", "log", "g_past", "absmax", "held", "sat", "sat_n",
+                 "transfer", "last_trip", "state", "last", "wait", "pending", "level", "target", "count", "flat", "a")
 
     def __init__(self, sup: "StreamingSupervisor"):
-        m = sup.mirror
-        self.g_p, self.g_l = _DF2T(*m), _DF2T(*m)
-        self.pw_p, self.pw_l = _Window(sup.window), _Window(sup.window)
-        self.pk_p, self.pk_l = (_MaxMin(sup.window), _MaxMin(sup.window)) if sup.peaks else (None, None)
+        nz = len(sup.fb) - 1
+        self.zp, self.zl, self.zw = [0.0] * nz, [0.0] * nz, [0.0] * nz  # model mirror of u_p, of u_l; (1 / A)(u - u_p)
+        w, gw = sup.window + 1, sup.guard_w + 1
+        self.c1p = self.c2p = self.c1l = self.c2l = self.c1g = self.c2g = 0.0  # running sums (_Window)
+        self.h1p, self.h2p, self.h1l, self.h2l = [0.0] * w, [0.0] * w, [0.0] * w, [0.0] * w  # rings of the sums
+        self.h1g, self.h2g = [0.0] * gw, [0.0] * gw
+        # trailing max / min (_MaxMin): deques of (sample, value)
+        self.hip, self.lop, self.hil, self.lol, self.hig, self.log = (deque() for _ in range(6))
         self.past: deque = deque(maxlen=sup.lag)  # (power_p, power_l, peak_p, peak_l) of samples k - lag + 1 .. k
-        self.g_std, self.g_range = _Window(sup.guard_w), _MaxMin(sup.guard_w)
         self.g_past: deque = deque(maxlen=sup.guard_lag + 1)  # (std, hi, lo, max |d|) of samples k - guard_lag .. k
         self.absmax = 0.0
         self.held = None  # the last valid frame
-        self.w = _DF2T(np.r_[1.0, np.zeros(sup.mirror[1].size - 1)], sup.mirror[1])  # (1 / A)(u - u_p), zero start
+        self.sat, self.sat_n = [False] * sup.sat_window, 0  # ring of "learned saturated, PID not", its count
         self.transfer, self.last_trip = 0, -(10**18)
         self.state, self.last, self.wait, self.pending = 0, -(10**18), 0, None
         self.level, self.target, self.count, self.flat = 0.0, 0.0, 0, True  # the current crossfade segment
         self.a = 0.0
+
+
+def _per_axis(v, axes: int) -> list:
+    """A bool or a per-axis sequence as a list of ``axes`` bools."""
+    if isinstance(v, (bool, np.bool_)):
+        return [bool(v)] * axes
+    return [bool(x) for x in np.broadcast_to(np.asarray(v, dtype=bool), (axes,))]
 
 
 class StreamingSupervisor:
@@ -120,7 +168,8 @@ class StreamingSupervisor:
 
     def __init__(self, learned: str, window: int, dwell: int, blend: int, hold: int, guard_hold: int, ratio: float,
                  peaks: bool, guard: float, guard_window: int, lag: int, guard_lag: int, mirror_b, mirror_a,
-                 ts: float, axes: int = 2):
+                 ts: float, axes: int = 2, saturation_allowed: int | None = None,
+                 saturation_window: int | None = None):
         self.learned = str(learned)
         self.window, self.dwell, self.blend, self.hold = int(window), int(dwell), int(blend), int(hold)
         self.guard_hold, self.ratio, self.root = int(guard_hold), float(ratio), float(np.sqrt(float(ratio)))
@@ -128,11 +177,22 @@ class StreamingSupervisor:
         self.lag, self.guard_lag = int(lag), int(guard_lag)
         self.mirror = (np.asarray(mirror_b, dtype=float), np.asarray(mirror_a, dtype=float))
         self.ts, self.axes = float(ts), int(axes)
+        if saturation_allowed is None or saturation_window is None:  # the configured defaults, in samples
+            from ..config import schema_default
+            from .supervisor import saturation_samples
+
+            allowed, win = saturation_samples(schema_default("supervisor.saturation_ms"),
+                                              schema_default("supervisor.saturation_window_ms"), self.ts)
+            saturation_allowed = allowed if saturation_allowed is None else saturation_allowed
+            saturation_window = win if saturation_window is None else saturation_window
+        self.sat_allowed, self.sat_window = int(saturation_allowed), max(int(saturation_window), 1)
         self.step_a = 1.0 if self.blend <= 0 else 1.0 / self.blend
         from .supervisor import Supervisor
 
         self.trip_wait = Supervisor.trip_wait(self.dwell, self.hold, self.guard_hold, self.window, self.lag)
         self.order = self.mirror[1].size - 1
+        self.fb, self.fa, self.fzi = _filter(*self.mirror)  # model mirror
+        self.wb, self.wa, _ = _filter(np.r_[1.0, np.zeros(self.mirror[1].size - 1)], self.mirror[1])  # 1 / A
         self.reset()
 
     @classmethod
@@ -143,10 +203,11 @@ class StreamingSupervisor:
 
         window, dwell, blend = sup.samples(loop)
         b, a = tf_coefficients(loop.mirror_model)
+        allowed, sat_w = sup.saturation_samples(loop)
         return cls(sup.learned, window, dwell, blend, sup.hold_samples(loop),
                    int(round(sup.guard_hold_ms / (loop.ts * 1e3))), sup.ratio, sup.peaks, sup.guard,
                    max(int(round(sup.guard_window_ms / (loop.ts * 1e3))), 2), sup.decision_lag(loop),
-                   target_lag(loop), b, a, loop.ts, axes)
+                   target_lag(loop), b, a, loop.ts, axes, allowed, sat_w)
 
     def reset(self) -> None:
         self.k = -1
@@ -161,35 +222,151 @@ class StreamingSupervisor:
         ``sat_l`` (bool or per axis, None: no actuator): the candidates' commands at ``k`` saturated.
         """
         self.k = k = self.k + 1
-        out = np.empty(self.axes)
+        axes = self.axes
+        out = np.empty(axes)
         peaks, ratio, root, lag, window = self.peaks, self.ratio, self.root, self.lag, self.window
         j = k + 1 - lag
         ok = j >= window - 1
-        d = np.asarray(d, dtype=float)
-        ok_frame = np.broadcast_to(np.asarray(valid, dtype=bool), (self.axes,)) & np.isfinite(d)
-        self.bad.append(not bool(ok_frame.all()))
+        isfinite = math.isfinite
+        xs = [float(d[i]) for i in range(axes)]
+        if valid is True or (isinstance(valid, (bool, np.bool_)) and valid):
+            ok_frame = [isfinite(x) for x in xs]
+        else:
+            ok_frame = [v and isfinite(x) for v, x in zip(_per_axis(valid, axes), xs)]
+        self.bad.append(not all(ok_frame))
         known_bad = self.bad[0]  # frame k - guard_lag, known now
-        for i, st in enumerate(self.ax):
+        sl = None if sat_l is None else _per_axis(sat_l, axes)
+        sp = None if sat_p is None or sat_l is None else _per_axis(sat_p, axes)
+        fb, fa, wb, wa = self.fb, self.fa, self.wb, self.wa
+        n3 = len(fb) == 3 and len(wb) == 3  # second-order model mirror: its filters inline
+        w, gw, guard, guard_on = window, self.guard_w, self.guard, math.isfinite(self.guard)
+        w1, gw1 = w + 1, gw + 1
+        sat_w = self.sat_window
+        for i in range(axes):
+            st = self.ax[i]
             if ok_frame[i]:
-                st.held = float(d[i])
+                st.held = xs[i]
             elif st.held is None:  # nothing valid yet
-                st.held = float(d[i]) if math.isfinite(float(d[i])) else 0.0
+                st.held = xs[i] if isfinite(xs[i]) else 0.0
             x, up, ul = st.held, float(u_p[i]), float(u_l[i])
+            # the candidates' model mirrors and residuals (_DF2T, steady start)
+            zp, zl = st.zp, st.zl
             if k == 0:
-                st.g_p.start(up)
-                st.g_l.start(ul)
-            r_p = x - st.g_p.step(up)
-            r_l = x - st.g_l.step(ul)
-            s_p, s_l = st.pw_p.push(r_p), st.pw_l.push(r_l)
-            if peaks:
-                hp, lp = st.pk_p.push(r_p)
-                hl, ll = st.pk_l.push(r_l)
-                st.past.append((s_p * s_p, s_l * s_l, hp - lp, hl - ll))
+                zp[:] = [z * up for z in self.fzi]
+                zl[:] = [z * ul for z in self.fzi]
+            if n3:
+                b0, b1, b2, a1, a2 = fb[0], fb[1], fb[2], fa[1], fa[2]
+                y = zp[0] + b0 * up
+                zp[0] = zp[1] + up * b1 - y * a1
+                zp[1] = up * b2 - y * a2
+                r_p = x - y
+                y = zl[0] + b0 * ul
+                zl[0] = zl[1] + ul * b1 - y * a1
+                zl[1] = ul * b2 - y * a2
+                r_l = x - y
+            else:
+                r_p = x - _df2t(fb, fa, zp, up)
+                r_l = x - _df2t(fb, fa, zl, ul)
+            # windowed powers (_Window, both series share the window and the sample count)
+            st.c1p = c1p = st.c1p + r_p
+            st.c2p = c2p = st.c2p + r_p * r_p
+            st.c1l = c1l = st.c1l + r_l
+            st.c2l = c2l = st.c2l + r_l * r_l
+            h1p, h2p, h1l, h2l = st.h1p, st.h2p, st.h1l, st.h2l
+            ih = k % w1
+            h1p[ih], h2p[ih], h1l[ih], h2l[ih] = c1p, c2p, c1l, c2l
+            if k >= w:
+                jh = (k - w) % w1
+                s1p, s2p, s1l, s2l = c1p - h1p[jh], c2p - h2p[jh], c1l - h1l[jh], c2l - h2l[jh]
+                cnt = float(w)
+            else:
+                s1p, s2p, s1l, s2l = c1p - 0.0, c2p - 0.0, c1l - 0.0, c2l - 0.0
+                cnt = float(k + 1)
+            mean = s1p / cnt
+            var = s2p / cnt - mean * mean
+            if var < 0.0:  # np.maximum(var, 0): a NaN stays NaN
+                var = 0.0
+            s_p = math.sqrt(var)
+            mean = s1l / cnt
+            var = s2l / cnt - mean * mean
+            if var < 0.0:
+                var = 0.0
+            s_l = math.sqrt(var)
+            if peaks:  # trailing max / min of the residuals (_MaxMin)
+                old = k - w
+                hi, lo = st.hip, st.lop
+                while hi and hi[-1][1] <= r_p:
+                    hi.pop()
+                hi.append((k, r_p))
+                while lo and lo[-1][1] >= r_p:
+                    lo.pop()
+                lo.append((k, r_p))
+                if hi[0][0] <= old:
+                    hi.popleft()
+                if lo[0][0] <= old:
+                    lo.popleft()
+                pkp = hi[0][1] - lo[0][1]
+                hi, lo = st.hil, st.lol
+                while hi and hi[-1][1] <= r_l:
+                    hi.pop()
+                hi.append((k, r_l))
+                while lo and lo[-1][1] >= r_l:
+                    lo.pop()
+                lo.append((k, r_l))
+                if hi[0][0] <= old:
+                    hi.popleft()
+                if lo[0][0] <= old:
+                    lo.popleft()
+                st.past.append((s_p * s_p, s_l * s_l, pkp, hi[0][1] - lo[0][1]))
             else:
                 st.past.append((s_p * s_p, s_l * s_l, 0.0, 0.0))
-            trip, dep = self._trip(st, x, k)
-            if sat_l is not None and bool(np.broadcast_to(sat_l, (self.axes,))[i]):
-                trip = trip or sat_p is None or not bool(np.broadcast_to(sat_p, (self.axes,))[i])
+            # the guard: the learned command's model mirror position at k + 1 vs the recent signal range
+            trip, dep = False, 0.0
+            if guard_on:
+                st.absmax = absmax = max(st.absmax, abs(x))
+                st.c1g = c1 = st.c1g + x
+                st.c2g = c2 = st.c2g + x * x
+                h1, h2 = st.h1g, st.h2g
+                ih = k % gw1
+                h1[ih], h2[ih] = c1, c2
+                if k >= gw:
+                    jh = (k - gw) % gw1
+                    s1, s2 = c1 - h1[jh], c2 - h2[jh]
+                    cnt = float(gw)
+                else:
+                    s1, s2 = c1 - 0.0, c2 - 0.0
+                    cnt = float(k + 1)
+                mean = s1 / cnt
+                var = s2 / cnt - mean * mean
+                if var < 0.0:
+                    var = 0.0
+                old = k - gw
+                hi, lo = st.hig, st.log
+                while hi and hi[-1][1] <= x:
+                    hi.pop()
+                hi.append((k, x))
+                while lo and lo[-1][1] >= x:
+                    lo.pop()
+                lo.append((k, x))
+                if hi[0][0] <= old:
+                    hi.popleft()
+                if lo[0][0] <= old:
+                    lo.popleft()
+                st.g_past.append((math.sqrt(var), hi[0][1], lo[0][1], absmax))
+                if k >= gw + self.guard_lag:
+                    std, ghi, glo, gmax = st.g_past[0]
+                    nxt = zl[0] if len(fb) > 1 else 0.0  # next output of the strictly proper model mirror
+                    dev = max(max(nxt - ghi, glo - nxt), 0.0)
+                    dep = dev / max(std, 1e-12 * (gmax + 1e-300))
+                    trip = dep > guard
+            # persistent saturation of the learned command where the PID's is not
+            if sl is not None or st.sat_n:
+                now = sl is not None and sl[i] and (sp is None or not sp[i])
+                ring, js = st.sat, k % sat_w
+                st.sat_n += now - ring[js]
+                ring[js] = now
+                if now and st.sat_n > self.sat_allowed:
+                    trip = True
             trip = trip or known_bad
             if trip:
                 st.last_trip = k
@@ -201,28 +378,29 @@ class StreamingSupervisor:
                 want_p = want_p or (ok and q_p * ratio < q_l)
             if st.pending is not None or st.state == 1 or want_l:
                 self._decide(st, i, k, want_l, want_p, trip, dep, p_p, p_l)
-            a = self._share(st)
+            # the learned share: a ramp from the segment's start level (a trip, and the start: 0)
+            if st.flat:
+                a = 0.0
+            elif st.target >= st.level:
+                a = min(st.level + self.step_a * (st.count + 1), st.target)
+            else:
+                a = max(st.level - self.step_a * (st.count + 1), st.target)
+            st.count += 1
+            st.a = a
             u = (1.0 - a) * up + a * ul
+            zw = st.zw
             if st.transfer > 0:  # the deadbeat hand-over of the mirror's state (supervisor.transfer)
-                u = up - st.w.z[0]
+                u = up - zw[0]
                 st.transfer -= 1
-            st.w.step(u - up)
+            e = u - up
+            if n3:
+                y = zw[0] + wb[0] * e
+                zw[0] = zw[1] + e * wb[1] - y * wa[1]
+                zw[1] = e * wb[2] - y * wa[2]
+            else:
+                _df2t(wb, wa, zw, e)
             out[i] = u
         return out
-
-    def _trip(self, st: _Axis, x: float, k: int) -> tuple[bool, float]:
-        """The guard at ``k``: the learned command's model mirror position at ``k + 1`` vs the recent range."""
-        st.absmax = max(st.absmax, abs(x))
-        std = st.g_std.push(x)
-        hi, lo = st.g_range.push(x)
-        st.g_past.append((std, hi, lo, st.absmax))
-        if not math.isfinite(self.guard) or k < self.guard_w + self.guard_lag:
-            return False, 0.0
-        std, hi, lo, absmax = st.g_past[0]
-        nxt = st.g_l.next_output
-        dev = max(max(nxt - hi, lo - nxt), 0.0)
-        dep = dev / max(std, 1e-12 * (absmax + 1e-300))
-        return dep > self.guard, dep
 
     def _event(self, st: _Axis, i: int, k: int, to: str, kind: str, p_p: float, p_l: float, dep: float) -> None:
         st.level, st.count = st.a, 0  # a new crossfade segment starts at k from the level reached
@@ -252,15 +430,3 @@ class StreamingSupervisor:
                 return
         if st.state == 0 and k >= st.last + st.wait and k - st.last_trip >= self.trip_wait and want_l:
             st.pending, st.last = (SWITCH, p_p, p_l), k
-
-    def _share(self, st: _Axis) -> float:
-        """The learned share at ``k``: a ramp from the segment's start level (a trip, and the start: 0)."""
-        if st.flat:
-            a = 0.0
-        elif st.target >= st.level:
-            a = min(st.level + self.step_a * (st.count + 1), st.target)
-        else:
-            a = max(st.level - self.step_a * (st.count + 1), st.target)
-        st.count += 1
-        st.a = a
-        return a
