@@ -1,12 +1,13 @@
 """Per-sample cost of ``StreamingSupervisor.step`` alone, in one process (no socket, no candidates' own steps).
 
-    OPENBLAS_NUM_THREADS=1 python docs/measurements/supervisor/step_cost.py [SECONDS] [REPEATS]
+    OPENBLAS_NUM_THREADS=1 python docs/measurements/supervisor/step_cost.py [SECONDS] [REPEATS] [REV]
 
 The candidates' commands (traditional PID, adaptive feedforward) are computed once by the batch
 controllers on the 'transient' signal class (tests/helpers/signal_classes.py); the step is then
 fed as the bench service feeds it: the frame and the PID's command as Python float tuples, the
-learned command as a numpy array. Prints p50 / p99 / p99.9 of the step in microseconds and
-``uptime`` before and after; also checks that the commands equal ``Supervisor.run``'s.
+learned command as a numpy array, ``valid=(True, True)``. Prints p50 / p99 / p99.9 of the step in microseconds and
+``uptime`` before and after; also checks that the commands equal ``Supervisor.run``'s. With REV (a git
+revision), ``supervisor_streaming.py`` of that revision is timed too, alternating with today's per repeat.
 """
 
 import subprocess
@@ -32,6 +33,16 @@ TS = 0.244e-3
 def main(argv):
     seconds = float(argv[0]) if argv else 5.0
     repeats = int(argv[1]) if len(argv) > 1 else 3
+    forms = {"now": StreamingSupervisor}
+    if len(argv) > 2:
+        import types
+
+        src = subprocess.run(["git", "show", f"{argv[2]}:src/predictive_pointing/control/supervisor_streaming.py"],
+                             capture_output=True, text=True, check=True).stdout
+        mod = types.ModuleType("predictive_pointing.control._supervisor_streaming_rev")
+        mod.__package__ = "predictive_pointing.control"
+        exec(compile(src, "supervisor_streaming_rev.py", "exec"), mod.__dict__)
+        forms[argv[2]] = mod.StreamingSupervisor
     loop = Loop(ts=TS, timing=TimingModel(TS), mirror=mirror_tf(200.0, 0.35, TS), gains=PIDGains(0.5, 0.23, 2.4e-4))
     c = sc.make("transient", duration_s=seconds)
     fir = fit_feedforward(c.train, loop.mirror_model, loop.timing.latency_samples, taps=32)
@@ -52,21 +63,20 @@ def main(argv):
     uls = [ul[:, k].copy() for k in range(n)]
     print(subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip(), flush=True)
     clock = time.perf_counter
-    all_t = []
     for _ in range(repeats):
-        st = StreamingSupervisor.from_supervisor(sup, loop)
-        t = np.empty(n)
-        got = np.empty((2, n))
-        for k in range(n):
-            t0 = clock()
-            u = st.step(frames[k], ups[k], uls[k])
-            t[k] = clock() - t0
-            got[:, k] = u
-        assert np.array_equal(got, want), "streaming != batch"
-        all_t.append(t)
-        q = lambda p: 1e6 * float(np.percentile(t, p))  # noqa: E731
-        print(f"samples {n}: step p50 {q(50):.1f} us, p99 {q(99):.1f} us, p99.9 {q(99.9):.1f} us, "
-              f"events {len(st.events)}", flush=True)
+        for label, cls in forms.items():
+            st = cls.from_supervisor(sup, loop)
+            t = np.empty(n)
+            got = np.empty((2, n))
+            for k in range(n):
+                t0 = clock()
+                u = st.step(frames[k], ups[k], uls[k], valid=(True, True))  # as deploy/runtime.py calls it
+                t[k] = clock() - t0
+                got[:, k] = u
+            assert np.array_equal(got, want), f"{label}: streaming != batch"
+            q = lambda p: 1e6 * float(np.percentile(t, p))  # noqa: E731
+            print(f"{label:>8s}: {n} samples, step p50 {q(50):.1f} us, p99 {q(99):.1f} us, p99.9 {q(99.9):.1f} us, "
+                  f"events {len(st.events)}", flush=True)
     print(subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
 
 

@@ -160,6 +160,8 @@ def _per_axis(v, axes: int) -> list:
     """A bool or a per-axis sequence as a list of ``axes`` bools."""
     if isinstance(v, (bool, np.bool_)):
         return [bool(v)] * axes
+    if isinstance(v, (tuple, list)) and len(v) == axes:  # the bench runtime's (True, True)
+        return [bool(x) for x in v]
     return [bool(x) for x in np.broadcast_to(np.asarray(v, dtype=bool), (axes,))]
 
 
@@ -193,6 +195,9 @@ class StreamingSupervisor:
         self.order = self.mirror[1].size - 1
         self.fb, self.fa, self.fzi = _filter(*self.mirror)  # model mirror
         self.wb, self.wa, _ = _filter(np.r_[1.0, np.zeros(self.mirror[1].size - 1)], self.mirror[1])  # 1 / A
+        self.n3 = len(self.fb) == 3 and len(self.wb) == 3  # a second-order model mirror: its filters inline in step
+        self.coef = ((*self.fb, *self.fa[1:], *self.wb, *self.wa[1:]) if self.n3 else (0.0,) * 10)
+        self.guard_on = math.isfinite(self.guard)
         self.reset()
 
     @classmethod
@@ -228,20 +233,21 @@ class StreamingSupervisor:
         j = k + 1 - lag
         ok = j >= window - 1
         isfinite = math.isfinite
-        xs = [float(d[i]) for i in range(axes)]
-        if valid is True or (isinstance(valid, (bool, np.bool_)) and valid):
-            ok_frame = [isfinite(x) for x in xs]
+        xs = list(map(float, d))
+        per = None if valid is True else _per_axis(valid, axes)
+        if per is None or all(per):
+            ok_frame = list(map(isfinite, xs))
         else:
-            ok_frame = [v and isfinite(x) for v, x in zip(_per_axis(valid, axes), xs)]
+            ok_frame = [v and isfinite(x) for v, x in zip(per, xs)]
         self.bad.append(not all(ok_frame))
         known_bad = self.bad[0]  # frame k - guard_lag, known now
         sl = None if sat_l is None else _per_axis(sat_l, axes)
         sp = None if sat_p is None or sat_l is None else _per_axis(sat_p, axes)
-        fb, fa, wb, wa = self.fb, self.fa, self.wb, self.wa
-        n3 = len(fb) == 3 and len(wb) == 3  # second-order model mirror: its filters inline
-        w, gw, guard, guard_on = window, self.guard_w, self.guard, math.isfinite(self.guard)
+        fb, fa, wb, wa, n3 = self.fb, self.fa, self.wb, self.wa, self.n3
+        b0, b1, b2, a1, a2, wb0, wb1, wb2, wa1, wa2 = self.coef
+        w, gw, guard, guard_on, guard_from = window, self.guard_w, self.guard, self.guard_on, self.guard_w + self.guard_lag
         w1, gw1 = w + 1, gw + 1
-        sat_w = self.sat_window
+        sat_w, step_a, sqrt, dwell = self.sat_window, self.step_a, math.sqrt, self.dwell
         for i in range(axes):
             st = self.ax[i]
             if ok_frame[i]:
@@ -255,7 +261,6 @@ class StreamingSupervisor:
                 zp[:] = [z * up for z in self.fzi]
                 zl[:] = [z * ul for z in self.fzi]
             if n3:
-                b0, b1, b2, a1, a2 = fb[0], fb[1], fb[2], fa[1], fa[2]
                 y = zp[0] + b0 * up
                 zp[0] = zp[1] + up * b1 - y * a1
                 zp[1] = up * b2 - y * a2
@@ -286,12 +291,12 @@ class StreamingSupervisor:
             var = s2p / cnt - mean * mean
             if var < 0.0:  # np.maximum(var, 0): a NaN stays NaN
                 var = 0.0
-            s_p = math.sqrt(var)
+            s_p = sqrt(var)
             mean = s1l / cnt
             var = s2l / cnt - mean * mean
             if var < 0.0:
                 var = 0.0
-            s_l = math.sqrt(var)
+            s_l = sqrt(var)
             if peaks:  # trailing max / min of the residuals (_MaxMin)
                 old = k - w
                 hi, lo = st.hip, st.lop
@@ -323,7 +328,9 @@ class StreamingSupervisor:
             # the guard: the learned command's model mirror position at k + 1 vs the recent signal range
             trip, dep = False, 0.0
             if guard_on:
-                st.absmax = absmax = max(st.absmax, abs(x))
+                absmax = st.absmax
+                if abs(x) > absmax:  # max(absmax, |x|)
+                    st.absmax = absmax = abs(x)
                 st.c1g = c1 = st.c1g + x
                 st.c2g = c2 = st.c2g + x * x
                 h1, h2 = st.h1g, st.h2g
@@ -352,10 +359,10 @@ class StreamingSupervisor:
                     hi.popleft()
                 if lo[0][0] <= old:
                     lo.popleft()
-                st.g_past.append((math.sqrt(var), hi[0][1], lo[0][1], absmax))
-                if k >= gw + self.guard_lag:
+                st.g_past.append((sqrt(var), hi[0][1], lo[0][1], absmax))
+                if k >= guard_from:
                     std, ghi, glo, gmax = st.g_past[0]
-                    nxt = zl[0] if len(fb) > 1 else 0.0  # next output of the strictly proper model mirror
+                    nxt = zl[0] if zl else 0.0  # next output of the strictly proper model mirror
                     dev = max(max(nxt - ghi, glo - nxt), 0.0)
                     dep = dev / max(std, 1e-12 * (gmax + 1e-300))
                     trip = dep > guard
@@ -376,15 +383,15 @@ class StreamingSupervisor:
             if peaks:
                 want_l = want_l and q_l * root < q_p
                 want_p = want_p or (ok and q_p * ratio < q_l)
-            if st.pending is not None or st.state == 1 or want_l:
-                self._decide(st, i, k, want_l, want_p, trip, dep, p_p, p_l)
+            if st.pending is not None or (want_l if st.state == 0 else trip or (want_p and k >= st.last + dwell)):
+                self._decide(st, i, k, want_l, want_p, trip, dep, p_p, p_l)  # something may change
             # the learned share: a ramp from the segment's start level (a trip, and the start: 0)
             if st.flat:
                 a = 0.0
             elif st.target >= st.level:
-                a = min(st.level + self.step_a * (st.count + 1), st.target)
+                a = min(st.level + step_a * (st.count + 1), st.target)
             else:
-                a = max(st.level - self.step_a * (st.count + 1), st.target)
+                a = max(st.level - step_a * (st.count + 1), st.target)
             st.count += 1
             st.a = a
             u = (1.0 - a) * up + a * ul
@@ -394,9 +401,9 @@ class StreamingSupervisor:
                 st.transfer -= 1
             e = u - up
             if n3:
-                y = zw[0] + wb[0] * e
-                zw[0] = zw[1] + e * wb[1] - y * wa[1]
-                zw[1] = e * wb[2] - y * wa[2]
+                y = zw[0] + wb0 * e
+                zw[0] = zw[1] + e * wb1 - y * wa1
+                zw[1] = e * wb2 - y * wa2
             else:
                 _df2t(wb, wa, zw, e)
             out[i] = u
