@@ -146,3 +146,28 @@ def test_refit_steps_are_spread(loop, linear_case):
         ff.step(c.test[:, k])
         per.append(ff.engine.steps - before)
     assert max(per) <= 2 and 4 * len(ff.log) <= sum(per) <= 4 * len(ff.log) + 2
+
+
+# ---------------------------------------------------------------- the refit's LAPACK calls
+from predictive_pointing.control.adaptive_streaming import ridge_one  # noqa: E402
+from predictive_pointing.control.safe_refit import conditioning_ridge  # noqa: E402
+
+
+@pytest.mark.parametrize("kind", ["well", "ill", "singular"])
+@pytest.mark.parametrize("kmax", [1e12, 1e3, np.inf])
+def test_ridge_one_is_the_library_ridge(kind, kmax):
+    """The per-sample ridge (dpotrf called directly) equals safe_refit.conditioning_ridge of the same matrix:
+    no ridge where well conditioned, the cap where ill, the trace's share first where singular."""
+    rng = np.random.default_rng(3)
+    X = rng.standard_normal((200, 65))
+    if kind == "ill":
+        X[:, 1] = X[:, 0] + 1e-5 * X[:, 1]
+    if kind == "singular":
+        X[:, 2] = X[:, 3]
+    R = X.T @ X
+    mu, cond = ridge_one(R, kmax, float(np.trace(R)) / 65)
+    want_mu, want_cond = conditioning_ridge(R[None], kmax)
+    assert mu == pytest.approx(float(want_mu[0]), rel=1e-12, abs=1e-300)
+    assert cond == pytest.approx(float(want_cond[0]), rel=1e-9) or (np.isinf(cond) and np.isinf(want_cond[0]))
+    if kind == "well":
+        assert mu == 0.0

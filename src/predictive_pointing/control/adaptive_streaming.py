@@ -126,13 +126,20 @@ class BlockRefits:
         self.F = int(settings.safety.crossfade)
         sw = np.sqrt(self.lam) ** np.arange(self.B - 1, -1, -1, dtype=float)  # newest row weight 1
         self.sw = sw[:, None]
+        self._sw = sw.tolist()
         self.wsum = float(np.sum(sw[self.B - self.V :] ** 2)) if self.V else 0.0
         self.decay = self.lam**self.B
+        self.kmax = float(settings.safety.max_condition)
+        self.diag = np.arange(self.p)
+        from scipy.linalg.lapack import dgesv
+
+        self._dgesv = dgesv
         self.reset()
 
     def reset(self) -> None:
         u, B, p, m = self.units, self.B, self.p, self.m
         self.bufs = [(np.zeros((u, B, p)), np.zeros((u, B, m))) for _ in range(2)]  # filling / being refitted
+        self.scaled = [(np.zeros((u, B, p)), np.zeros((u, B, m))) for _ in range(2)]  # the same rows x sqrt(weight)
         self.cur = 0
         self.fill = 0
         self.blocks = 0
@@ -174,7 +181,14 @@ class BlockRefits:
         return Phi[:, self.fill], Y[:, self.fill]
 
     def add(self, k: int) -> None:
-        """The rows written into :meth:`row` are target ``k``'s."""
+        """The rows written into :meth:`row` are target ``k``'s: scaled by their forgetting weight's root as they
+        arrive (``_block_grams``' ``Phi * sw``, the same products), so a refit step only multiplies matrices."""
+        if not self.settings.frozen:
+            f = self.fill
+            w = self._sw[f]
+            (Phi, Y), (Ps, Ys) = self.bufs[self.cur], self.scaled[self.cur]
+            np.multiply(Phi[:, f], w, out=Ps[:, f])
+            np.multiply(Y[:, f], w, out=Ys[:, f])
         self.fill += 1
         if self.settings.frozen:
             if self.fill == self.B:
@@ -222,76 +236,136 @@ class BlockRefits:
 
     # ---------------------------------------------------------------- the refit's steps
     def _older(self, job: dict, i: int) -> None:
-        Phi, Y = self.bufs[job["buf"]]
+        """Unit ``i``, while the held-out rows still arrive: the older rows' Gram matrices and the previous
+        refit's share ``decay R`` (the forgetting recursion's product; the sums wait for the held-out rows)."""
+        Ps, Ys = self.scaled[job["buf"]]
         n = self.B - self.V
-        Ps = Phi[i, :n] * self.sw[:n]
-        Ys = Y[i, :n] * self.sw[:n]
+        Ps, Ys = Ps[i, :n], Ys[i, :n]
         PsT = Ps.T
-        job["old"][i] = (PsT @ Ps, PsT @ Ys)
+        prev = None if self.R[i] is None else (self.decay * self.R[i], self.decay * self.r[i])
+        job["old"][i] = (PsT @ Ps, PsT @ Ys, prev)
 
     def _held(self, job: dict, i: int) -> None:
-        """Unit ``i``: the block's Gram matrices (its held-out rows' now) and the forgetting recursion."""
-        s, B, V, p = self.settings, self.B, self.V, self.p
-        Phi, Y = self.bufs[job["buf"]]
-        Phi, Y = Phi[i], Y[i]
+        """Unit ``i``: the block's Gram matrices (its held-out rows' now) and the forgetting recursion, in the
+        batch's order: ``R = (D_old + D_v) + decay R_prev``, the fit's ``R - D_v`` (``adaptive.forgetting_ls``)."""
+        s, B, V = self.settings, self.B, self.V
+        Ps, Ys = self.scaled[job["buf"]]
+        Ps, Ys = Ps[i], Ys[i]
+        prev = job["old"][i][2] if V else None
         if self.R[i] is None:  # the first block: the prior, theta0 as N0 samples of its data
+            Phi = self.bufs[job["buf"]][0][i]
             R0 = (s.prior_samples / B) * (Phi.T @ Phi)
             self.R[i], self.r[i] = R0, R0 @ self.theta0
+        if prev is None:
+            prev = (self.decay * self.R[i], self.decay * self.r[i])
+        held = None
         if V:
-            Pv, Yv = Phi[B - V :] * self.sw[B - V :], Y[B - V :] * self.sw[B - V :]
+            Pv, Yv = Ps[B - V :], Ys[B - V :]
             PvT = Pv.T
             Dv, dv = PvT @ Pv, PvT @ Yv
             yy = float(np.vdot(Yv, Yv))
-            D_old, d_old = job["old"][i]
+            D_old, d_old, _ = job["old"][i]
+            job["old"][i] = None
             D, dd = D_old + Dv, d_old + dv
         else:
-            Ps, Ys = Phi * self.sw, Y * self.sw
             D, dd = Ps.T @ Ps, Ps.T @ Ys
-        D += self.decay * self.R[i]  # adaptive._forget_blocks' arithmetic
-        dd += self.decay * self.r[i]
-        self.R[i], self.r[i] = D.copy(), dd.copy()
-        R, r = D[None], dd[None]
-        held = None
+        D += prev[0]  # adaptive._forget_blocks' arithmetic
+        dd += prev[1]
+        self.R[i], self.r[i] = D, dd  # kept: the fit works on its own arrays
         if V:
-            R -= Dv
-            r -= dv
-            held = (Dv[None], dv[None], np.array([yy]), self.wsum)
-        job["fit"][i] = (R, r, held)
+            job["fit"][i] = (D - Dv, dd - dv, (Dv, dv, yy))
+        else:
+            job["fit"][i] = (D.copy(), dd.copy(), None)
 
     def _ridge(self, job: dict, i: int) -> None:
-        """Unit ``i``: the anchor and the conditioning ridge."""
+        """Unit ``i``: the anchor and the conditioning ridge: ``safe_refit.conditioning_ridge`` of one matrix
+        with LAPACK's Cholesky called directly (:func:`ridge_one`)."""
         R, r, held = job["fit"][i]
-        trace_p = np.trace(R, axis1=1, axis2=2) / self.p
-        mu = self.settings.anchor * trace_p
-        ridge, cond = conditioning_ridge(R, self.settings.safety.max_condition)
-        job["fit"][i] = (R, r, mu + ridge, ridge, cond, trace_p, held)
+        trace_p = float(R.trace()) / self.p
+        ridge, cond = ridge_one(R, self.kmax, trace_p)
+        job["fit"][i] = (R, r, self.settings.anchor * trace_p + ridge, ridge, cond, trace_p, held)
 
     def _solve(self, job: dict, i: int) -> None:
-        """Unit ``i``: the ridge added, one solve, the validation; the last unit schedules the new solutions."""
+        """Unit ``i``: the ridge added, one solve (LAPACK ``dgesv``: ``_solve_stack``'s ``numpy.linalg.solve``
+        without its wrapper), the validation; the last unit schedules the new solutions."""
         s, p = self.settings, self.p
         R, r, mu, ridge, cond, trace_p, held = job["fit"][i]
         job["fit"][i] = None
-        R[:, np.arange(p), np.arange(p)] += mu[:, None]
-        theta_ls = _solve_stack(R, r + mu[:, None, None] * self.theta0[None])
+        if mu != 0.0:
+            R[self.diag, self.diag] += mu
+            r = r + mu * self.theta0
+        # R is exactly symmetric (syrk's mirrored triangle, symmetric sums): R.T is the same matrix in
+        # Fortran order, handed to LAPACK without a transposing copy
+        _, _, theta_ls, info = self._dgesv(R.T, r)
+        if info != 0:  # singular: the batch's least-squares fallback
+            theta_ls = _solve_stack(R[None], r[None])[0]
         prev = self.latest[i]
         g = s.blend
-        entry = {"sample": job["J"] + self.lag, "axis": i, "condition": float(cond[0]),
-                 "ridge": float(ridge[0] / max(trace_p[0], 1e-300)), "accepted": True, "scale": 1.0,
+        entry = {"sample": job["J"] + self.lag, "axis": i, "condition": cond,
+                 "ridge": ridge / max(trace_p, 1e-300), "accepted": True, "scale": 1.0,
                  "error_ratio": math.nan}
         if held is not None:
-            th, acc, sc, ratio = validate(theta_ls, prev, *held, s.safety.trust, g)
-            new = th[0]
-            entry.update(accepted=bool(acc[0]), scale=float(sc[0]), error_ratio=float(ratio[0]))
+            new, acc, sc, ratio = validate_one(theta_ls, prev, *held, self.wsum, s.safety.trust, g)
+            entry.update(accepted=acc, scale=sc, error_ratio=ratio)
         elif g == 1.0:
-            new = theta_ls[0]
+            new = theta_ls
         else:
-            new = g * theta_ls[0]
+            new = g * theta_ls
             new += (1.0 - g) * prev
         self.log.append(entry)
         job["thetas"][i], job["deltas"][i] = new, new - prev
         self.latest[i] = new
         if i == self.units - 1:
             self.pending.append((job["J"] + self.lag, job["thetas"], job["deltas"]))
+
+
+def ridge_one(R: np.ndarray, max_condition: float, trace_p: float) -> tuple[float, float]:
+    """``safe_refit.conditioning_ridge(R[None], max_condition)`` of one symmetric ``R (p, p)`` as floats
+    ``(mu, condition)``, with LAPACK ``dpotrf`` called directly (the wrapper costs more than the factorisation
+    at ``p = 65``); ``trace_p = trace(R) / p``. The same rule: squared Cholesky pivots, and where ``R`` is
+    numerically singular first ``trace_p / max_condition`` (then ``condition = inf``)."""
+    from scipy.linalg.lapack import dpotrf
+
+    k = float(max_condition)
+    c, info = dpotrf(R.T, lower=0, clean=0)  # R symmetric: the Fortran-order view is the same matrix
+    base = 0.0
+    if info != 0:
+        base = trace_p / (k if math.isfinite(k) else 1e12) + 1e-300
+        Rb = R.copy()
+        Rb[np.diag_indices_from(Rb)] += base
+        c, info = dpotrf(Rb, lower=0, clean=0)
+        if info != 0:  # pragma: no cover - not even shifted: the library's eigenvalue path
+            mu, cond = conditioning_ridge(R[None], k)
+            return float(mu[0]), float(cond[0])
+    piv = c.diagonal()  # positive: the max / min of the squares are the squares of the max / min
+    pmax, pmin = float(piv.max()) ** 2, float(piv.min()) ** 2
+    cond = pmax / pmin if (base == 0.0 and pmin > 0) else math.inf
+    if not math.isfinite(k):
+        return base, cond
+    return base + max(0.0, (pmax - k * pmin) / (k - 1.0)), cond
+
+
+def validate_one(candidate: np.ndarray, theta: np.ndarray, Dv: np.ndarray, dv: np.ndarray, yy: float,
+                 wsum: float, trust: float, blend: float = 1.0) -> tuple[np.ndarray, bool, float, float]:
+    """``safe_refit.validate`` of one block, its arithmetic without the stacks: ``(theta in force,
+    accepted, scale, error_ratio)`` from the held-out fit ``candidate (p, m)`` and the solution in use ``theta``."""
+    bound2 = trust * trust if math.isfinite(trust) else math.inf
+    w = max(float(wsum), 1e-300)
+    dot = np.vdot
+    delta = blend * (candidate - theta)
+    Dtheta = Dv @ theta
+    change = dot(delta, Dv @ delta)  # |Phi delta|^2 on the held-out targets
+    target = float(yy)
+    s = 1.0
+    if change > bound2 * target and change > 0:
+        s = math.sqrt(bound2 * target / change)
+    gain = dot(delta, dv) - dot(delta, Dtheta)
+    err_use = max(target - 2.0 * dot(theta, dv) + dot(theta, Dtheta), 0.0)
+    diff = s * s * change - 2.0 * s * gain
+    ratio = float((err_use + diff) / err_use) if err_use > 1e-300 * w else math.nan
+    if diff < 0:
+        return theta + s * delta, True, s, ratio
+    return theta, False, s, ratio
 
 
 #: relative cost of a refit's steps (measured, p = 65, B = 256, holdout 64, one thread: 70, 55, 118, 104 us)
