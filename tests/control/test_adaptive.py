@@ -429,3 +429,122 @@ def test_adaptive_linear_saturation_feedback(loop):
     fc = AdaptiveLinearPID(AdaptiveLinearForecaster(lin, settings(block=64), 8, TS, "forecast"), warmup=lin.warmup)
     np.testing.assert_array_equal(fc.run(xy, lp, {}).command,
                                   fc.run(xy, replace(loop, actuator=replace(act, saturation_feedback=False)), {}).command)
+
+
+# ---------------------------------------------------------------------------- faults (held frames)
+
+
+def test_held_windows_known_answer():
+    """Output k reads frames k - lag - taps + 1 .. k - lag: one bad frame at 10 blinds k = 10 + lag .. 10 + lag + taps - 1."""
+    from types import SimpleNamespace
+
+    from predictive_pointing.control.adaptive import held_windows
+
+    valid = np.ones((2, 40), bool)
+    valid[1, 10] = False
+    out = held_windows(SimpleNamespace(valid=valid), valid.shape, 3, 4)
+    assert not out[0].any()
+    assert np.flatnonzero(out[1]).tolist() == [13, 14, 15, 16]
+    assert held_windows(SimpleNamespace(valid=np.ones((2, 40), bool)), (2, 40), 3, 4) is None
+
+
+def test_adaptive_linear_bridging_reads_validity_over_its_span(loop):
+    """PredictivePID.bridged forecasts over a span starting at s0 > 0: the adaptive forecaster reads
+    loop.valid over that same span (the bench form's held prefix is causal the same way)."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from predictive_pointing.control.controllers import bridge_gaps
+
+    lin = LinearForecaster(5, orders=(8, 16), window=64).fit(modes(8000, 4), TS)
+    xy = modes(6000, 5)
+    valid = np.ones(xy.shape, bool)
+    valid[:, 3000:3040:3] = False  # dropped frames: s0 = 3000 - warm-up > 0, a span of several refit blocks
+    valid[:, 4500:4520:2] = False
+    pid = AdaptiveLinearPID(AdaptiveLinearForecaster(lin, settings(), 8, TS, "forecast"), warmup=lin.warmup)
+    pid._servo, pid._loop = loop.servo, replace(loop, valid=valid)
+    got = pid.bridged(xy, valid)
+    s0, s1 = 3000 - int(lin.warmup), 4518 + 1  # the last dropped frame is 4518
+    assert s0 > 0
+    f = np.full(xy.shape, np.nan)
+    f[:, s0:s1] = pid._forecast.predict(xy[:, s0:s1], loop=SimpleNamespace(valid=valid[:, s0:s1]))
+    want = bridge_gaps(xy, ~valid, f, int(lin.horizon))
+    np.testing.assert_array_equal(got, want)
+    # a mask read from sample 0 instead (the old misalignment) gives other bridged frames
+    f[:, s0:s1] = pid._forecast.predict(xy[:, s0:s1], loop=SimpleNamespace(valid=valid[:, : s1 - s0]))
+    assert not np.array_equal(bridge_gaps(xy, ~valid, f, int(lin.horizon)), want)
+
+
+@pytest.fixture(scope="module")
+def fault_setups():
+    """Per signal class (band-limited noise-free, twin): the loop and the controllers the invariants test builds."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "helpers"))
+    from signal_classes import make
+
+    from predictive_pointing.config import load_config
+
+    cfg = load_config(None)
+    out = {}
+    for name in ("bandlimited", "twin"):
+        s = make(name, duration_s=4.0)
+        G = mirror_tf(200.0, 0.35, s.ts)
+        lp = Loop(ts=s.ts, timing=TimingModel(s.ts), mirror=G, gains=PIDGains(0.5, 0.23, 2.4e-4))
+        f = fit_feedforward(s.train, G, lp.timing.latency_samples, taps=64, ridge=1e-6)
+        lin = LinearForecaster(5, orders=(32, 64)).fit(s.train, s.ts)
+        la = cfg["adaptive"]["linear"]
+        from predictive_pointing.control.adaptive import settings_from_config
+
+        ctrls = [TraditionalPID(), PredictivePID("linear", lin, warmup=lin.warmup), Feedforward(f),
+                 AdaptiveFeedforward.from_config(f, cfg),
+                 AdaptiveLinearPID(AdaptiveLinearForecaster(lin, settings_from_config(cfg, "linear"), la["max_order"],
+                                                            s.ts, la["objective"]), warmup=lin.warmup)]
+        out[name] = (s, lp, ctrls, cfg)
+    return out
+
+
+#: fault window + 100 ms: an adaptive controller's RMS at most this x the worse of the PID's and its static counterpart's
+FAULT_MARGIN = 1.10
+STATIC = {"linear_adaptive": "linear", "feedforward_adaptive": "feedforward"}
+
+
+@pytest.mark.parametrize("kind", ["missing", "stale", "outlier", "blackout", "step", "stuck"])
+@pytest.mark.parametrize("signal", ["bandlimited", "twin"])
+def test_adaptive_controllers_stay_bounded_under_every_fault(fault_setups, signal, kind):
+    """The project's invariant under each fault of the faults study (config faults.inject, at 2 s), ideal mirror:
+    no residual sample of feedforward_adaptive or linear_adaptive further from its median than the raw segment's
+    P2V, and over the fault window + 100 ms an RMS within FAULT_MARGIN of max(PID, static counterpart).
+    Before the held-window fallback, 20 % dropped frames on the band-limited class left linear_adaptive 89 x the PID."""
+    from dataclasses import replace
+
+    from predictive_pointing.control import faults as F
+    from predictive_pointing.control.controllers import simulate_controllers
+
+    s, lp, ctrls, cfg = fault_setups[signal]
+    item = next(i for i in cfg["faults"]["inject"] if i["kind"] == kind)
+    fr = F.inject(s.test, [F.FaultSpec.from_dict({**item, "start_s": 2.0})], s.ts)
+    sim = simulate_controllers(fr.truth, replace(lp, measured=fr.measured, valid=fr.valid, detector=F.Detector()), ctrls)
+    a, b = fr.windows[0][1:]
+    b = min(b + int(round(0.1 / s.ts)), s.test.shape[1])
+    v0 = sim.valid_from
+    p2v = np.ptp(fr.truth[:, v0:], axis=1)
+
+    def window_rms(c):
+        return sim.results[c].residual(fr.truth)[:, a:b].std(axis=1)
+
+    for c, static in STATIC.items():
+        r = sim.results[c].residual(fr.truth)[:, v0:]
+        assert np.all(np.isfinite(r))
+        peak = np.abs(r - np.median(r, axis=1, keepdims=True)).max(axis=1)
+        if signal == "bandlimited" and kind == "step" and c == "feedforward_adaptive":
+            # known gap: the static FIR (an inverse of the mirror) itself overshoots a step of 0.5 P2V on this class
+            # (1.32 P2V); the adaptive one falls back to it around the detector's rejected frames: no worse than it
+            rs = sim.results[static].residual(fr.truth)[:, v0:]
+            peak_static = np.abs(rs - np.median(rs, axis=1, keepdims=True)).max(axis=1)
+            assert np.all(peak <= 1.02 * np.maximum(peak_static, p2v)), (c, peak / peak_static)
+        else:
+            assert np.all(peak <= p2v), (c, peak / p2v)
+        bound = FAULT_MARGIN * np.maximum(window_rms("traditional"), window_rms(static))
+        assert np.all(window_rms(c) <= bound), (c, window_rms(c) / bound)

@@ -452,6 +452,25 @@ def invalid_targets(loop: Loop, shape, span: int):
     return touched(~np.asarray(valid, dtype=bool)[:, : shape[1]], span)
 
 
+def held_windows(loop: Loop, shape, lag: int, taps: int, valid=None):
+    """``(axes, n)`` bool: output samples ``k`` whose adapted correction reads a frame the controllers
+    may not trust (``loop.valid``, or ``valid``): a regressor window ``k - lag - taps + 1 .. k - lag``.
+    There the adaptive controllers use their static output (correction 0). Why: a fit on smooth,
+    band-limited, noise-free data is nearly singular (large taps of alternating sign that cancel on
+    the data's own subspace); a held frame puts the window off that subspace and the correction
+    amplifies it (measured: residual 8128 x the PID's under 20 % dropped frames on the band-limited
+    twin, docs/adaptation_safety.md). None where every frame is valid (then nothing changes)."""
+    valid = getattr(loop, "valid", None) if valid is None else valid
+    if valid is None or np.all(valid):
+        return None
+    bad = ~np.asarray(valid, dtype=bool)[:, : shape[1]]
+    hit = touched(bad, int(taps) - 1)  # a bad frame in j - taps + 1 .. j
+    out = np.zeros_like(hit)
+    if lag < hit.shape[1]:
+        out[:, lag:] = hit[:, : hit.shape[1] - lag]
+    return out
+
+
 def touched(mask: np.ndarray, span: int) -> np.ndarray:
     """``(rows, n)`` bool: samples ``j`` with a True in ``mask[:, j - span : j + 1]`` (causal window)."""
     bad = np.atleast_2d(np.asarray(mask, dtype=bool)).astype(np.int64)
@@ -543,8 +562,14 @@ class AdaptiveFeedforward(Controller):
         from .feedforward import mirror_filter
 
         xy = np.asarray(xy, dtype=float)
-        u_static = self.fir.command(xy)
+        from .controllers import Feedforward
+
+        # the static command as the static feedforward gives it (invalid frames bridged with its own forecast):
+        # what this controller falls back to where its correction is blind (held_windows); clean data: xy itself
+        seen = Feedforward(self.fir).bridged(xy, loop.valid, loop.mirror_model) if loop.invalid_frames else xy
+        u_static = self.fir.command(seen)
         tainted = invalid_targets(loop, xy.shape, int(self.fir.L) + self.fir.taps + MIRROR_MEMORY)
+        blind = held_windows(loop, xy.shape, int(self.fir.L), self.fir.taps)
         act = getattr(loop, "actuator", None)
         feedback = saturation_feedback(loop)
         u = u_static.copy()
@@ -554,7 +579,7 @@ class AdaptiveFeedforward(Controller):
         for i in range(xy.shape[0]):
             bad = None if tainted is None else tainted[i]
             axis = "xy"[i] if i < 2 else str(i)
-            adapt = self._axis(xy[i], u_static[i], i, loop)
+            adapt = self._axis(xy[i], u_static[i], i, loop, None if blind is None else blind[i])
             if act is None:
                 u[i], ad = adapt(bad)
             else:
@@ -587,10 +612,12 @@ class AdaptiveFeedforward(Controller):
             extra["saturated"] = sat.astype(float)
         return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events_frame(events), extra=extra)
 
-    def _axis(self, d: np.ndarray, u_static: np.ndarray, i: int, loop: Loop):
+    def _axis(self, d: np.ndarray, u_static: np.ndarray, i: int, loop: Loop, blind: np.ndarray | None = None):
         """Axis ``i``'s adaptation as a function ``adapt(bad, cache=None) -> (command, Adaptation)``:
         the command before any actuator; ``bad`` (n,) bool: targets left out of the refits (invalid
-        frames, saturation), or None; ``cache``: see :class:`GramCache`."""
+        frames, saturation), or None; ``cache``: see :class:`GramCache`; ``blind`` (n,) bool: output
+        samples whose regressor window holds an invalid (held) frame: the static command there
+        (:func:`held_windows`)."""
         from .feedforward import mirror_filter
 
         n = d.shape[0]
@@ -624,7 +651,10 @@ class AdaptiveFeedforward(Controller):
         def adapt(bad, cache=None):
             ad = forgetting_ls(lambda j0, j1: rows(j0, j1, bad), out_rows, n, np.zeros((taps + one, 1)), self.settings,
                                self.settings.forgetting(loop.ts), self.update_lag(loop), first=L + taps, cache=cache)
-            return u_static + ad.output[:, 0], ad
+            du = ad.output[:, 0]
+            if blind is not None:
+                du = np.where(blind, 0.0, du)
+            return u_static + du, ad
 
         return adapt
 
@@ -671,10 +701,12 @@ class AdaptiveLinearForecaster:
     def warmup(self) -> int:
         return int(self.base.warmup)
 
-    def predict(self, xy: np.ndarray, servo=None, loop=None, exclude=None) -> np.ndarray:
+    def predict(self, xy: np.ndarray, servo=None, loop=None, exclude=None, offset: int = 0) -> np.ndarray:
         """Forecasts ``(2, n)``; ``servo`` (the :class:`ServoLoop` fed) is needed for ``objective='residual'``;
         targets whose window saw a frame ``loop.valid`` marks invalid, and those ``exclude`` ``(n,)`` marks
-        (saturation, :class:`AdaptiveLinearPID`), are left out of the refits (zero rows)."""
+        (saturation, :class:`AdaptiveLinearPID`), are left out of the refits (zero rows), and forecasts whose
+        adapted lags read such a frame are the static ones (:func:`held_windows`). ``offset``: ``xy`` is the
+        loop's samples ``offset .. offset + n - 1`` (a bridging span), so ``loop.valid`` is read from there."""
         from types import SimpleNamespace
 
         xy = np.asarray(xy, dtype=np.float64)
@@ -708,7 +740,7 @@ class AdaptiveLinearForecaster:
             return Phi
 
         span = first + (MIRROR_MEMORY if self.objective == "residual" else 0)  # T-filtered windows hold a frame longer
-        valid = None if loop is None or loop.valid is None else SimpleNamespace(valid=np.asarray(loop.valid)[:, :n])
+        valid = None if loop is None or loop.valid is None else SimpleNamespace(valid=np.asarray(loop.valid)[:, offset : offset + n])
         tainted = None if valid is None else invalid_targets(valid, xy.shape, span)  # (bridging forecasts prefixes)
         bad = None if tainted is None else tainted.any(axis=0)  # one row uses both axes' windows
         if exclude is not None:
@@ -725,7 +757,11 @@ class AdaptiveLinearForecaster:
         ad = forgetting_ls(rows, lambda k0, k1: design(z, k0, k1), n, np.zeros((dim, 2)), self.settings,
                            self.settings.forgetting(self.ts), h, first=first)
         self.events = [] if ad.log is None else refit_events(ad.log, ad.starts, self.ts, "both")
-        pred = base.scaler.inverse((zs.T + ad.output).T)
+        dz = ad.output
+        blind = None if valid is None else held_windows(valid, xy.shape, h, pa)
+        if blind is not None:  # the static forecast where the adapted lags read a held frame (held_windows)
+            dz = np.where(blind.any(axis=0)[:, None], 0.0, dz)
+        pred = base.scaler.inverse((zs.T + dz).T)
         pred[:, :first] = np.nan
         return pred
 
@@ -768,11 +804,13 @@ class AdaptiveLinearPID(PredictivePID):
         return super().reference(xy, loop)
 
     def forecast(self, xy):
-        return self._forecast.predict(xy, servo=self._servo, loop=self._loop, exclude=self._exclude)
+        span = getattr(self, "_span", None)  # PredictivePID.bridged: xy is the loop's samples span[0]..
+        return self._forecast.predict(xy, servo=self._servo, loop=self._loop, exclude=self._exclude,
+                                      offset=0 if span is None else int(span[0]))
 
     def bridged(self, xy: np.ndarray, valid: np.ndarray) -> np.ndarray:
         """As :meth:`PredictivePID.bridged` (a forecast over the span before each gap: a restarted
-        adaptation there), without the saturation mask, which is indexed from the segment's start.
+        adaptation there, with ``loop.valid`` read over the same span), without the saturation mask.
         (Forecasting the whole prefix instead was measured worse: with the ``residual`` objective
         the adapted output is a reference for the PID loop, not a forecast of ``d``, and bridging
         frames with it raised linear_adaptive's RMS over dropped frames 1.6 -> 3.9 on the quick twin.)"""

@@ -253,7 +253,11 @@ class PredictivePID(PIDController):
         cols = np.nonzero(bad.any(axis=0))[0]
         s0, s1 = max(0, int(cols[0]) - int(self._forecast.warmup)), min(xy.shape[1], int(cols[-1]) + 1)
         f = np.full(xy.shape, np.nan)
-        f[:, s0:s1] = self.forecast(xy[:, s0:s1])  # causal: the span is enough
+        self._span = (s0, s1)  # a stateful forecaster aligns its per-frame data (validity) with the span
+        try:
+            f[:, s0:s1] = self.forecast(xy[:, s0:s1])  # causal: the span is enough
+        finally:
+            self._span = None
         return bridge_gaps(xy, bad, f, int(self._forecast.horizon))
 
     def reference(self, xy, loop):
