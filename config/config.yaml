@@ -228,9 +228,11 @@ supervisor:                # supervised (control/supervisor.py): traditional PID
   guard_window_ms: 250.0   # the guard's recent std: over this window, causal
   guard_hold_ms: 250.0     # after a guard trip stay on the PID at least this long
   peaks: true              # switch to the learned controller only if its window peak |residual| is lower too (P2V, not only power)
-  saturation_ms: 5.0       # the learned command may sit on an actuator limit (where the PID's does not) this long within
-                           #   saturation_window_ms before that trips the guard (a brief touch is no failure; 0: trip on every such sample)
-  saturation_window_ms: 50.0   # the window of that count, causal
+  saturation_ms: 10.0      # the learned command may sit on an actuator limit (where the PID's does not) this long within
+                           #   saturation_window_ms before that trips the guard (a brief touch is no failure; 0: trip on every such sample);
+                           #   a saturated sample trips at once where the learned residual's energy over that window (measured) is
+                           #   above ratio x the PID's (docs/faults.md: seg001 with the actuator 0.653/0.743 at 0 -> 0.369/0.397)
+  saturation_window_ms: 50.0   # the window of that count and that energy, causal
 
 identification:            # feedforward_identified (control/mirror_id.py): the mirror fitted from its position readback
   identify_s: 1.0          # readback seconds of each run fitted (output-error LS of g G(f, zeta)); the model before that

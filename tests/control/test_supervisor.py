@@ -320,6 +320,53 @@ def test_brief_saturation_is_tolerated_persistent_saturation_trips(loop):
     assert res.extra["active"][0, 7000:7010].min() == 1.0  # the touch left the learned candidate the mirror
 
 
+class SaturatingThenStuck(Saturating):
+    """The oracle's command until ``at``, then stuck at a far limit, reported saturated from ``at``."""
+
+    name = "saturating"
+
+    def __init__(self, sat, at):
+        super().__init__(sat)
+        self.at = at
+
+    def run(self, xy, loop, done):
+        u = PredictivePID("oracle", xy.copy(), warmup=0, horizon=5).run(xy, loop, {}).command
+        u[:, self.at:] = -3.0 * np.abs(xy).max()
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror), extra={"saturated": self.sat.astype(float)})
+
+
+def test_harmful_saturation_trips_when_its_energy_exceeds_the_pids(loop):
+    """Both candidates saturated from 9000 (the PID too, so no persistence trip), the learned one doing worse:
+    the trip comes at the first saturated sample whose measured 50 ms residual energy (up to k - lag) is above
+    ratio x the PID's (a direct sum here); a better candidate, saturated alike, keeps the mirror."""
+    xy = modes(12000, 25)
+    at = 9000
+    sat = np.zeros(xy.shape, bool)
+    sat[:, at:] = True
+    sup = supervisor("saturating", ratio=1.2, dwell_ms=5.0, window_ms=50.0, guard=np.inf, guard_hold_ms=50.0,
+                     saturation_ms=5.0, saturation_window_ms=50.0, peaks=False)  # no peak fallback before the trip
+    pid = simulate_controllers(xy, loop, [TraditionalPID()]).results["traditional"]
+    pid = Result(pid.command, pid.mirror, extra={"saturated": sat.astype(float)})
+    lag, (_, w) = target_lag(loop), sup.saturation_samples(loop)
+    for cand, trips in ((Saturating(sat), False), (SaturatingThenStuck(sat, at), True)):
+        done = {"traditional": pid, "saturating": cand.run(xy, loop, {})}
+        res = sup.run(xy, loop, done)
+        ev = res.events[(res.events["event"] == "guard trip") & (res.events["sample"] >= at)]
+        assert res.extra["active"][:, at - 1].min() == 1.0  # the learned candidate had the mirror
+        if not trips:
+            assert len(ev) == 0
+            continue
+        r_p = xy - mirror_filter(done["traditional"].command, loop.mirror_model)
+        r_l = xy - mirror_filter(done["saturating"].command, loop.mirror_model)
+        for i, axis in enumerate("xy"):
+            k = at
+            while not sum(r_l[i, j] ** 2 for j in range(k - lag - w + 1, k - lag + 1)) > 1.2 * sum(
+                    r_p[i, j] ** 2 for j in range(k - lag - w + 1, k - lag + 1)):
+                k += 1
+            assert int(ev[ev["axis"] == axis]["sample"].min()) == k
+            assert k - at < 20  # within a few ms of the fault
+
+
 def test_saturation_settings_are_checked():
     with pytest.raises(ConfigError, match="saturation_ms"):
         supervisor("feedforward", saturation_ms=-1.0)

@@ -140,3 +140,26 @@ def test_saturation_defaults_are_the_schema_ones(loop):
                                st.peaks, st.guard, st.guard_w, st.lag, st.guard_lag, *st.mirror, TS)
     assert (bare.sat_allowed, bare.sat_window) == (st.sat_allowed, st.sat_window) == sup.saturation_samples(loop)
     assert st.sat_allowed == round(schema_default("supervisor.saturation_ms") / (TS * 1e3))
+
+
+def test_harmful_saturation_as_the_batch(loop, transient):
+    """Both candidates saturated from 7000 (no persistence trip), the learned command stuck far off: the energy
+    comparison trips both forms on the same sample, with the same commands bit for bit."""
+    from predictive_pointing.control.controllers import Result
+    from predictive_pointing.control.feedforward import mirror_filter
+
+    xy, done = transient
+    ul = done["feedforward_adaptive"].command.copy()
+    ul[:, 7000:] = -3.0 * np.abs(xy).max()
+    sat = np.zeros(xy.shape, bool)
+    sat[:, 7000:] = True
+    cands = {"traditional": Result(done["traditional"].command, done["traditional"].mirror,
+                                   extra={"saturated": sat.astype(float)}),
+             "feedforward_adaptive": Result(ul, mirror_filter(ul, loop.mirror), extra={"saturated": sat.astype(float)})}
+    sup = Supervisor("feedforward_adaptive", 50.0, 1.2, 100.0, 10.0, 0.0, guard=np.inf, peaks=False)
+    res = sup.run(xy, loop, cands)
+    got, st = _stream(sup, loop, xy, cands["traditional"].command, ul, sat_p=sat, sat_l=sat)
+    np.testing.assert_array_equal(got, res.command)
+    want = _same_events(res, st)
+    trips = [e for e in want if e[2] == "guard trip" and e[0] >= 7000]
+    assert trips and all(e[0] < 7020 for e in trips)

@@ -342,7 +342,7 @@ properties:
       guard_window_ms: {type: number, exclusiveMinimum: 0, default: 250.0}
       guard_hold_ms: {type: number, minimum: 0, default: 250.0}
       peaks: {type: boolean, default: true}
-      saturation_ms: {type: number, minimum: 0, default: 5.0}
+      saturation_ms: {type: number, minimum: 0, default: 10.0}
       saturation_window_ms: {type: number, exclusiveMinimum: 0, default: 50.0}
   identification:
     type: object

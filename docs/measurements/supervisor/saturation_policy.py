@@ -113,7 +113,7 @@ truth[:, a:b] += 2 * p2v[:, None]
 stroke = 1.5 * float(np.max(p2v))
 w1 = int(0.1 / seg.ts)
 say(f"2. windup: stroke {stroke:.2f} (1.5 x P2V), step 2 x P2V over [3.0, 3.2) s; RMS and P2V x / y, "
-    "supervised - PID (<= 0: never worse)")
+    "supervised vs PID in % (<= 0: never worse)")
 cfg = load_config({"actuator": {"enabled": True, "stroke": stroke}, "controllers": CTRL})
 out, loop = sim(seg, art, cfg, truth)
 res = out.results
@@ -123,11 +123,42 @@ for name, sl in (("step", slice(a, b)), ("100 ms after", slice(b, b + w1))):
     say(f"   {name}: PID RMS {cell(rms(r_p[:, sl]))} P2V {cell(np.ptp(r_p[:, sl], axis=1))}; "
         f"adaptive FF RMS {cell(rms(r_f[:, sl]))} P2V {cell(np.ptp(r_f[:, sl], axis=1))}")
 for tol in TOL:
-    r = sup_with(cfg, saturation_ms=tol).run(truth, loop, done).residual(truth)
+    rs = sup_with(cfg, saturation_ms=tol).run(truth, loop, done)
+    r, act = rs.residual(truth), rs.extra["active"]
+    say(f"   saturation_ms {tol:4.1f}: learned share before the step (0-3 s) {cell(act[:, :a].mean(axis=1))}, "
+        f"during it {cell(act[:, a:b].mean(axis=1))}, trips {int((rs.events['event'] == 'guard trip').sum())}")
     parts = []
     for sl in (slice(a, b), slice(b, b + w1)):
-        parts.append(f"RMS {cell(rms(r[:, sl]) - rms(r_p[:, sl]))} P2V {cell(np.ptp(r[:, sl], axis=1) - np.ptp(r_p[:, sl], axis=1))}")
-    say(f"   saturation_ms {tol:4.1f}: step {parts[0]}; after {parts[1]}")
+        dr, dp = rms(r[:, sl]) / rms(r_p[:, sl]) - 1, np.ptp(r[:, sl], axis=1) / np.ptp(r_p[:, sl], axis=1) - 1
+        parts.append(f"RMS {100 * dr[0]:+.4f} / {100 * dr[1]:+.4f} %, P2V {100 * dp[0]:+.4f} / {100 * dp[1]:+.4f} %")
+    gap = float(np.abs(r - r_p)[:, a: b + w1].max())
+    say(f"   saturation_ms {tol:4.1f}: step {parts[0]}; after {parts[1]}; max |r - r_PID| {gap:.1e}")
+
+say()
+say("2b. the same step with the default stroke (100) and the step 0.6 x stroke (past the stroke's half): the candidate "
+    "has the mirror when it comes")
+truth = xy.copy()
+truth[:, a:b] += 0.6 * schema_default("actuator.stroke")
+cfg = load_config({"actuator": {"enabled": True}, "controllers": CTRL})
+out, loop = sim(seg, art, cfg, truth)
+res = out.results
+done = {k: res[k] for k in ("traditional", "feedforward_adaptive")}
+r_p, r_f = res["traditional"].residual(truth), res["feedforward_adaptive"].residual(truth)
+for name, sl in (("step", slice(a, b)), ("100 ms after", slice(b, b + w1))):
+    say(f"   {name}: PID RMS {cell(rms(r_p[:, sl]))} P2V {cell(np.ptp(r_p[:, sl], axis=1))}; "
+        f"adaptive FF RMS {cell(rms(r_f[:, sl]))} P2V {cell(np.ptp(r_f[:, sl], axis=1))}")
+for tol in TOL:
+    rs = sup_with(cfg, saturation_ms=tol).run(truth, loop, done)
+    r, act = rs.residual(truth), rs.extra["active"]
+    parts = []
+    for sl in (slice(a, b), slice(b, b + w1)):
+        dr, dp = rms(r[:, sl]) / rms(r_p[:, sl]) - 1, np.ptp(r[:, sl], axis=1) / np.ptp(r_p[:, sl], axis=1) - 1
+        parts.append(f"RMS {100 * dr[0]:+.2f} / {100 * dr[1]:+.2f} %, P2V {100 * dp[0]:+.2f} / {100 * dp[1]:+.2f} %")
+    ev = rs.events
+    first = ev[(ev["event"] == "guard trip") & (ev["sample"] >= a)].groupby("axis")["sample"].min()
+    say(f"   saturation_ms {tol:4.1f}: share at the step {cell(act[:, a])}, first trip after it "
+        f"{', '.join(f'{ax} +{(int(k) - a) * seg.ts * 1e3:.1f} ms' for ax, k in first.items())}; "
+        f"step {parts[0]}; after {parts[1]}")
 
 say()
 say(f"3. actuator off: supervised commands vs the code at {REV} (float64), residual vs results/synthetic (float32)")

@@ -159,7 +159,7 @@ class Supervisor(Controller):
             pk_p, pk_l = sliding_p2v(r_p, window), sliding_p2v(r_l, window)
         lag = self.decision_lag(loop)
         trips, departure = self.trips(xy, xy - r_l, loop)
-        trips = trips | self.fault_trips(done, loop, xy.shape)
+        trips = trips | self.fault_trips(done, loop, xy.shape, r_p, r_l)
         share = np.zeros((xy.shape[0], n))
         rows = []
         gh = int(round(self.guard_hold_ms / (loop.ts * 1e3)))
@@ -188,7 +188,7 @@ class Supervisor(Controller):
             extra["saturated"] = sat.astype(float)
         return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events, extra=extra)
 
-    def fault_trips(self, done, loop: Loop, shape) -> np.ndarray:
+    def fault_trips(self, done, loop: Loop, shape, r_p=None, r_l=None) -> np.ndarray:
         """``(axes, n)`` bool: samples where a fault, not the learned command's departure, trips the guard.
 
         * an invalid frame ``j`` (``loop.valid`` False: the camera's flag or the detector's
@@ -199,7 +199,14 @@ class Supervisor(Controller):
           (``k`` included). A brief touch the candidate recovers from is no failure (the windows
           compare the realised commands, so whatever it costs still counts there); a candidate that
           stays on a limit (windup, a runaway) is handed over. ``saturation_ms: 0`` trips on every
-          such sample.
+          such sample;
+        * the learned command saturated at ``k`` (the PID's too or not) while its realised
+          residual ``r_l`` (``r_p``, ``r_l``: the model mirrors of the applied commands) has
+          carried more than ``ratio`` x the PID's energy over the trailing ``saturation_window_ms``
+          of the samples measured by ``k`` (up to ``k - ceil(delay / Ts)``): saturation that harms
+          (a step past the stroke that both meet, where the candidate's limited mirror does worse),
+          handed over on the sample, not a comparison window and a dwell later. Mean square, not
+          variance: a limit leaves an offset.
         """
         n = shape[1]
         fault = np.zeros(shape, dtype=bool)
@@ -216,7 +223,19 @@ class Supervisor(Controller):
             count = np.cumsum(sat, axis=-1, dtype=np.int64)
             count[:, w:] -= count[:, :-w].copy()  # saturated samples in k - w + 1 .. k
             fault |= sat & (count > allowed)
+            if r_p is not None and r_l is not None:
+                fault |= (np.asarray(sat_l) > 0) & self.harm(r_p, r_l, w, target_lag(loop))
         return fault
+
+    def harm(self, r_p, r_l, window: int, lag: int) -> np.ndarray:
+        """``(axes, n)`` bool: at ``k`` the learned residual's energy over the ``window`` samples up to
+        ``k - lag`` (fewer at the start; none before ``lag``) exceeds ``ratio`` x the PID's."""
+        e_p, e_l = (_energy(np.asarray(r, dtype=float), window) for r in (r_p, r_l))
+        out = np.zeros(e_p.shape, dtype=bool)
+        n = e_p.shape[1]
+        if n > lag:
+            out[:, lag:] = e_l[:, : n - lag] > self.ratio * e_p[:, : n - lag]
+        return out
 
     def trips(self, xy, m_l, loop: Loop) -> tuple[np.ndarray, np.ndarray]:
         """``(trip (axes, n) bool, departure (axes, n))``: at ``k``, how far the learned command's
@@ -407,6 +426,15 @@ class _Limits:
             elif v < prev - self.s:
                 v, hit = prev - self.s, True
         return v, hit
+
+
+def _energy(r: np.ndarray, window: int) -> np.ndarray:
+    """Sum of ``r ** 2`` over the last ``window`` samples (trailing; shorter at the start), per row: the
+    cumulative sum's difference, as the per-sample form keeps it."""
+    c = np.cumsum(r * r, axis=-1)
+    out = c.copy()
+    out[:, window:] = c[:, window:] - c[:, :-window]
+    return out
 
 
 def sliding_p2v(r: np.ndarray, window: int) -> np.ndarray:

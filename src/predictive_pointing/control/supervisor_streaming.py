@@ -19,7 +19,9 @@ samples, ``z0`` the state of ``(1 / A)(u - u_p)``), and the learned candidate wa
 
 Saturation (``supervisor.saturation_ms`` within ``saturation_window_ms``, as ``Supervisor.fault_trips``):
 a ring of the last ``saturation_window`` samples' "learned saturated, PID not" flags and its count;
-a trip where the flag is set and the count exceeds ``saturation_allowed``.
+a trip where the flag is set and the count exceeds ``saturation_allowed``; and where the learned command
+saturated while the running energies of the residuals over that window (``Supervisor.harm``, known
+``guard_lag`` later) have the learned one's above ``ratio`` x the PID's.
 
 Cost: one method per sample with the per-axis arithmetic inline (the mirror filters, the running
 sums, the trailing max/min), Python floats only, no numpy call on a scalar; the same operations in
@@ -134,6 +136,7 @@ class _Axis:
 
     __slots__ = ("zp", "zl", "zw", "c1p", "c2p", "c1l", "c2l", "h1p", "h2p", "h1l", "h2l", "hip", "lop", "hil", "lol",
                  "past", "c1g", "c2g", "h1g", "h2g", "hig", "log", "g_past", "absmax", "held", "sat", "sat_n",
+                 "ep", "el", "hep", "hel", "e_past",
                  "transfer", "last_trip", "state", "last", "wait", "pending", "level", "target", "count", "flat", "a")
 
     def __init__(self, sup: "StreamingSupervisor"):
@@ -150,6 +153,9 @@ class _Axis:
         self.absmax = 0.0
         self.held = None  # the last valid frame
         self.sat, self.sat_n = [False] * sup.sat_window, 0  # ring of "learned saturated, PID not", its count
+        self.ep = self.el = 0.0  # running sums of r_p ** 2, r_l ** 2 (supervisor._energy) and their rings
+        self.hep, self.hel = [0.0] * (sup.sat_window + 1), [0.0] * (sup.sat_window + 1)
+        self.e_past: deque = deque(maxlen=sup.guard_lag + 1)  # (energy_p, energy_l) of samples k - guard_lag .. k
         self.transfer, self.last_trip = 0, -(10**18)
         self.state, self.last, self.wait, self.pending = 0, -(10**18), 0, None
         self.level, self.target, self.count, self.flat = 0.0, 0.0, 0, True  # the current crossfade segment
@@ -248,6 +254,7 @@ class StreamingSupervisor:
         w, gw, guard, guard_on, guard_from = window, self.guard_w, self.guard, self.guard_on, self.guard_w + self.guard_lag
         w1, gw1 = w + 1, gw + 1
         sat_w, step_a, sqrt, dwell = self.sat_window, self.step_a, math.sqrt, self.dwell
+        sat_w1 = sat_w + 1
         for i in range(axes):
             st = self.ax[i]
             if ok_frame[i]:
@@ -366,7 +373,22 @@ class StreamingSupervisor:
                     dev = max(max(nxt - ghi, glo - nxt), 0.0)
                     dep = dev / max(std, 1e-12 * (gmax + 1e-300))
                     trip = dep > guard
-            # persistent saturation of the learned command where the PID's is not
+            # the residuals' energies over the saturation window (Supervisor.harm), known guard_lag later
+            st.ep = ep = st.ep + r_p * r_p
+            st.el = el = st.el + r_l * r_l
+            hep, hel = st.hep, st.hel
+            ih = k % sat_w1
+            hep[ih], hel[ih] = ep, el
+            if k >= sat_w:
+                jh = (k - sat_w) % sat_w1
+                st.e_past.append((ep - hep[jh], el - hel[jh]))
+            else:
+                st.e_past.append((ep, el))
+            # persistent saturation of the learned command where the PID's is not; harmful saturation
+            if sl is not None and sl[i] and k >= self.guard_lag:
+                e_p, e_l = st.e_past[0]
+                if e_l > ratio * e_p:
+                    trip = True
             if sl is not None or st.sat_n:
                 now = sl is not None and sl[i] and (sp is None or not sp[i])
                 ring, js = st.sat, k % sat_w
