@@ -42,7 +42,9 @@ to whichever would have left the smaller residual recently:
   ["saturated"]``) for more than ``saturation_ms`` within ``saturation_window_ms``: a brief
   touch of a limit is tolerated (the candidates' ``Result.command`` is what the actuator let
   through, so the windows still compare the mirrors the commands really gave and judge its cost),
-  a candidate that stays on a limit (windup, a runaway) is not.
+  a candidate that stays on a limit (windup, a runaway) is not; nor one whose saturated command
+  comes with a measured residual energy over that window above ``ratio`` x the PID's (a step past
+  the stroke that both meet: :meth:`Supervisor.harm`).
 * a trip hands over the mirror's *state* too (:func:`transfer`): the PID's command plus the
   deadbeat correction of the state the learned commands left in the model mirror, for the
   mirror's order in samples, so from the second sample after the trip the mirror is where the
