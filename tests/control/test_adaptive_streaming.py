@@ -125,7 +125,8 @@ def test_linear_forecaster_equals_the_batch(loop, linear_case, name, objective, 
 
 def test_refit_steps_are_spread(loop, linear_case):
     """No sample does more than its share of a refit: at most two steps per sample for the feedforward (4
-    samples of update lag, 2 axes) and one per sample for the predictor (5 samples of horizon)."""
+    samples of update lag, 2 axes, 4 steps each after the block's end) and one per sample for the predictor
+    (5 samples of horizon)."""
     c, lf = linear_case["twin"]
     st = StreamingAdaptiveLinearForecaster(lf.coef, lf.scaler.lo, lf.scaler.hi, lf.horizon, 32,
                                            linear_settings(block=128), TS, "residual", loop.servo._bm, loop.servo._am)
@@ -135,8 +136,8 @@ def test_refit_steps_are_spread(loop, linear_case):
         before = st.engine.steps
         st.step(c.test[:, k])
         per.append(st.engine.steps - before)
-    assert max(per) == 1  # older rows, held rows, ridge, solve: one a sample
-    assert 4 * len(st.log) <= sum(per) <= 4 * len(st.log) + 4  # (the last block's older rows may be done)
+    assert max(per) == 1  # older rows, held rows, ridge, solve, validation: one a sample
+    assert 5 * len(st.log) <= sum(per) <= 5 * len(st.log) + 5  # (the last block's older rows may be done)
     fir = fit_feedforward(c.train, loop.mirror_model, loop.timing.latency_samples, taps=32)
     ff = StreamingAdaptiveFeedforward.from_controller(AdaptiveFeedforward(fir, settings(block=128), True), loop)
     ff.reset()
@@ -145,7 +146,7 @@ def test_refit_steps_are_spread(loop, linear_case):
         before = ff.engine.steps
         ff.step(c.test[:, k])
         per.append(ff.engine.steps - before)
-    assert max(per) <= 2 and 4 * len(ff.log) <= sum(per) <= 4 * len(ff.log) + 2
+    assert max(per) <= 2 and 5 * len(ff.log) <= sum(per) <= 5 * len(ff.log) + 2
 
 
 # ---------------------------------------------------------------- the refit's LAPACK calls
@@ -171,3 +172,21 @@ def test_ridge_one_is_the_library_ridge(kind, kmax):
     assert cond == pytest.approx(float(want_cond[0]), rel=1e-9) or (np.isinf(cond) and np.isinf(want_cond[0]))
     if kind == "well":
         assert mu == 0.0
+
+
+def test_validate_one_is_the_library_validate():
+    """validate_one (one block, no stacks) gives safe_refit.validate's solution, decision, scale and ratio, bit for bit."""
+    from predictive_pointing.control.adaptive_streaming import validate_one
+    from predictive_pointing.control.safe_refit import validate
+
+    rng = np.random.default_rng(5)
+    X = rng.standard_normal((64, 9))
+    Dv = X.T @ X
+    for m, trust, blend in [(1, 3.0, 1.0), (2, 0.01, 1.0), (2, np.inf, 0.5)]:
+        Y = rng.standard_normal((64, m))
+        dv, yy = X.T @ Y, float(np.vdot(Y, Y))
+        theta = rng.standard_normal((9, m)) * 0.1
+        for cand in (np.linalg.solve(Dv, dv), theta + 5.0 * rng.standard_normal((9, m))):  # better, worse
+            th, acc, sc, ratio = validate(cand[None], theta, Dv[None], dv[None], np.array([yy]), 40.0, trust, blend)
+            got = validate_one(cand, theta, Dv, dv, yy, 40.0, trust, blend)
+            assert np.array_equal(got[0], th[0]) and got[1] == acc[0] and got[2] == sc[0] and got[3] == ratio[0]

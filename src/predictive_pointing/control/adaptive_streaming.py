@@ -36,7 +36,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from .adaptive import MIRROR_MEMORY, AdaptSettings, _solve_stack
-from .safe_refit import conditioning_ridge, validate
+from .safe_refit import conditioning_ridge
 
 
 class _DF2T:
@@ -131,6 +131,10 @@ class BlockRefits:
         self.decay = self.lam**self.B
         self.kmax = float(settings.safety.max_condition)
         self.diag = np.arange(self.p)
+        # the steps after a block's last target J, in order, and the sample (J + offset) each runs at: the
+        # contiguous split over the lag samples whose costliest sample is cheapest (:data:`COST`)
+        self._post = [(i, name) for i in range(self.units) for name in ("_held", "_ridge", "_solve", "_validate")]
+        self.plan = spread([COST[name] for _, name in self._post], self.lag)
         from scipy.linalg.lapack import dgesv
 
         self._dgesv = dgesv
@@ -139,7 +143,8 @@ class BlockRefits:
     def reset(self) -> None:
         u, B, p, m = self.units, self.B, self.p, self.m
         self.bufs = [(np.zeros((u, B, p)), np.zeros((u, B, m))) for _ in range(2)]  # filling / being refitted
-        self.scaled = [(np.zeros((u, B, p)), np.zeros((u, B, m))) for _ in range(2)]  # the same rows x sqrt(weight)
+        V = max(self.V, 1)  # the held-out rows x sqrt(forgetting weight), scaled as they arrive
+        self.held_scaled = [(np.zeros((u, V, p)), np.zeros((u, V, m))) for _ in range(2)]
         self.cur = 0
         self.fill = 0
         self.blocks = 0
@@ -181,14 +186,14 @@ class BlockRefits:
         return Phi[:, self.fill], Y[:, self.fill]
 
     def add(self, k: int) -> None:
-        """The rows written into :meth:`row` are target ``k``'s: scaled by their forgetting weight's root as they
-        arrive (``_block_grams``' ``Phi * sw``, the same products), so a refit step only multiplies matrices."""
-        if not self.settings.frozen:
-            f = self.fill
+        """The rows written into :meth:`row` are target ``k``'s; a held-out row is scaled by its forgetting weight's
+        root as it arrives (``_block_grams``' ``Phi * sw``, the same products: less work after the block's end)."""
+        f, B, V = self.fill, self.B, self.V
+        if V and f >= B - V and not self.settings.frozen:
             w = self._sw[f]
-            (Phi, Y), (Ps, Ys) = self.bufs[self.cur], self.scaled[self.cur]
-            np.multiply(Phi[:, f], w, out=Ps[:, f])
-            np.multiply(Y[:, f], w, out=Ys[:, f])
+            (Phi, Y), (Ps, Ys) = self.bufs[self.cur], self.held_scaled[self.cur]
+            np.multiply(Phi[:, f], w, out=Ps[:, f - B + V])
+            np.multiply(Y[:, f], w, out=Ys[:, f - B + V])
         self.fill += 1
         if self.settings.frozen:
             if self.fill == self.B:
@@ -200,33 +205,23 @@ class BlockRefits:
             job = {"buf": self.cur, "J": J, "old": [None] * self.units, "thetas": [None] * self.units,
                    "deltas": [None] * self.units, "fit": [None] * self.units}
             self._job = job
-            for i in range(self.units):
-                self.jobs.append((J + self.lag - 1, "_older", job, i, COST["_older"]))
+            for i in range(self.units):  # one a sample (holdout >= units samples before they are needed)
+                self.jobs.append((min(k + i, J), "_older", job, i, COST["_older"]))
         if self.fill == B:
             if not V:
                 self._job = {"buf": self.cur, "J": k, "old": None, "thetas": [None] * self.units,
                              "deltas": [None] * self.units, "fit": [None] * self.units}
             job = self._job
-            dl = k + self.lag - 1
-            for i in range(self.units):
-                for name in ("_held", "_ridge", "_solve"):
-                    self.jobs.append((dl, name, job, i, COST[name]))
+            for (i, name), at in zip(self._post, self.plan):
+                self.jobs.append((k + at, name, job, i, COST[name]))
             self.fill = 0
             self.cur ^= 1
             self.blocks += 1
 
     def work(self, k: int) -> None:
-        """End of sample ``k``: the pending refits' steps, their estimated cost (:data:`COST`) spread evenly
-        over the samples left to the first deadline (at least one step; all that are due at ``k``)."""
+        """End of sample ``k``: the pending refits' steps planned for ``k`` (:attr:`plan`)."""
         jobs = self.jobs
-        if not jobs:
-            return
-        dl = jobs[0][0]
-        left = sum(j[4] for j in jobs if j[0] == dl)
-        share = left / max(dl - k + 1, 1)
-        done = 0.0
-        while jobs and (done < share or jobs[0][0] <= k):
-            done += jobs[0][4]
+        while jobs and jobs[0][0] <= k:
             self._do()
 
     def _do(self) -> None:
@@ -238,9 +233,10 @@ class BlockRefits:
     def _older(self, job: dict, i: int) -> None:
         """Unit ``i``, while the held-out rows still arrive: the older rows' Gram matrices and the previous
         refit's share ``decay R`` (the forgetting recursion's product; the sums wait for the held-out rows)."""
-        Ps, Ys = self.scaled[job["buf"]]
+        Phi, Y = self.bufs[job["buf"]]
         n = self.B - self.V
-        Ps, Ys = Ps[i, :n], Ys[i, :n]
+        Ps = Phi[i, :n] * self.sw[:n]
+        Ys = Y[i, :n] * self.sw[:n]
         PsT = Ps.T
         prev = None if self.R[i] is None else (self.decay * self.R[i], self.decay * self.r[i])
         job["old"][i] = (PsT @ Ps, PsT @ Ys, prev)
@@ -249,18 +245,18 @@ class BlockRefits:
         """Unit ``i``: the block's Gram matrices (its held-out rows' now) and the forgetting recursion, in the
         batch's order: ``R = (D_old + D_v) + decay R_prev``, the fit's ``R - D_v`` (``adaptive.forgetting_ls``)."""
         s, B, V = self.settings, self.B, self.V
-        Ps, Ys = self.scaled[job["buf"]]
-        Ps, Ys = Ps[i], Ys[i]
+        Phi, Y = self.bufs[job["buf"]]
+        Phi, Y = Phi[i], Y[i]
         prev = job["old"][i][2] if V else None
         if self.R[i] is None:  # the first block: the prior, theta0 as N0 samples of its data
-            Phi = self.bufs[job["buf"]][0][i]
             R0 = (s.prior_samples / B) * (Phi.T @ Phi)
             self.R[i], self.r[i] = R0, R0 @ self.theta0
         if prev is None:
             prev = (self.decay * self.R[i], self.decay * self.r[i])
         held = None
         if V:
-            Pv, Yv = Ps[B - V :], Ys[B - V :]
+            Pv, Yv = self.held_scaled[job["buf"]]
+            Pv, Yv = Pv[i], Yv[i]
             PvT = Pv.T
             Dv, dv = PvT @ Pv, PvT @ Yv
             yy = float(np.vdot(Yv, Yv))
@@ -268,6 +264,7 @@ class BlockRefits:
             job["old"][i] = None
             D, dd = D_old + Dv, d_old + dv
         else:
+            Ps, Ys = Phi * self.sw, Y * self.sw
             D, dd = Ps.T @ Ps, Ps.T @ Ys
         D += prev[0]  # adaptive._forget_blocks' arithmetic
         dd += prev[1]
@@ -287,10 +284,8 @@ class BlockRefits:
 
     def _solve(self, job: dict, i: int) -> None:
         """Unit ``i``: the ridge added, one solve (LAPACK ``dgesv``: ``_solve_stack``'s ``numpy.linalg.solve``
-        without its wrapper), the validation; the last unit schedules the new solutions."""
-        s, p = self.settings, self.p
+        without its wrapper, the same numbers)."""
         R, r, mu, ridge, cond, trace_p, held = job["fit"][i]
-        job["fit"][i] = None
         if mu != 0.0:
             R[self.diag, self.diag] += mu
             r = r + mu * self.theta0
@@ -299,6 +294,14 @@ class BlockRefits:
         _, _, theta_ls, info = self._dgesv(R.T, r)
         if info != 0:  # singular: the batch's least-squares fallback
             theta_ls = _solve_stack(R[None], r[None])[0]
+        job["fit"][i] = (theta_ls, ridge, cond, trace_p, held)
+
+    def _validate(self, job: dict, i: int) -> None:
+        """Unit ``i``: the trust region and the held-out validation (or the blend); the last unit schedules the
+        new solutions."""
+        s = self.settings
+        theta_ls, ridge, cond, trace_p, held = job["fit"][i]
+        job["fit"][i] = None
         prev = self.latest[i]
         g = s.blend
         entry = {"sample": job["J"] + self.lag, "axis": i, "condition": cond,
@@ -317,6 +320,30 @@ class BlockRefits:
         self.latest[i] = new
         if i == self.units - 1:
             self.pending.append((job["J"] + self.lag, job["thetas"], job["deltas"]))
+
+
+def spread(costs: list[float], samples: int) -> list[int]:
+    """The sample offset ``0 .. samples - 1`` of each of a sequence of steps (in order, several a sample
+    allowed) that makes the largest per-sample sum of ``costs`` smallest (exhaustive: a few steps)."""
+    n = len(costs)
+    if samples >= n:
+        return list(range(n))
+    best: dict = {}
+
+    def split(first: int, left: int) -> tuple[float, list[int]]:  # steps first.. over `left` samples
+        if left == 1:
+            return sum(costs[first:]), [n - first]
+        key = (first, left)
+        if key not in best:
+            opts = []
+            for take in range(0, n - first + 1):
+                rest, sizes = split(first + take, left - 1)
+                opts.append((max(sum(costs[first : first + take]), rest), [take] + sizes))
+            best[key] = min(opts, key=lambda o: o[0])
+        return best[key]
+
+    sizes = split(0, samples)[1]
+    return [s for s, size in enumerate(sizes) for _ in range(size)]
 
 
 def ridge_one(R: np.ndarray, max_condition: float, trace_p: float) -> tuple[float, float]:
@@ -368,8 +395,9 @@ def validate_one(candidate: np.ndarray, theta: np.ndarray, Dv: np.ndarray, dv: n
     return theta, False, s, ratio
 
 
-#: relative cost of a refit's steps (measured, p = 65, B = 256, holdout 64, one thread: 70, 55, 118, 104 us)
-COST = {"_older": 1.5, "_held": 1.0, "_ridge": 2.0, "_solve": 2.0}
+#: relative cost of a refit's steps (measured in the stream, p = 65, B = 256, holdout 64, one thread, 2 shared
+#: cores: about 75-105, 65-80, 80-105 and 105-130 us; docs/bench.md)
+COST = {"_older": 1.0, "_held": 0.8, "_ridge": 1.0, "_solve": 0.7, "_validate": 0.6}
 
 
 class _Taint:
