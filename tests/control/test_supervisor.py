@@ -360,7 +360,7 @@ def test_harmful_saturation_trips_when_its_energy_exceeds_the_pids(loop):
         r_l = xy - mirror_filter(done["saturating"].command, loop.mirror_model)
         for i, axis in enumerate("xy"):
             k = at
-            while not sum(r_l[i, j] ** 2 for j in range(k - lag - w + 1, k - lag + 1)) > 1.2 * sum(
+            while not sum(r_l[i, j] ** 2 for j in range(k - lag - w + 1, k - lag + 1)) > sum(
                     r_p[i, j] ** 2 for j in range(k - lag - w + 1, k - lag + 1)):
                 k += 1
             assert int(ev[ev["axis"] == axis]["sample"].min()) == k

@@ -43,7 +43,7 @@ to whichever would have left the smaller residual recently:
   touch of a limit is tolerated (the candidates' ``Result.command`` is what the actuator let
   through, so the windows still compare the mirrors the commands really gave and judge its cost),
   a candidate that stays on a limit (windup, a runaway) is not; nor one whose saturated command
-  comes with a measured residual energy over that window above ``ratio`` x the PID's (a step past
+  comes with a measured residual energy over that window above the PID's (a step past
   the stroke that both meet: :meth:`Supervisor.harm`).
 * a trip hands over the mirror's *state* too (:func:`transfer`): the PID's command plus the
   deadbeat correction of the state the learned commands left in the model mirror, for the
@@ -204,7 +204,7 @@ class Supervisor(Controller):
           such sample;
         * the learned command saturated at ``k`` (the PID's too or not) while its realised
           residual ``r_l`` (``r_p``, ``r_l``: the model mirrors of the applied commands) has
-          carried more than ``ratio`` x the PID's energy over the trailing ``saturation_window_ms``
+          carried more than the PID's energy over the trailing ``saturation_window_ms``
           of the samples measured by ``k`` (up to ``k - ceil(delay / Ts)``): saturation that harms
           (a step past the stroke that both meet, where the candidate's limited mirror does worse),
           handed over on the sample, not a comparison window and a dwell later. Mean square, not
@@ -231,12 +231,12 @@ class Supervisor(Controller):
 
     def harm(self, r_p, r_l, window: int, lag: int) -> np.ndarray:
         """``(axes, n)`` bool: at ``k`` the learned residual's energy over the ``window`` samples up to
-        ``k - lag`` (fewer at the start; none before ``lag``) exceeds ``ratio`` x the PID's."""
+        ``k - lag`` (fewer at the start; none before ``lag``) exceeds the PID's."""
         e_p, e_l = (_energy(np.asarray(r, dtype=float), window) for r in (r_p, r_l))
         out = np.zeros(e_p.shape, dtype=bool)
         n = e_p.shape[1]
         if n > lag:
-            out[:, lag:] = e_l[:, : n - lag] > self.ratio * e_p[:, : n - lag]
+            out[:, lag:] = e_l[:, : n - lag] > e_p[:, : n - lag]
         return out
 
     def trips(self, xy, m_l, loop: Loop) -> tuple[np.ndarray, np.ndarray]:

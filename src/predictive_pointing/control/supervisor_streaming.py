@@ -21,7 +21,7 @@ Saturation (``supervisor.saturation_ms`` within ``saturation_window_ms``, as ``S
 a ring of the last ``saturation_window`` samples' "learned saturated, PID not" flags and its count;
 a trip where the flag is set and the count exceeds ``saturation_allowed``; and where the learned command
 saturated while the running energies of the residuals over that window (``Supervisor.harm``, known
-``guard_lag`` later) have the learned one's above ``ratio`` x the PID's.
+``guard_lag`` later) have the learned one's above the PID's.
 
 Cost: one method per sample with the per-axis arithmetic inline (the mirror filters, the running
 sums, the trailing max/min), Python floats only, no numpy call on a scalar; the same operations in
@@ -387,7 +387,7 @@ class StreamingSupervisor:
             # persistent saturation of the learned command where the PID's is not; harmful saturation
             if sl is not None and sl[i] and k >= self.guard_lag:
                 e_p, e_l = st.e_past[0]
-                if e_l > ratio * e_p:
+                if e_l > e_p:
                     trip = True
             if sl is not None or st.sat_n:
                 now = sl is not None and sl[i] and (sp is None or not sp[i])
