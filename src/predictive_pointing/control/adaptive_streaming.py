@@ -7,18 +7,23 @@ LAPACK call). Here each is a causal state machine, ``step(d[k]) -> u[k]`` (or th
 one engine, :class:`BlockRefits`: it buffers the current block's regressor rows and targets and
 refits with the *same* arithmetic the batch uses (``adaptive._block_grams``' split of a block into
 its older and held-out rows, the forgetting recursion, ``safe_refit.conditioning_ridge``,
-``adaptive._solve_stack``, ``safe_refit.validate``), so the solutions agree to rounding (tested to
-1e-9 of the command). A new solution takes effect ``lag`` samples after its last target,
-crossfaded over ``crossfade`` samples (``safe_refit.crossfade_correction``'s weights), as in the batch.
+``adaptive._solve_stack``, ``safe_refit.validate``; the last three of one matrix with LAPACK called
+directly, :func:`ridge_one`, ``dgesv``, :func:`validate_one`), so the solutions agree to rounding
+(tested to 1e-9 of the command; bit for bit with the numpy forms they replace). A new solution takes
+effect ``lag`` samples after its last target, crossfaded over ``crossfade`` samples
+(``safe_refit.crossfade_correction``'s weights), as in the batch.
 
-Spread refits (real-time cost): a refit's work is split into steps, spread evenly (by their measured
-cost, :data:`COST`) over the samples left before the solution is used: the Gram matrices of a
-block's older rows as soon as those rows exist (while the ``holdout`` newest rows still arrive),
-then per fitted unit (an axis of the feedforward; the one regressor both axes of the linear
-predictor share) its held-out Gram matrices and the forgetting recursion, the conditioning ridge,
-and the solve with the validation, inside the ``lag`` samples after the block's last target (the
-feedforward's ``update_lag``, 4 samples at the default timing, for 2 axes; the predictor's ``horizon``).
-The arithmetic is the same as refitting at once; only when it happens changes.
+Spread refits (real-time cost): a refit's work is split into steps: the Gram matrices of a block's
+older rows and the previous refit's forgetting share as soon as those rows exist (one fitted unit a
+sample, while the ``holdout`` newest rows still arrive), then per fitted unit (an axis of the
+feedforward; the one regressor both axes of the linear predictor share) four steps inside the ``lag``
+samples after the block's last target (the feedforward's ``update_lag``, 4 samples at the default
+timing, for 2 axes; the predictor's ``horizon``): the held-out Gram matrices and the forgetting
+recursion, the conditioning ridge, the solve, the validation. Which sample runs which is planned once
+(:func:`spread`, by the relative costs :data:`COST`). The Gram matrices are products over a block's
+rows, not sums of per-row updates: the fits are nearly singular and a different summation order moves
+the command by more than 1e-9 (docs/bench.md). The arithmetic is the same as refitting at once; only
+when it happens changes.
 
 Invalid frames (``valid`` per axis, as ``controllers.frames_seen``): the caller passes the held
 last valid frame (what the batch is given) and the flags; a target whose regressor window saw an
