@@ -190,3 +190,15 @@ def test_validate_one_is_the_library_validate():
             th, acc, sc, ratio = validate(cand[None], theta, Dv[None], dv[None], np.array([yy]), 40.0, trust, blend)
             got = validate_one(cand, theta, Dv, dv, yy, 40.0, trust, blend)
             assert np.array_equal(got[0], th[0]) and got[1] == acc[0] and got[2] == sc[0] and got[3] == ratio[0]
+
+
+def test_spread_plans_the_cheapest_costliest_sample():
+    """spread: steps in order over the samples, the largest per-sample cost as small as it can be."""
+    from predictive_pointing.control.adaptive_streaming import spread
+
+    assert spread([1.0, 1.0, 1.0], 5) == [0, 1, 2]  # room for one a sample
+    assert spread([0.8, 1.0, 0.7, 0.6] * 2, 4) == [0, 0, 1, 1, 2, 2, 3, 3]  # 1.8 at most (1.55 on average)
+    assert spread([3.0, 1.0, 1.0, 1.0], 2) == [0, 1, 1, 1]  # the big step alone
+    plan = spread([0.5, 2.0, 0.5, 0.5, 2.0], 3)
+    sums = [sum(c for c, s in zip([0.5, 2.0, 0.5, 0.5, 2.0], plan) if s == j) for j in range(3)]
+    assert plan == sorted(plan) and max(sums) == 2.5

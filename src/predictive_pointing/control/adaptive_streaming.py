@@ -400,9 +400,9 @@ def validate_one(candidate: np.ndarray, theta: np.ndarray, Dv: np.ndarray, dv: n
     return theta, False, s, ratio
 
 
-#: relative cost of a refit's steps (measured in the stream, p = 65, B = 256, holdout 64, one thread, 2 shared
-#: cores: about 75-105, 65-80, 80-105 and 105-130 us; docs/bench.md)
-COST = {"_older": 1.0, "_held": 0.8, "_ridge": 1.0, "_solve": 0.7, "_validate": 0.6}
+#: relative cost of a refit's steps (medians in the stream, p = 65, B = 256, holdout 64, one thread, 2 shared
+#: cores: 81, 43, 53, 47 and 33 us); only their ratios matter (:func:`spread`)
+COST = {"_older": 0.8, "_held": 0.45, "_ridge": 0.55, "_solve": 0.45, "_validate": 0.35}
 
 
 class _Taint:
