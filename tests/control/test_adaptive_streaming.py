@@ -202,3 +202,22 @@ def test_spread_plans_the_cheapest_costliest_sample():
     plan = spread([0.5, 2.0, 0.5, 0.5, 2.0], 3)
     sums = [sum(c for c, s in zip([0.5, 2.0, 0.5, 0.5, 2.0], plan) if s == j) for j in range(3)]
     assert plan == sorted(plan) and max(sums) == 2.5
+
+
+def test_linear_forecaster_static_where_its_lags_read_a_held_frame(loop, linear_case):
+    """Forecasts whose adapted lags read an invalid frame are the static ones (adaptive.held_windows), also
+    for a frame before the forecaster's first output (frame order - 1 is in the first forecast's lags)."""
+    c, lf = linear_case["twin"]
+    s = linear_settings(block=128)
+    n = c.test.shape[1]
+    valid = np.ones((2, n), dtype=bool)
+    valid[1, lf.order - 1] = False
+    valid[0, 3000:3002] = False
+    want = AdaptiveLinearForecaster(lf, s, 32, TS, "residual").predict(c.test, servo=loop.servo,
+                                                                       loop=SimpleNamespace(valid=valid))
+    st = StreamingAdaptiveLinearForecaster(lf.coef, lf.scaler.lo, lf.scaler.hi, lf.horizon, 32, s, TS, "residual",
+                                           loop.servo._bm, loop.servo._am)
+    got = st.run(c.test, valid)
+    ok = np.isfinite(want)
+    assert np.array_equal(ok, np.isfinite(got))
+    assert np.max(np.abs(got[ok] - want[ok])) <= 1e-9 * np.abs(want[ok]).max()

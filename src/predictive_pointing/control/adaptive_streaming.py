@@ -582,6 +582,7 @@ class StreamingAdaptiveLinearForecaster:
             self.t_z = [_DF2T(*self.servo) for _ in range(2)]
             self.t_zs = [_DF2T(*self.servo) for _ in range(2)]
         self.taint = _Taint(self.span_taint, 1)
+        self.bad_frames: deque = deque()  # samples of invalid frames still inside an adapted window
         self.psi = np.zeros(self.dim)
         self.psi[0] = 1.0
         self.engine.reset()
@@ -618,14 +619,21 @@ class StreamingAdaptiveLinearForecaster:
         eng = self.engine
         eng.begin(k)
         self.taint.mark(k, None if valid is None else [all(valid)])
+        if valid is not None and not all(valid):
+            self.bad_frames.append(k)
         if k < self.first:
             eng.work(k)
             return np.array([math.nan, math.nan])
         psi = self.psi
         psi[1::2] = self.z_hist[0].lags(self.h, self.pa)
         psi[2::2] = self.z_hist[1].lags(self.h, self.pa)
-        out = eng.output(0, psi, k)
-        pred = (zs + out) * self.span + self.lo
+        bad = self.bad_frames
+        while bad and bad[0] < k - self.h - self.pa + 1:
+            bad.popleft()
+        if bad and bad[0] <= k - self.h:  # the adapted lags read a held frame: the static forecast (held_windows)
+            pred = zs * self.span + self.lo
+        else:
+            pred = (zs + eng.output(0, psi, k)) * self.span + self.lo
         rows, targets = eng.row()
         row = rows[0]
         if self.taint.bad(0, k):
