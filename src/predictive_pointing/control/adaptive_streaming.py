@@ -38,6 +38,7 @@ import math
 from collections import deque
 
 import numpy as np
+from scipy.linalg.lapack import dgesv, dpotrf  # module level: an engine stays deep-copyable (the bridges' copies)
 
 from ..errors import ConfigError
 from .adaptive import MIRROR_MEMORY, AdaptSettings, _solve_stack
@@ -140,9 +141,6 @@ class BlockRefits:
         # contiguous split over the lag samples whose costliest sample is cheapest (:data:`COST`)
         self._post = [(i, name) for i in range(self.units) for name in ("_held", "_ridge", "_solve", "_validate")]
         self.plan = spread([COST[name] for _, name in self._post], self.lag)
-        from scipy.linalg.lapack import dgesv
-
-        self._dgesv = dgesv
         self.reset()
 
     def reset(self) -> None:
@@ -296,7 +294,7 @@ class BlockRefits:
             r = r + mu * self.theta0
         # R is exactly symmetric (syrk's mirrored triangle, symmetric sums): R.T is the same matrix in
         # Fortran order, handed to LAPACK without a transposing copy
-        _, _, theta_ls, info = self._dgesv(R.T, r)
+        _, _, theta_ls, info = dgesv(R.T, r)
         if info != 0:  # singular: the batch's least-squares fallback
             theta_ls = _solve_stack(R[None], r[None])[0]
         job["fit"][i] = (theta_ls, ridge, cond, trace_p, held)
@@ -356,8 +354,6 @@ def ridge_one(R: np.ndarray, max_condition: float, trace_p: float) -> tuple[floa
     ``(mu, condition)``, with LAPACK ``dpotrf`` called directly (the wrapper costs more than the factorisation
     at ``p = 65``); ``trace_p = trace(R) / p``. The same rule: squared Cholesky pivots, and where ``R`` is
     numerically singular first ``trace_p / max_condition`` (then ``condition = inf``)."""
-    from scipy.linalg.lapack import dpotrf
-
     k = float(max_condition)
     c, info = dpotrf(R.T, lower=0, clean=0)  # R symmetric: the Fortran-order view is the same matrix
     base = 0.0
@@ -467,11 +463,15 @@ class StreamingAdaptiveFeedforward:
         self.d_hist = [_History(span) for _ in range(n_ax)]
         self.g_hist = [_History(span) for _ in range(n_ax)]
         self.taint = _Taint(self.L + self.taps + MIRROR_MEMORY, n_ax)
+        self.bad_frames = [deque() for _ in range(n_ax)]  # per axis: invalid frames still inside the regressor window
         self.engine.reset()
 
-    def step(self, d, valid=None) -> np.ndarray:
+    def step(self, d, valid=None, static=None) -> np.ndarray:
         """Command ``u[k]`` (axes,) for the measurement ``d[k]`` (axes,): the held last valid frame where
-        ``valid`` (axes,) says the frame is not to be trusted (then no target that saw it is learnt from)."""
+        ``valid`` (axes,) says the frame is not to be trusted (then no target that saw it is learnt from,
+        and where the correction's regressor window holds one the command is the static one,
+        ``adaptive.held_windows``). ``static`` (axes,): the static command to add the correction to (the
+        batch's: the static feedforward's, invalid frames bridged); None: the FIR on the held frames."""
         self.k += 1
         k = self.k
         d = np.asarray(d, dtype=float)
@@ -496,8 +496,17 @@ class StreamingAdaptiveFeedforward:
             self.g_hist[i].push(self.filters[i].step(x))
             win = self.d_hist[i].lags(L, taps)
             h0 = self.h[i]
-            np.subtract(win, self.c[i], out=psi[one:])
-            u[i] = float(h0 @ win) + float(eng.output(i, psi, k)[0])
+            bad = self.bad_frames[i]
+            if valid is not None and not valid[i]:
+                bad.append(k)
+            while bad and bad[0] < k - L - taps + 1:
+                bad.popleft()
+            base = float(h0 @ win) if static is None else float(static[i])
+            if bad and bad[0] <= k - L:  # the correction reads a held frame: the static command (held_windows)
+                u[i] = base
+            else:
+                np.subtract(win, self.c[i], out=psi[one:])
+                u[i] = base + float(eng.output(i, psi, k)[0])
             if learn:
                 row = rows[i]
                 if self.taint.bad(i, k):  # left out: a zero row

@@ -706,7 +706,7 @@ class AdaptiveFeedforwardController(BundleController):
 
     def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
         super().__init__(manifest, root)
-        self.ff = adaptive_feedforward(manifest)
+        self.ff = AdaptiveFeedforwardStep(manifest, root)
 
     def reset(self):
         self.ff.reset()
@@ -714,6 +714,34 @@ class AdaptiveFeedforwardController(BundleController):
     def step(self, x, y, valid=None):
         u = self.ff.step((x, y), valid)
         return float(u[0]), float(u[1]), 0
+
+
+class AdaptiveFeedforwardStep:
+    """The adaptive feedforward's per-sample form as the simulation runs it on invalid frames: the correction
+    (``StreamingAdaptiveFeedforward``, learning from the held frames) added to the static feedforward's
+    command, whose gaps are bridged (:class:`FeedforwardController` with the model mirror), the static
+    command alone where the correction's window holds a held frame. Clean frames: the FIR on them."""
+
+    def __init__(self, manifest: dict, root: Path):
+        self.ff = adaptive_feedforward(manifest)
+        m = dict(manifest)
+        m["fir"] = dict(manifest["fir"], mirror_model=manifest["adaptive"]["feedforward"]["mirror_model"])
+        self.static = FeedforwardController(m, root)
+        self.engine = self.ff.engine
+
+    @property
+    def log(self) -> list[dict]:
+        return self.ff.log
+
+    def reset(self):
+        self.ff.reset()
+        self.static.reset()
+
+    def step(self, d, valid=None):
+        if valid is None:
+            valid = ALL_VALID
+        sx, sy, _ = self.static.step(float(d[0]), float(d[1]), valid)
+        return self.ff.step(d, valid, (sx, sy))
 
 
 class SupervisedController(BundleController):
@@ -725,7 +753,7 @@ class SupervisedController(BundleController):
 
         super().__init__(manifest, root)
         self.pid = ServoController(manifest, root, engine)
-        self.ff = adaptive_feedforward(manifest)
+        self.ff = AdaptiveFeedforwardStep(manifest, root)
         s = manifest["adaptive"]["supervisor"]
         mm = s["mirror_model"]
         self.sup = StreamingSupervisor(s["learned"], s["window"], s["dwell"], s["blend"], s["hold"], s["guard_hold"],
