@@ -106,6 +106,10 @@ def serve(bundle: str | Path, endpoint: str, log_path: str | Path | None = None,
     check_endpoint(endpoint, allow_remote)
     ctl = load_controller(bundle, engine=engine)
     flog = FrameLog(ctl.ts)
+    import gc
+
+    gc.collect()
+    gc.freeze()  # the bundle's objects out of the collector's scans: its ~4 ms passes were the p99.9 spikes
     stop = {"flag": False}
 
     def on_signal(signum, _frame):
