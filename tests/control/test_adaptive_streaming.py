@@ -57,6 +57,30 @@ def test_other_refit_paths_equal_the_batch(loop, case, kw):
     assert np.max(np.abs(got - want)) <= 1e-9 * np.abs(want).max()
 
 
+@pytest.mark.parametrize("idle", [True, False])
+def test_deferred_refit_steps_give_the_same_commands_and_leave_the_step(loop, case, idle):
+    """``engine.deferred``: no refit step inside step(); done in background() (idle) or, where nothing
+    calls it, at the next sample's start: the same commands bit for bit either way."""
+    c, fir = case
+    want, _, _ = both(loop, fir, settings(block=128), c.test)
+    st = StreamingAdaptiveFeedforward.from_controller(AdaptiveFeedforward(fir, settings(block=128), True), loop)
+    st.engine.deferred = True
+    st.reset()
+    got = np.empty_like(c.test)
+    inside = 0
+    for k in range(c.test.shape[1]):
+        before = st.engine.steps
+        got[:, k] = st.step(c.test[:, k])
+        if idle:
+            inside += st.engine.steps - before
+            st.background()
+    np.testing.assert_array_equal(got, StreamingAdaptiveFeedforward.from_controller(
+        AdaptiveFeedforward(fir, settings(block=128), True), loop).run(c.test))
+    assert np.max(np.abs(got - want)) <= 1e-9 * np.abs(want).max()
+    if idle:
+        assert inside == 0 and st.engine.steps > 0  # every step ran after its sample's command
+
+
 def test_frozen_is_the_static_feedforward(loop, case):
     c, fir = case
     _, got, st = both(loop, fir, settings(enabled=False), c.test)

@@ -141,6 +141,10 @@ class BlockRefits:
         # contiguous split over the lag samples whose costliest sample is cheapest (:data:`COST`)
         self._post = [(i, name) for i in range(self.units) for name in ("_held", "_ridge", "_solve", "_validate")]
         self.plan = spread([COST[name] for _, name in self._post], self.lag)
+        #: True: :meth:`work` leaves the sample's planned steps to :meth:`background` (a real-time loop's
+        #: idle time after the reply); the next :meth:`begin` does any left over: the same steps in the
+        #: same order either way, so the same solutions from the same samples
+        self.deferred = False
         self.reset()
 
     def reset(self) -> None:
@@ -161,6 +165,7 @@ class BlockRefits:
         self.fade = None  # (start sample, deltas)
         self.log: list[dict] = []
         self._job = None
+        self._k = -1  # the last sample :meth:`work` was called for
         self.steps = 0  # refit steps done (diagnostics: which samples did refit work)
 
     # ---------------------------------------------------------------- per sample
@@ -222,8 +227,15 @@ class BlockRefits:
             self.blocks += 1
 
     def work(self, k: int) -> None:
-        """End of sample ``k``: the pending refits' steps planned for ``k`` (:attr:`plan`)."""
-        jobs = self.jobs
+        """End of sample ``k``: the pending refits' steps planned for ``k`` (:attr:`plan`); with
+        :attr:`deferred`, none (:meth:`background` does them)."""
+        self._k = k
+        if not self.deferred:
+            self.background()
+
+    def background(self) -> None:
+        """The steps planned up to the last sample :meth:`work` saw (after its command was answered)."""
+        jobs, k = self.jobs, self._k
         while jobs and jobs[0][0] <= k:
             self._do()
 
@@ -466,6 +478,10 @@ class StreamingAdaptiveFeedforward:
         self.bad_frames = [deque() for _ in range(n_ax)]  # per axis: invalid frames still inside the regressor window
         self.engine.reset()
 
+    def background(self) -> None:
+        """Idle-time refit steps (``engine.deferred``; :meth:`BlockRefits.background`)."""
+        self.engine.background()
+
     def step(self, d, valid=None, static=None) -> np.ndarray:
         """Command ``u[k]`` (axes,) for the measurement ``d[k]`` (axes,): the held last valid frame where
         ``valid`` (axes,) says the frame is not to be trusted (then no target that saw it is learnt from,
@@ -595,6 +611,10 @@ class StreamingAdaptiveLinearForecaster:
         self.psi = np.zeros(self.dim)
         self.psi[0] = 1.0
         self.engine.reset()
+
+    def background(self) -> None:
+        """Idle-time refit steps (``engine.deferred``; :meth:`BlockRefits.background`)."""
+        self.engine.background()
 
     def step(self, d, valid=None) -> np.ndarray:
         """The forecast of ``d[k]`` (2,) after the frame ``d[k]`` (module docstring); ``valid`` (2,) as the feedforward's."""

@@ -657,6 +657,7 @@ class AdaptiveLinearPIDController(BundleController):
         f = manifest["servo"]["ref_to_command"]
         self.filters = [LFilter(f["b"], f["a"]), LFilter(f["b"], f["a"])]
         self.forecaster = adaptive_linear(manifest)
+        self.forecaster.engine.deferred = True  # refit steps in background(), after the reply
         self.switch = int(ref["switch_sample"])
         self.bridge = GapBridge(int(manifest["predictor"]["horizon"]))
         self.reset()
@@ -698,6 +699,11 @@ class AdaptiveLinearPIDController(BundleController):
             self.filters[1].start(ry, self.initial)
         return self.filters[0].step(rx), self.filters[1].step(ry), status
 
+    def background(self):
+        self.forecaster.background()
+        if self.shadow is not None:
+            self.shadow.background()
+
 
 class AdaptiveFeedforwardController(BundleController):
     """``feedforward_adaptive``: the offline FIR plus the online safe block refits, one sample at a time
@@ -715,6 +721,9 @@ class AdaptiveFeedforwardController(BundleController):
         u = self.ff.step((x, y), valid)
         return float(u[0]), float(u[1]), 0
 
+    def background(self):
+        self.ff.background()
+
 
 class AdaptiveFeedforwardStep:
     """The adaptive feedforward's per-sample form as the simulation runs it on invalid frames: the correction
@@ -728,6 +737,7 @@ class AdaptiveFeedforwardStep:
         m["fir"] = dict(manifest["fir"], mirror_model=manifest["adaptive"]["feedforward"]["mirror_model"])
         self.static = FeedforwardController(m, root)
         self.engine = self.ff.engine
+        self.engine.deferred = True  # refit steps in background(), after the reply
 
     @property
     def log(self) -> list[dict]:
@@ -742,6 +752,10 @@ class AdaptiveFeedforwardStep:
             valid = ALL_VALID
         sx, sy, _ = self.static.step(float(d[0]), float(d[1]), valid)
         return self.ff.step(d, valid, (sx, sy))
+
+    def background(self):
+        self.static.background()
+        self.ff.background()
 
 
 class SupervisedController(BundleController):
@@ -776,6 +790,10 @@ class SupervisedController(BundleController):
         else:  # a supervisor without invalid-frame handling: the held frame
             u = self.sup.step((x, y), (upx, upy), ul)
         return float(u[0]), float(u[1]), 0
+
+    def background(self):
+        self.pid.background()
+        self.ff.background()
 
 
 #: manifest ``kind`` -> builder(manifest, bundle_dir, engine)
