@@ -52,6 +52,19 @@ def test_gap_is_detected_and_time_advances(tiny, tmp_path):
         assert z["compute_s"].shape == (397,) and np.all(z["compute_s"] >= z["latency_s"])
 
 
+def test_spinning_service_answers_the_same_commands_and_stops_cleanly(tiny):
+    _, res = tiny
+    bundle = res / "export" / "feedforward"
+    xy = recorded_xy(res)[:, :300]
+    p, ep = start_service(bundle, "tcp://127.0.0.1:*", spin=True)
+    try:
+        rep = replay(ep, xy, TS, pace="asap")
+    finally:
+        assert stop(p) == 0  # the busy loop sees the signal too
+    assert rep["frames_sent"] == 300 and rep["replies_out_of_order"] == 0
+    np.testing.assert_array_equal(rep["commands"], load_controller(bundle).run(xy))
+
+
 def test_invalid_frame_is_held_and_stale_frame_changes_nothing(tiny):
     import zmq
 

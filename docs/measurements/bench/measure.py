@@ -52,6 +52,7 @@ def main():
     ap.add_argument("--seconds", type=float, default=60.0, help="replay this much of the minute")
     ap.add_argument("--engine", nargs="*", default=["streaming"], help="Patch-MLP engines (streaming, onnx)")
     ap.add_argument("--out", default="results.json")
+    ap.add_argument("--spin", action="store_true", help="serve --spin (busy-poll between frames)")
     args = ap.parse_args()
     res = Path(args.results)
     cfg = load_config(args.config)
@@ -76,7 +77,7 @@ def main():
         t1 = time.perf_counter()
         want = simulate_signal(cfg, res, xy, ts, name)
         t_sim = time.perf_counter() - t1
-        rep = round_trip(export / name, xy, ts, want, pace="ts", engine=engine)
+        rep = round_trip(export / name, xy, ts, want, pace="ts", engine=engine, spin=args.spin)
         svc = rep["service"]
         row = {"engine": engine, "frames": rep["frames_sent"], "lost": rep["replies_out_of_order"],
                "skipped": svc["skipped"], "exit_status": rep["exit_status"],

@@ -156,8 +156,9 @@ def replay(endpoint: str, xy: np.ndarray, ts: float, expected: np.ndarray | None
 
 
 def start_service(bundle: str | Path, endpoint: str = "tcp://127.0.0.1:*", engine: str = "streaming",
-                  log: str | Path | None = None, timeout_s: float = 120.0):
-    """``(process, bound endpoint)``: ``predictive-pointing serve`` in a subprocess, once it listens."""
+                  log: str | Path | None = None, timeout_s: float = 120.0, spin: bool = False):
+    """``(process, bound endpoint)``: ``predictive-pointing serve`` in a subprocess, once it listens
+    (``spin``: ``serve --spin``)."""
     import os
     import subprocess
     import sys
@@ -166,6 +167,8 @@ def start_service(bundle: str | Path, endpoint: str = "tcp://127.0.0.1:*", engin
            "--engine", engine]
     if log is not None:
         cmd += ["--log", str(log)]
+    if spin:
+        cmd.append("--spin")
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     line = p.stdout.readline()
@@ -185,10 +188,10 @@ def stop_service(p, timeout_s: float = 30.0) -> int:
 
 def round_trip(bundle: str | Path, xy: np.ndarray, ts: float, expected: np.ndarray | None = None,
                pace: str = "ts", engine: str = "streaming", endpoint: str = "tcp://127.0.0.1:*",
-               valid: np.ndarray | None = None) -> dict:
+               valid: np.ndarray | None = None, spin: bool = False) -> dict:
     """Start a service on ``bundle``, replay ``xy`` through it, stop it; the report without the arrays,
     plus ``exit_status``."""
-    p, ep = start_service(bundle, endpoint, engine)
+    p, ep = start_service(bundle, endpoint, engine, spin=spin)
     try:
         rep = replay(ep, xy, ts, expected, pace, valid=valid)
     finally:

@@ -96,10 +96,12 @@ class FrameLog:
 
 
 def serve(bundle: str | Path, endpoint: str, log_path: str | Path | None = None, engine: str = "streaming",
-          allow_remote: bool = False, max_frames: int | None = None, ready=None) -> dict:
+          allow_remote: bool = False, max_frames: int | None = None, ready=None, spin: bool = False) -> dict:
     """Run the loop until a signal (or ``max_frames`` frames); returns the last series' statistics.
 
-    ``ready``: called with the bound endpoint once the socket listens (tests, launchers).
+    ``ready``: called with the bound endpoint once the socket listens (tests, launchers). ``spin``:
+    busy-poll the socket instead of sleeping in ``poll`` between frames (a real-time loop on a core
+    of its own: no wake-up, caches and clock kept warm; it keeps one core at 100 %).
     """
     import zmq
 
@@ -139,9 +141,15 @@ def serve(bundle: str | Path, endpoint: str, log_path: str | Path | None = None,
     total = 0
     try:
         while not stop["flag"]:
-            if not poller.poll(POLL_MS):
-                continue
-            msg = sock.recv()
+            if spin:
+                try:
+                    msg = sock.recv(zmq.NOBLOCK)
+                except zmq.Again:
+                    continue
+            else:
+                if not poller.poll(POLL_MS):
+                    continue
+                msg = sock.recv()
             t0 = clock()
             if len(msg) != size:
                 sock.send(_command(msg, flog, ctl))

@@ -18,6 +18,8 @@ def add_parser(sub) -> None:
                    help="Patch-MLP: the exact streaming predictor or the ONNX model per window")
     p.add_argument("--log", default=None, help="write per-frame latency and compute times here (.npz) at shutdown")
     p.add_argument("--allow-remote", action="store_true", help="allow a non-loopback tcp endpoint")
+    p.add_argument("--spin", action="store_true",
+                   help="busy-poll the socket between frames (a core of its own: no wake-up latency; 100 %% CPU)")
     p.set_defaults(func=run)
 
 
@@ -26,6 +28,6 @@ def run(args) -> int:
 
     from ..deploy.service import serve
 
-    stats = serve(args.bundle, args.endpoint, args.log, args.engine, args.allow_remote)
+    stats = serve(args.bundle, args.endpoint, args.log, args.engine, args.allow_remote, spin=args.spin)
     print(json.dumps(stats))
     return 0
