@@ -45,34 +45,47 @@ from .adaptive import MIRROR_MEMORY, AdaptSettings, _solve_stack
 from .safe_refit import conditioning_ridge
 
 
+def df2t_filter(b, a) -> tuple[list, list, list]:
+    """``(b, a, zi)`` of ``lfilter``'s direct form II transposed (normalised, padded), ``zi`` its steady state
+    for a unit input."""
+    from .closed_loop import _steady_zi
+
+    b = np.atleast_1d(np.asarray(b, dtype=float))
+    a = np.atleast_1d(np.asarray(a, dtype=float))
+    b, a = b / a[0], a / a[0]
+    n = max(b.size, a.size)
+    b = np.concatenate([b, np.zeros(n - b.size)])
+    a = np.concatenate([a, np.zeros(n - a.size)])
+    zi = _steady_zi(b, a) if n > 1 else np.zeros(0)
+    return b.tolist(), a.tolist(), zi.tolist()
+
+
+def df2t_step(b, a, z, x: float) -> float:
+    """One sample of the direct form II transposed filter ``(b, a)`` with state ``z`` (updated in place)."""
+    n = len(b)
+    if n == 1:
+        return x * b[0]
+    y = z[0] + b[0] * x
+    for i in range(n - 2):
+        z[i] = z[i + 1] + x * b[i + 1] - y * a[i + 1]
+    z[n - 2] = x * b[n - 1] - y * a[n - 1]
+    return y
+
+
 class _DF2T:
     """One ``(b, a)`` difference equation per sample, ``lfilter``'s direct form II transposed, steady start."""
 
     def __init__(self, b, a):
-        b = np.atleast_1d(np.asarray(b, dtype=float))
-        a = np.atleast_1d(np.asarray(a, dtype=float))
-        b, a = b / a[0], a / a[0]
-        n = max(b.size, a.size)
-        self.b_arr = np.concatenate([b, np.zeros(n - b.size)])
-        self.a_arr = np.concatenate([a, np.zeros(n - a.size)])
-        self.b, self.a, self.n = self.b_arr.tolist(), self.a_arr.tolist(), n
-        from .closed_loop import _steady_zi
-
-        self.zi = _steady_zi(self.b_arr, self.a_arr) if n > 1 else np.zeros(0)
-        self.z = [0.0] * (n - 1)
+        self.b, self.a, zi = df2t_filter(b, a)
+        self.n = len(self.b)
+        self.zi = np.asarray(zi, dtype=float)
+        self.z = [0.0] * (self.n - 1)
 
     def start(self, x0: float) -> None:
         self.z = (self.zi * float(x0)).tolist()
 
     def step(self, x: float) -> float:
-        b, a, z, n = self.b, self.a, self.z, self.n
-        if n == 1:
-            return x * b[0]
-        y = z[0] + b[0] * x
-        for i in range(n - 2):
-            z[i] = z[i + 1] + x * b[i + 1] - y * a[i + 1]
-        z[n - 2] = x * b[n - 1] - y * a[n - 1]
-        return y
+        return df2t_step(self.b, self.a, self.z, x)
 
     @property
     def next_output(self) -> float:

@@ -40,6 +40,8 @@ from collections import deque
 
 import numpy as np
 
+from .adaptive_streaming import df2t_filter, df2t_step
+
 from .supervisor import SHADOW, SWITCH, TRIP
 
 
@@ -102,33 +104,6 @@ class _MaxMin:
         if lo[0][0] <= old:
             lo.popleft()
         return hi[0][1], lo[0][1]
-
-
-def _filter(b, a) -> tuple[list, list, list]:
-    """``(b, a, zi)`` of ``lfilter``'s direct form II transposed (normalised, padded), ``zi`` its steady state
-    for a unit input (``_DF2T`` of ``adaptive_streaming``)."""
-    from .closed_loop import _steady_zi
-
-    b = np.atleast_1d(np.asarray(b, dtype=float))
-    a = np.atleast_1d(np.asarray(a, dtype=float))
-    b, a = b / a[0], a / a[0]
-    n = max(b.size, a.size)
-    b = np.concatenate([b, np.zeros(n - b.size)])
-    a = np.concatenate([a, np.zeros(n - a.size)])
-    zi = _steady_zi(b, a) if n > 1 else np.zeros(0)
-    return b.tolist(), a.tolist(), zi.tolist()
-
-
-def _df2t(b, a, z, x: float) -> float:
-    """One sample of the direct form II transposed filter ``(b, a)`` with state ``z`` (updated in place)."""
-    n = len(b)
-    if n == 1:
-        return x * b[0]
-    y = z[0] + b[0] * x
-    for i in range(n - 2):
-        z[i] = z[i + 1] + x * b[i + 1] - y * a[i + 1]
-    z[n - 2] = x * b[n - 1] - y * a[n - 1]
-    return y
 
 
 class _Axis:
@@ -199,8 +174,8 @@ class StreamingSupervisor:
 
         self.trip_wait = Supervisor.trip_wait(self.dwell, self.hold, self.guard_hold, self.window, self.lag)
         self.order = self.mirror[1].size - 1
-        self.fb, self.fa, self.fzi = _filter(*self.mirror)  # model mirror
-        self.wb, self.wa, _ = _filter(np.r_[1.0, np.zeros(self.mirror[1].size - 1)], self.mirror[1])  # 1 / A
+        self.fb, self.fa, self.fzi = df2t_filter(*self.mirror)  # model mirror
+        self.wb, self.wa, _ = df2t_filter(np.r_[1.0, np.zeros(self.mirror[1].size - 1)], self.mirror[1])  # 1 / A
         self.n3 = len(self.fb) == 3 and len(self.wb) == 3  # a second-order model mirror: its filters inline in step
         self.coef = ((*self.fb, *self.fa[1:], *self.wb, *self.wa[1:]) if self.n3 else (0.0,) * 10)
         self.guard_on = math.isfinite(self.guard)
@@ -277,8 +252,8 @@ class StreamingSupervisor:
                 zl[1] = ul * b2 - y * a2
                 r_l = x - y
             else:
-                r_p = x - _df2t(fb, fa, zp, up)
-                r_l = x - _df2t(fb, fa, zl, ul)
+                r_p = x - df2t_step(fb, fa, zp, up)
+                r_l = x - df2t_step(fb, fa, zl, ul)
             # windowed powers (_Window, both series share the window and the sample count)
             st.c1p = c1p = st.c1p + r_p
             st.c2p = c2p = st.c2p + r_p * r_p
@@ -427,7 +402,7 @@ class StreamingSupervisor:
                 zw[0] = zw[1] + e * wb1 - y * wa1
                 zw[1] = e * wb2 - y * wa2
             else:
-                _df2t(wb, wa, zw, e)
+                df2t_step(wb, wa, zw, e)
             out[i] = u
         return out
 
