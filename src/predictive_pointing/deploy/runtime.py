@@ -30,7 +30,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import CheckpointError
+from ..errors import CheckpointError, ConfigError
 from . import frame
 from .manifest import read_bundle
 
@@ -254,19 +254,14 @@ PREDICTORS = {"persistence": PersistencePredictor, "linear": LinearPredictor, "p
 def held_frames(xy: np.ndarray, valid: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """``(held, valid)``: ``xy (2, n)`` with each invalid (or non-finite) sample replaced by the last valid one of
     its axis, the first valid one before it (``control.faults.hold_last_valid``, what the simulation feeds)."""
+    from ..control.faults import hold_last_valid
+
     xy = np.asarray(xy, dtype=float)
     ok = np.isfinite(xy) if valid is None else (np.asarray(valid, dtype=bool) & np.isfinite(xy))
-    out = xy.copy()
-    n = xy.shape[1]
-    for r in range(xy.shape[0]):
-        good = np.nonzero(ok[r])[0]
-        if good.size == 0:
-            raise CheckpointError("invalid frames: an axis has no valid frame at all")
-        idx = np.where(ok[r], np.arange(n), 0)
-        np.maximum.accumulate(idx, out=idx)
-        idx[: good[0]] = good[0]
-        out[r] = xy[r, idx]
-    return out, ok
+    try:
+        return hold_last_valid(xy, ok), ok
+    except ConfigError:
+        raise CheckpointError("invalid frames: an axis has no valid frame at all") from None
 
 
 class GapBridge:
