@@ -1,12 +1,20 @@
-"""Servo loop: lfilter on the closed loop equals the per-sample loop; stability, margins, start."""
+"""Servo loop: lfilter on the closed loop equals the per-sample loop; stability, margins, start;
+the closed loop formed from coefficients (no python-control) is python-control's feedback to the bit."""
 
 import control as ct
 import numpy as np
 import pytest
 
-from predictive_pointing.control.closed_loop import ServoLoop, servo_loop, tf_coefficients
-from predictive_pointing.control.mirror import mirror_tf
-from predictive_pointing.control.pid import PIDGains, pid_tf
+from predictive_pointing.control.closed_loop import (
+    DiscreteTF,
+    ServoLoop,
+    as_transfer_function,
+    closed_loop_tfs,
+    servo_loop,
+    tf_coefficients,
+)
+from predictive_pointing.control.mirror import mirror_discrete, mirror_tf
+from predictive_pointing.control.pid import PIDGains, pid_discrete, pid_tf
 from predictive_pointing.errors import ConfigError
 
 TS = 0.244e-3
@@ -98,3 +106,49 @@ def test_settling_samples():
 def test_mismatched_sample_time():
     with pytest.raises(ConfigError):
         ServoLoop(G, pid_tf(NAIVE, 2 * TS))
+
+
+def _bits(sys):
+    return [(np.asarray(p).dtype, np.asarray(p).shape, np.asarray(p).tobytes()) for p in (sys.num[0][0], sys.den[0][0])]
+
+
+@pytest.mark.parametrize("gains", [NAIVE, BRISK, PIDGains(0.55, 0.23, 2.4e-4), PIDGains(0.0, 0.1, 0.0),
+                                   PIDGains(1.3, 0.0, 3e-3), PIDGains(-0.2, 0.4, -1e-4)])
+@pytest.mark.parametrize("mirror", [(200.0, 0.35, TS), (180.0, 0.315, 0.000244), (900.0, 0.05, 1e-4)])
+def test_closed_loop_from_coefficients_is_python_control_feedback_to_the_bit(gains, mirror):
+    Gd, Cd = mirror_discrete(*mirror), pid_discrete(gains, mirror[2])
+    Gc, Cc = mirror_tf(*mirror), pid_tf(gains, mirror[2])
+    t_ref, u_ref = ct.feedback(Cc * Gc, 1), ct.feedback(Cc, Gc)
+    for args in ((Cd, Gd), (Cc, Gc), (Cd, Gc)):  # DiscreteTF, python-control or mixed
+        t, u = closed_loop_tfs(*args, mirror[2])
+        assert _bits(t) == _bits(t_ref) and _bits(u) == _bits(u_ref)
+    loop = ServoLoop(Gd, Cd)
+    T, U = loop.closed_loop()
+    assert isinstance(T, ct.TransferFunction) and _bits(T) == _bits(t_ref) and _bits(U) == _bits(u_ref)
+    ref = ServoLoop(Gc, Cc)
+    for x, y in ((loop._bm, ref._bm), (loop._am, ref._am), (loop._bu, ref._bu), (loop._au, ref._au)):
+        assert x.tobytes() == y.tobytes()
+
+
+def test_light_and_python_control_loops_simulate_identically():
+    light, full = ServoLoop(mirror_discrete(200.0, 0.35, TS), pid_discrete(BRISK, TS)), ServoLoop(G, pid_tf(BRISK, TS))
+    ref = 40.0 + np.cumsum(np.random.default_rng(5).normal(size=(2, 3000)), axis=1)
+    for a, b in zip(light.simulate(ref), full.simulate(ref)):
+        assert a.tobytes() == b.tobytes()
+    assert light.settling_samples() == full.settling_samples()
+    gm = ct.stability_margins(light.open_loop)[0]  # python-control objects where they are needed
+    assert light.margins()["gain_margin"] == full.margins()["gain_margin"] == gm
+    assert isinstance(servo_loop(G, BRISK).pid, DiscreteTF)
+
+
+def test_discrete_tf_trims_like_python_control_and_converts():
+    sys = DiscreteTF([0.0, 0.0, 1.0, 2.0], [0.0, 1.0, -0.5, 0.0], TS)
+    assert sys.num[0][0].tolist() == [1.0, 2.0] and sys.den[0][0].tolist() == [1.0, -0.5, 0.0]
+    ref = ct.tf([0.0, 0.0, 1.0, 2.0], [0.0, 1.0, -0.5, 0.0], TS)
+    assert _bits(sys) == _bits(ref) and _bits(sys.tf) == _bits(ref)
+    assert as_transfer_function(sys) is sys.tf and as_transfer_function(ref) is ref
+    assert DiscreteTF([0.0, 0.0], [1.0], TS).num[0][0].tolist() == [0.0]
+    b, a = tf_coefficients(sys)  # (z + 2) / (z^2 - 0.5 z) -> (z^-1 + 2 z^-2) / (1 - 0.5 z^-1)
+    assert b.tolist() == [0.0, 1.0, 2.0] and a.tolist() == [1.0, -0.5, 0.0]
+    with pytest.raises(ValueError, match="denominator"):
+        DiscreteTF([1.0], [0.0, 0.0], TS)

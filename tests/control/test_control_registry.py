@@ -35,6 +35,16 @@ def test_load_loop_reads_the_tuned_gains_and_checks_ts(control_dir):
         load_loop(control_dir / "nowhere", TS)
 
 
+def test_load_loop_mirror_is_coefficients_equal_to_python_controls(control_dir):
+    """The simulation's mirror needs no python-control: a DiscreteTF with mirror_tf's coefficients."""
+    from predictive_pointing.control.closed_loop import DiscreteTF, tf_coefficients
+
+    loop = load_loop(control_dir, TS)
+    assert isinstance(loop.mirror, DiscreteTF) and loop.mirror.dt == TS
+    for x, y in zip(tf_coefficients(loop.mirror), tf_coefficients(mirror_tf(200.0, 0.35, TS))):
+        assert x.tobytes() == y.tobytes()
+
+
 def test_build_controllers_in_order(control_dir):
     cfg = load_config({})
     loop = load_loop(control_dir, TS, cfg)

@@ -1,10 +1,12 @@
-"""Mirror model: DC gain, resonance, exact ZOH step response and its overshoot."""
+"""Mirror model: DC gain, resonance, exact ZOH step response and its overshoot; the coefficients
+from scipy's cont2discrete are python-control's c2d to the bit."""
 
 import control as ct
 import numpy as np
 import pytest
 
-from predictive_pointing.control.mirror import mirror_tf, step_response
+from predictive_pointing.control.closed_loop import DiscreteTF
+from predictive_pointing.control.mirror import mirror_discrete, mirror_tf, mirror_tf_continuous, step_response
 from predictive_pointing.errors import ConfigError
 
 TS = 0.244e-3
@@ -46,7 +48,32 @@ def test_step_response_exact_and_overshoot():
     assert m[-1] == pytest.approx(1.0, abs=1e-3)
 
 
+def _same(x, y):
+    x, y = np.asarray(x), np.asarray(y)
+    return x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()
+
+
+@pytest.mark.parametrize("f_hz, zeta, ts", [(200.0, 0.35, TS), (200.0, 0.35, 0.000244), (180.0, 0.315, TS),
+                                            (220.0, 0.385, 0.5e-3), (1500.0, 0.05, 1e-4), (50.0, 1.5, 1e-3)])
+def test_discrete_coefficients_are_python_controls_c2d_to_the_bit(f_hz, zeta, ts):
+    G = mirror_discrete(f_hz, zeta, ts)
+    assert isinstance(G, DiscreteTF) and G.dt == ts
+    ref = ct.c2d(mirror_tf_continuous(f_hz, zeta), ts, method="zoh")
+    assert _same(G.num[0][0], ref.num[0][0]) and _same(G.den[0][0], ref.den[0][0])
+    H = mirror_tf(f_hz, zeta, ts)  # the python-control object built from them
+    assert isinstance(H, ct.TransferFunction) and H.dt == ts
+    assert _same(H.num[0][0], ref.num[0][0]) and _same(H.den[0][0], ref.den[0][0])
+    assert G.tf is G.tf  # built once
+
+
+def test_discrete_mirror_strictly_proper_with_dc_gain_one():
+    b, a = mirror_discrete(200.0, 0.35, TS).num[0][0], mirror_discrete(200.0, 0.35, TS).den[0][0]
+    assert b.size == 2 and a.size == 3 and a[0] == 1.0  # (b1 z + b2) / (z^2 + a1 z + a2)
+    assert b.sum() / a.sum() == pytest.approx(1.0, abs=1e-12)
+
+
 @pytest.mark.parametrize("args", [(0.0, 0.35, TS), (200.0, -0.1, TS), (200.0, 0.35, 0.0), (np.nan, 0.35, TS)])
-def test_bad_parameters(args):
+@pytest.mark.parametrize("fn", [mirror_tf, mirror_discrete])
+def test_bad_parameters(fn, args):
     with pytest.raises(ConfigError):
-        mirror_tf(*args)
+        fn(*args)

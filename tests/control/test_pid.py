@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from predictive_pointing.control.closed_loop import tf_coefficients
-from predictive_pointing.control.pid import PIDGains, pid_coefficients, pid_tf
+from predictive_pointing.control.closed_loop import DiscreteTF, tf_coefficients
+from predictive_pointing.control.pid import PIDGains, pid_coefficients, pid_discrete, pid_tf
 from predictive_pointing.errors import ConfigError
 
 TS = 0.244e-3
@@ -26,6 +26,17 @@ def test_pid_tf_is_eq1(g):
     np.testing.assert_allclose(lfilter(b, a, e), eq1(e, g, TS), rtol=1e-10, atol=1e-10)
     resp = ct.forced_response(C, T=np.arange(e.size) * TS, U=e)
     np.testing.assert_allclose(np.ravel(resp.outputs), eq1(e, g, TS), rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("g", [PIDGains(0.5, 0.05, 0.0), PIDGains(0.3, 1.2, 2e-4), PIDGains(0.0, 0.1, 1e-5)])
+def test_pid_discrete_holds_the_coefficients_of_pid_tf(g):
+    C = pid_discrete(g, TS)
+    assert isinstance(C, DiscreteTF) and C.dt == TS
+    b, a = pid_coefficients(g, TS)
+    ref = ct.tf(b, a, TS)
+    for x, y in ((C.num[0][0], ref.num[0][0]), (C.den[0][0], ref.den[0][0])):
+        assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()
+    assert all(np.array_equal(x, y) for x, y in zip(tf_coefficients(C), tf_coefficients(pid_tf(g, TS))))
 
 
 def test_coefficients_known():

@@ -3,9 +3,14 @@
 ``e[k] = ref[k] - m[k]``, ``u = PID(e)``, ``m = G u``; the residual on the beam is
 ``r = d - m``. Every controller (traditional, predictive, oracle) is this same loop with a
 different reference, so the whole segment is two linear filters of the reference:
-``ref -> m = C G / (1 + C G)`` and ``ref -> u = C / (1 + C G)`` (python-control
-``feedback``), applied with ``scipy.signal.lfilter``. :meth:`ServoLoop.simulate_loop` is
-the explicit per-sample difference-equation loop that the filters are tested against.
+``ref -> m = C G / (1 + C G)`` and ``ref -> u = C / (1 + C G)``, applied with
+``scipy.signal.lfilter``. :meth:`ServoLoop.simulate_loop` is the explicit per-sample
+difference-equation loop that the filters are tested against.
+
+The simulation needs only coefficients: :class:`DiscreteTF` holds a discrete transfer function
+as its polynomials, so a simulate job never imports python-control (and the matplotlib it
+imports); ``DiscreteTF.tf`` and :meth:`ServoLoop.closed_loop` give python-control objects
+for what needs them (figures, margins, state space).
 
 Initial condition (the same for every controller): ``initial="steady"`` (default) starts
 the loop in the steady state of a reference that has been constant at ``ref[0]`` forever
@@ -22,6 +27,72 @@ import numpy as np
 from ..errors import ConfigError
 
 INITIAL_CONDITIONS = ("steady", "rest")
+
+
+def _leading_trimmed(p) -> np.ndarray:
+    """A polynomial as a float array without leading zeros (``[0.]`` if all zero), as
+    ``control.TransferFunction`` stores it."""
+    p = np.atleast_1d(np.asarray(p, dtype=float))
+    if p.ndim != 1:
+        raise ValueError(f"expected a 1-D polynomial, got shape {p.shape}")
+    nz = np.flatnonzero(p)
+    return p[nz[0]:].copy() if nz.size else np.zeros(1)
+
+
+class DiscreteTF:
+    """A discrete SISO transfer function held as its coefficients, without python-control.
+
+    ``num``, ``den`` are polynomials in ``z`` in python-control's nested form (``num[0][0]``,
+    leading zeros dropped as ``control.TransferFunction`` drops them) and ``dt`` the sample
+    time: all that :func:`tf_coefficients` and the ``lfilter`` paths read. :attr:`tf` is the
+    same system as a ``control.TransferFunction`` (same arrays; python-control is imported on
+    first use) for frequency responses, margins, state space and block algebra.
+    """
+
+    def __init__(self, num, den, dt: float):
+        self.num = [[_leading_trimmed(num)]]
+        self.den = [[_leading_trimmed(den)]]
+        if not np.any(self.den[0][0]):
+            raise ValueError("DiscreteTF: the denominator is zero")
+        self.dt = float(dt)
+        self._tf = None
+
+    @property
+    def tf(self):
+        """This system as a ``control.TransferFunction`` (built once)."""
+        if self._tf is None:
+            import control as ct
+
+            self._tf = ct.tf(self.num[0][0], self.den[0][0], self.dt)
+        return self._tf
+
+    def __repr__(self) -> str:
+        return f"DiscreteTF(num={self.num[0][0].tolist()}, den={self.den[0][0].tolist()}, dt={self.dt!r})"
+
+
+def as_transfer_function(sys):
+    """``sys`` as a python-control object: ``sys.tf`` for a :class:`DiscreteTF`, else ``sys`` itself."""
+    return sys.tf if isinstance(sys, DiscreteTF) else sys
+
+
+def _polynomials(sys) -> tuple[np.ndarray, np.ndarray]:
+    """``(num, den)`` in powers of ``z`` of a SISO system (``DiscreteTF`` or python-control)."""
+    return _leading_trimmed(sys.num[0][0]), _leading_trimmed(sys.den[0][0])
+
+
+def closed_loop_tfs(pid, mirror, dt: float) -> tuple[DiscreteTF, DiscreteTF]:
+    """``(ref -> m, ref -> u) = (C G / (1 + C G), C / (1 + C G))`` as :class:`DiscreteTF`.
+
+    The polynomial products and sums are taken in the order python-control's
+    ``feedback(C * G, 1)`` and ``feedback(C, G)`` take them (``numpy.polymul`` / ``polyadd``),
+    so the coefficients are python-control's to the bit (tested), without importing it.
+    """
+    nc, dc = _polynomials(pid)
+    ng, dg = _polynomials(mirror)
+    n_cg, d_cg = np.polymul(nc, ng), np.polymul(dc, dg)  # C G
+    t = DiscreteTF(n_cg, np.polyadd(d_cg, n_cg), dt)
+    u = DiscreteTF(np.polymul(nc, dg), np.polyadd(np.polymul(dg, dc), np.polymul(ng, nc)), dt)
+    return t, u
 
 
 def tf_coefficients(sys) -> tuple[np.ndarray, np.ndarray]:
@@ -68,7 +139,11 @@ def _filter(b, a, x2: np.ndarray, initial: str) -> np.ndarray:
 
 
 class ServoLoop:
-    """The PID-mirror loop: ``mirror`` G(z) and ``pid`` C(z), both discrete with the same ``dt``."""
+    """The PID-mirror loop: ``mirror`` G(z) and ``pid`` C(z), both discrete with the same ``dt``.
+
+    Each is a :class:`DiscreteTF` (``mirror.mirror_discrete``, ``pid.pid_discrete``: no
+    python-control needed) or a python-control transfer function.
+    """
 
     def __init__(self, mirror, pid):
         if not np.isclose(float(mirror.dt), float(pid.dt), rtol=1e-12, atol=0.0):
@@ -76,22 +151,18 @@ class ServoLoop:
         self.mirror = mirror
         self.pid = pid
         self.ts = float(mirror.dt)
-        self._T, self._U = self.closed_loop()
+        self._T, self._U = closed_loop_tfs(pid, mirror, self.ts)
         self._bm, self._am = tf_coefficients(self._T)
         self._bu, self._au = tf_coefficients(self._U)
 
     def closed_loop(self):
-        """``(ref -> m, ref -> u)`` as python-control transfer functions."""
-        import control as ct
-
-        T = ct.feedback(self.pid * self.mirror, 1)  # C G / (1 + C G)
-        U = ct.feedback(self.pid, self.mirror)  # C / (1 + C G)
-        return T, U
+        """``(ref -> m, ref -> u)`` as python-control transfer functions (``feedback(C G, 1)``, ``feedback(C, G)``)."""
+        return self._T.tf, self._U.tf
 
     @property
     def open_loop(self):
-        """The loop transfer function ``C G``."""
-        return self.pid * self.mirror
+        """The loop transfer function ``C G`` (python-control)."""
+        return as_transfer_function(self.pid) * as_transfer_function(self.mirror)
 
     def poles(self) -> np.ndarray:
         """Closed-loop poles (roots of ``1 + C G``, in ``z``)."""
@@ -177,8 +248,8 @@ class ServoLoop:
         if bg[0] != 0.0:
             raise ValueError("simulate_loop: mirror has direct feed-through (algebraic loop)")
         if initial == "steady":
-            t_m = float(np.real(ct.dcgain(self._T)))
-            t_u = float(np.real(ct.dcgain(self._U)))
+            t_m = float(np.real(ct.dcgain(self._T.tf)))
+            t_u = float(np.real(ct.dcgain(self._U.tf)))
         m_out = np.empty_like(r2)
         u_out = np.empty_like(r2)
         for row in range(r2.shape[0]):
@@ -214,7 +285,7 @@ class ServoLoop:
 
 
 def servo_loop(mirror, gains, ts: float | None = None) -> ServoLoop:
-    """Convenience: ``ServoLoop(mirror, pid_tf(gains, mirror.dt))``."""
-    from .pid import pid_tf
+    """Convenience: ``ServoLoop(mirror, pid_discrete(gains, mirror.dt))``."""
+    from .pid import pid_discrete
 
-    return ServoLoop(mirror, pid_tf(gains, float(mirror.dt) if ts is None else ts))
+    return ServoLoop(mirror, pid_discrete(gains, float(mirror.dt) if ts is None else ts))

@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from .closed_loop import DiscreteTF
 
 
 @dataclass
@@ -53,16 +54,19 @@ def pid_coefficients(gains: PIDGains, ts: float) -> tuple[np.ndarray, np.ndarray
     return b, a
 
 
-def pid_tf(gains: PIDGains, ts: float):
-    """Eq. (1) as a discrete ``control.TransferFunction`` with sample time ``ts``.
+def pid_discrete(gains: PIDGains, ts: float) -> DiscreteTF:
+    """Eq. (1) as a :class:`~.closed_loop.DiscreteTF` with sample time ``ts`` (no python-control).
 
     Numerator and denominator are given in powers of ``z`` of equal degree 2
     (``(b0 z^2 + b1 z + b2) / (z^2 - z)``), so ``C`` is proper with feed-through ``b0``.
     """
-    import control as ct
-
     b, a = pid_coefficients(gains, ts)
-    return ct.tf(b, a, float(ts))
+    return DiscreteTF(b, a, float(ts))
+
+
+def pid_tf(gains: PIDGains, ts: float):
+    """:func:`pid_discrete` as a discrete ``control.TransferFunction`` (imports python-control)."""
+    return pid_discrete(gains, ts).tf
 
 
 #: the PID's anti-windup scheme (``actuator.anti_windup``)

@@ -46,7 +46,7 @@ def read_pid_info(path: str | Path) -> dict:
 
 def load_loop(control_dir: str | Path, ts: float, cfg: dict | None = None) -> Loop:
     """The :class:`Loop` tuned on the training segment, checked against the segment's ``ts``."""
-    from .mirror import mirror_tf
+    from .mirror import mirror_discrete
     from .pid import PIDGains
     from .timing import TimingModel
 
@@ -58,7 +58,7 @@ def load_loop(control_dir: str | Path, ts: float, cfg: dict | None = None) -> Lo
     timing = TimingModel.from_dict({**tinfo, "ts": ts}).check()
     if cfg is not None and int(cfg["model"]["horizon"]) != timing.horizon:
         raise ConfigError(f"model.horizon={cfg['model']['horizon']} but {path} was tuned with horizon={timing.horizon}")
-    mirror = mirror_tf(info["mirror"]["f_hz"], info["mirror"]["zeta"], ts)
+    mirror = mirror_discrete(info["mirror"]["f_hz"], info["mirror"]["zeta"], ts)  # coefficients only: no python-control
     return Loop(ts=ts, timing=timing, mirror=mirror, gains=PIDGains.from_dict(info))
 
 
