@@ -105,7 +105,8 @@ control:
   readback:                # the readback is a sensor too (used with mirror_readback, downstream; docs/faults.md)
     noise: 0.0             # white readback noise, std as a fraction of the training raw RMS (the mirror follows d)
     seed: 0                # drawn from (seed, crc32(<id>:readback)): independent of the beam sensor's noise
-    dropout_start_s: 0.0   # a window where the readback is missing: d_hat = y + G_model u there
+    dropout_start_s: 0.0   # a window where the readback is missing: d_hat = y + G_model u there (faults.inject's
+                           #   kind readback_dropout gives more, with the faults study)
     dropout_s: 0.0         # its length (0: no dropout)
   relaxation:              # downstream loop through d_hat, closed by waveform relaxation (control/downstream.py)
     tol: 1.0e-5            # stop when max |F(d_hat) - d_hat| <= tol x std(d + noise) (fixed-point residual)
@@ -161,8 +162,8 @@ record:
   decimate: 4              # keep every n-th sample in recordings
 
 workflow:                  # how the workflow cuts the work into jobs (never changes a result)
-  segments_per_job: 14     # minutes forecast and simulated in one process (one simulate job per batch): a process
-                           #   costs 11 s CPU before its first minute, a minute 8.6 s; 14 -> 8 even batches for 111
+  segments_per_job: 28     # minutes forecast and simulated in one process (one simulate job per batch): a process
+                           #   costs ~4.3 s CPU before its first minute, a minute ~2.3 s; 28 -> 4 even batches for 111
                            #   minutes on 2 cores (docs/measurements/fast_workflow/README.md)
 
 sweep:                     # design-space sweep (snakemake sweep; not part of `all`)
@@ -233,6 +234,8 @@ supervisor:                # supervised (control/supervisor.py): traditional PID
                            #   a saturated sample trips at once where the learned residual's energy over that window (measured) is
                            #   above ratio x the PID's (docs/faults.md: seg001 with the actuator 0.653/0.743 at 0 -> 0.369/0.397)
   saturation_window_ms: 50.0   # the window of that count and that energy, causal
+  fault_hold_ms: 0.0       # after a trip on an invalid frame alone the learned candidate may return this long after the last one,
+                           #   and once its comparison window holds no invalid frame (null: wait as after any trip, guard_hold_ms)
 
 identification:            # feedforward_identified (control/mirror_id.py): the mirror fitted from its position readback
   identify_s: 1.0          # readback seconds of each run fitted (output-error LS of g G(f, zeta)); the model before that
@@ -281,6 +284,8 @@ faults:                    # sensor faults (control/faults.py, snakemake faults 
     - {kind: blackout, start_s: 1.0, duration_ms: 30.0}              # no frames at all (flagged)
     - {kind: step, start_s: 1.0, duration_ms: 200.0, magnitude: 0.5}    # the beam itself steps (a bumped mount)
     - {kind: stuck, start_s: 1.0, duration_ms: 20.0}                 # the sensor repeats one value (no flag)
+    # also {kind: readback_dropout, start_s, duration_ms}: the mirror's readback drops out (downstream with
+    # control.mirror_readback; d_hat = y + G_model v there; skipped otherwise)
   detector:                # causal detector of the faults a camera does not flag
     enabled: true          # false: controllers trust every frame the camera does not flag
     stale: true            # a frame bit-identical to the previous one is stale (repeated / stuck)

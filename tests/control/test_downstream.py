@@ -454,10 +454,101 @@ def test_configure_loop_carries_the_actuator_only_when_enabled(fir):
         assert r.extra["saturated"].any(), name  # a stroke of 2 clips signals of P2V 2.6-3.4
     np.testing.assert_array_equal(res["traditional"].command, simulate_servo(TIMING.delayed(d), lp, act)[2])
     np.testing.assert_array_equal(res["feedforward"].command, act.apply(fir.command(d), TS)[0])
-    for over, key in (({"sensing": "downstream"}, "control.sensing: downstream"),
-                      ({"noise": {"level": 0.1}}, "control.noise.level: 0.1"),
-                      ({"noise": {"floor": True}}, "control.noise.floor: true")):
-        bad = load_config({"actuator": {"enabled": True}, "control": over})
-        with pytest.raises(ConfigError, match="actuator.enabled: true") as err:
-            ds.configure_loop(base, bad, info, "s1", 500)
-        assert key in str(err.value) and "actuator.enabled: false" in str(err.value)
+    # downstream (or with sensor noise) the loop carries it too: run_faulted_sensed closes that loop
+    for over in ({"sensing": "downstream"}, {"noise": {"level": 0.1}}):
+        lpd = ds.configure_loop(base, load_config({"actuator": cfg["actuator"], "control": over}), info, "s1", 1500)
+        assert lpd.actuator == lp.actuator
+        res = ds.run_faulted_sensed(d, lpd, [TraditionalPID(), Feedforward(fir)])
+        for name, r in res.items():
+            assert np.all(r.command >= lo[:, None]) and np.all(r.command <= hi[:, None]), name
+            assert r.extra["saturated"].any() and np.all(np.isfinite(r.command)), name
+
+
+# ---- faults and the actuator in the sensed loop ----------------------------------------------
+def _faulted(lp, readback, dropout=None):
+    from dataclasses import replace
+
+    from predictive_pointing.control.actuator import Actuator
+    from predictive_pointing.control.faults import Detector
+
+    act = Actuator(stroke=1.6, slew_per_ms=3.0, dac_bits=10)  # clips the PIDs' and the feedforward's commands
+    rb_noise = 0.02 * ds.readback_noise((2, 240), [1.0, 1.0], 0, "s") if readback else None
+    return replace(lp, actuator=act, detector=Detector(), mirror_readback=readback, readback_noise=rb_noise,
+                   readback_valid=dropout)
+
+
+@pytest.mark.parametrize("readback", [False, True])
+@pytest.mark.parametrize("which", ["traditional", "feedforward", "saturating", "shadowing"])
+def test_faulted_relaxation_equals_per_sample_loop(fir, which, readback):
+    """Stroke, slew and DAC in the loop, a mirror error, sensor noise, camera faults on the reading y
+    (stale, dropped, an outlier) and a readback dropout: the relaxation's fixed point is the explicit
+    per-sample loop's answer, frame flags included; the stroke clips."""
+    from predictive_pointing.control import faults as F
+
+    d = signal(240, seed=1)
+    noise = 0.03 * np.random.default_rng(9).standard_normal(d.shape)
+    lp = _faulted(loop(true=OFF, noise=noise), readback)
+    specs = [F.FaultSpec("stale", 0.012, 10.0, rate=0.5), F.FaultSpec("missing", 0.03, 4.0),
+             F.FaultSpec("outlier", 0.045, 0.0, magnitude=4.0), F.FaultSpec("readback_dropout", 0.02, 8.0)]
+    fmap = F.reading_map(d, specs, TS)
+    by = {c.name: ds.as_sensed(c, lp) for c in candidates(fir)}
+    reqs = [by["traditional"]] if which == "shadowing" else []
+    res = ds.relax_faulted(by[which], d, lp, reqs, fmap, tol=1e-13, max_iter=300, stall_runs=0)
+    m, v, valid = ds.simulate_per_sample_faulted(by[which], d, lp, reqs, fmap)
+    if not readback:  # the model path carries the mirror error: the relaxation did work
+        assert res.iterations > 2
+    np.testing.assert_array_equal(res.extra["valid"] > 0, valid)
+    assert (~valid).sum() > 20  # dropped, stale and the outlier are distrusted
+    assert np.max(np.abs(res.command - v)) <= 1e-9 * np.max(np.abs(v))
+    assert np.max(np.abs(res.mirror - m)) <= 1e-9 * np.max(np.abs(m))
+    if which != "saturating":  # (its tanh keeps it inside)
+        assert res.extra["saturated"].any()
+
+
+def test_d_hat_is_exact_with_the_applied_command_when_the_mirror_saturates(fir):
+    """No readback, a perfect model: the controllers know v = sat(u), so d_hat = y + G_model v = d + n
+    exactly whatever the stroke does, and the loop closes in one run; with G_model u instead it would not."""
+    d = signal(1200, seed=4)
+    lp = _faulted(loop(true=MODEL), readback=False)
+    for c in (ds.ResidualPID(), Feedforward(fir)):
+        res = ds.relax_faulted(c, d, lp)
+        assert res.iterations == 1 and res.extra["saturated"].mean() > 0.05, c.name
+        y = d - res.mirror
+        np.testing.assert_allclose(y + mirror_filter(res.command, MODEL), d, rtol=0, atol=1e-12)
+
+
+def test_residual_pid_through_a_wide_actuator_is_its_lti_loop():
+    from dataclasses import replace
+
+    from predictive_pointing.control.actuator import Actuator
+
+    d = signal(2000, seed=5)
+    lp = loop(true=MODEL)
+    lti = ds.ResidualPID().run(d, lp)
+    wide = ds.ResidualPID().run(d, replace(lp, actuator=Actuator(stroke=1e3, slew_per_ms=None, dac_bits=0).centred(d)))
+    assert not wide.extra["saturated"].any()
+    np.testing.assert_allclose(wide.command, lti.command, rtol=0, atol=1e-9 * np.max(np.abs(lti.command)))
+
+
+def test_downstream_anti_windup_recovers_faster():
+    """The PID on the measured residual, a step of 2 x P2V held past a 1.5 x P2V stroke, then removed:
+    with clamping it is back near its step-free residual at least twice as fast as without."""
+    from dataclasses import replace
+
+    from predictive_pointing.control.actuator import Actuator
+
+    d = signal(6000, seed=6)
+    p2v = np.ptp(d, axis=1)
+    act = Actuator(stroke=float(1.5 * p2v.max()), slew_per_ms=None, dac_bits=0).centred(d)
+    stepped = d.copy()
+    stepped[:, 1000:1800] += 2 * p2v[:, None]
+    lp = replace(loop(true=OFF), actuator=act)
+    times = {}
+    for aw in (True, False):
+        c = ds.ResidualPID(anti_windup=aw)
+        r0 = d - ds.relax_faulted(c, d, lp).mirror
+        r = stepped - ds.relax_faulted(c, stepped, lp).mirror
+        dev = np.abs(r - r0)[:, 1800:]
+        tol = 0.1 * np.std(r0[:, 1800:], axis=1, keepdims=True)
+        times[aw] = max(int(np.nonzero(dev[i] > tol[i])[0][-1]) for i in range(2))
+    assert times[True] * 2 <= times[False], times

@@ -22,7 +22,12 @@ def test_defaults_are_the_schemas():
     assert_schema_defaults(F.Detector, {k: f"faults.detector.{k}" for k in
                                         ("enabled", "stale", "outlier_sigma", "memory_ms", "max_reject_ms")})
     items = schema_default("faults.inject")
-    assert sorted({d["kind"] for d in items}) == sorted(F.KINDS)  # the default set has one of each kind
+    # the default set has one of each camera kind (a readback dropout needs downstream sensing with a readback)
+    assert sorted({d["kind"] for d in items}) == sorted(set(F.KINDS) - set(F.READBACK))
+    from predictive_pointing.config import _schema
+
+    enum = _schema()["properties"]["faults"]["properties"]["inject"]["items"]["properties"]["kind"]["enum"]
+    assert sorted(enum) == sorted(F.KINDS)
     spec = F.FaultSpec("blackout", 1.0, 10.0)
     assert (spec.magnitude, spec.rate, spec.seed) == (1.0, 1.0, 0)
     assert [s.kind for s in F.specs_from_config({})] == [d["kind"] for d in items]
@@ -153,3 +158,41 @@ def test_fault_rows_measure_every_controller_about_one_centre():
         mu = r_pid[0 if axis == "x" else 1, 100:].mean()
         want = np.sqrt(np.mean((r_pid[0 if axis == "x" else 1, 2500:2600] - mu) ** 2))
         assert by[("traditional", axis)]["rms_fault"] == pytest.approx(want, rel=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["missing", "stale", "outlier", "blackout", "step", "stuck"])
+def test_reading_map_of_the_beam_is_what_inject_delivers(kind):
+    """Downstream the faults act on any reading through F.reading_map; on the beam itself it is inject's."""
+    xy = wave()
+    specs = [F.FaultSpec(kind, 1.0, 200.0 if kind in ("missing", "stale", "step") else 20.0, magnitude=3.0,
+                              rate=0.3 if kind in ("missing", "stale") else 1.0),
+             F.FaultSpec("stale", 1.5, 50.0, rate=0.5), F.FaultSpec("missing", 1.52, 20.0, rate=0.5)]
+    fr = F.inject(xy, specs, TS)
+    fm = F.reading_map(xy, specs, TS)
+    np.testing.assert_array_equal(fm.apply(fr.truth), fr.measured)
+    np.testing.assert_array_equal(fm.valid, fr.valid)
+    assert fm.readback is None and np.all(fm.src <= np.arange(xy.shape[1]))
+    np.testing.assert_array_equal(fm.apply(fr.truth[:, :5000]), fr.measured[:, :5000])  # a prefix: causal
+
+
+def test_readback_dropout_is_a_kind_that_leaves_the_camera_alone():
+    xy = wave()
+    spec = F.FaultSpec.from_dict({"kind": "readback_dropout", "start_s": 1.0, "duration_ms": 30.0})
+    fr = F.inject(xy, [spec], TS)
+    np.testing.assert_array_equal(fr.measured, xy)
+    assert fr.valid.all() and fr.windows == [("readback_dropout",) + spec.window(TS, xy.shape[1])]
+    fm = F.reading_map(xy, [spec], TS)
+    a, b = spec.window(TS, xy.shape[1])
+    assert not fm.readback[a:b].any() and fm.readback[:a].all() and fm.readback[b:].all()
+    np.testing.assert_array_equal(fm.apply(xy), xy)
+
+
+def test_detector_checks_staleness_on_the_camera_frames():
+    """Downstream the camera delivers the residual: a repeat there is stale even where d_hat moved."""
+    xy = wave()
+    frames = xy.copy()
+    frames[:, 3001] = frames[:, 3000]
+    valid = np.ones(xy.shape, bool)
+    assert F.detect(xy, valid, TS).all()
+    flags = F.detect(xy, valid, TS, frames=frames)
+    assert not flags[:, 3001].any() and flags.sum() == flags.size - 2

@@ -239,7 +239,7 @@ properties:
     additionalProperties: false
     default: {}
     properties:
-      segments_per_job: {type: integer, minimum: 1, default: 14}
+      segments_per_job: {type: integer, minimum: 1, default: 28}
   sweep:
     type: object
     additionalProperties: false
@@ -344,6 +344,7 @@ properties:
       peaks: {type: boolean, default: true}
       saturation_ms: {type: number, minimum: 0, default: 10.0}
       saturation_window_ms: {type: number, exclusiveMinimum: 0, default: 50.0}
+      fault_hold_ms: {type: ["number", "null"], minimum: 0, default: 0.0}
   identification:
     type: object
     additionalProperties: false
@@ -415,7 +416,7 @@ properties:
           additionalProperties: false
           required: [kind, start_s, duration_ms]
           properties:
-            kind: {type: string, enum: [missing, stale, outlier, blackout, step, stuck]}
+            kind: {type: string, enum: [missing, stale, outlier, blackout, step, stuck, readback_dropout]}
             start_s: {type: number, minimum: 0}
             duration_ms: {type: number, minimum: 0}
             magnitude: {type: number, default: 1.0}

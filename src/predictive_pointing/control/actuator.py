@@ -196,31 +196,45 @@ def _slew_row(v: np.ndarray, sat: np.ndarray, k0: int, s: float) -> None:
 
 def _servo_kernel():
     """The per-sample loop of :func:`~predictive_pointing.control.pid.servo_steps`, compiled (numba;
-    cached on disk): the same operations in the same order, so the same numbers (tested)."""
+    cached on disk): the same operations in the same order, so the same numbers (tested). The mirror
+    may be of any strictly proper order (``b[1:]``, ``a[1:]``; padded to 2): the downstream PID's loop
+    mirror is the sensor delay times the mirror, ``D G`` (:class:`~.downstream.ResidualPID`)."""
     import numba
 
     @numba.njit(cache=True, fastmath=False)
-    def kernel(ref, m, u, v, k0, kp, ki, kdn, b1, b2, a1, a2, r0, ss_u, lo, hi, q, s, aw, reentry, mo, uo, vo, so):
+    def kernel(ref, m, u, v, k0, kp, ki, kdn, bb, aa, r0, ss_u, lo, hi, q, s, aw, reentry, mo, uo, vo, so):
         n = ref.shape[0]
+        nb, na = bb.shape[0], aa.shape[0]
+        vh = np.empty(nb)  # v[k-1], v[k-2], ... (most recent first)
+        mh = np.empty(na)
+        for j in range(nb):
+            vh[j] = v[k0 - 1 - j] if k0 - 1 - j >= 0 else ss_u
+        for j in range(na):
+            mh[j] = m[k0 - 1 - j] if k0 - 1 - j >= 0 else r0
         if k0 >= 1:
-            m1, u1, v1, e1 = m[k0 - 1], u[k0 - 1], v[k0 - 1], ref[k0 - 1] - m[k0 - 1]
+            u1, e1 = u[k0 - 1], ref[k0 - 1] - m[k0 - 1]
         else:
-            m1, u1, v1, e1 = r0, ss_u, ss_u, 0.0
+            u1, e1 = ss_u, 0.0
         if k0 >= 2:
-            m2, v2, e2 = m[k0 - 2], v[k0 - 2], ref[k0 - 2] - m[k0 - 2]
+            e2 = ref[k0 - 2] - m[k0 - 2]
         else:
-            m2, v2, e2 = r0, ss_u, 0.0
+            e2 = 0.0
         integ = u1 - kp * e1 - kdn * (e1 - e2)
         clean = 0
         k1 = n
         i = 0
         for k in range(k0, n):
             rk = ref[k]
-            mk = b1 * v1 + b2 * v2 - a1 * m1 - a2 * m2
+            mk = bb[0] * vh[0]
+            for j in range(1, nb):
+                mk = mk + bb[j] * vh[j]
+            for j in range(na):
+                mk = mk - aa[j] * mh[j]
             ek = rk - mk
             pd_ = kp * ek + kdn * (ek - e1)
             ic = integ + ki * ek
             uk = pd_ + ic
+            v1 = vh[0]
             w = lo if uk < lo else (hi if uk > hi else uk)
             limited = w != uk
             if q != 0.0:
@@ -248,7 +262,13 @@ def _servo_kernel():
             integ = ic
             mo[i], uo[i], vo[i], so[i] = mk, uk, w, limited
             i += 1
-            m2, m1, v2, v1, e1 = m1, mk, v1, w, ek
+            for j in range(nb - 1, 0, -1):
+                vh[j] = vh[j - 1]
+            vh[0] = w
+            for j in range(na - 1, 0, -1):
+                mh[j] = mh[j - 1]
+            mh[0] = mk
+            e1 = ek
             if reentry >= 0:
                 clean = clean + 1 if (not limited and not clamped and w == uk) else 0
                 if clean >= reentry:
@@ -266,7 +286,8 @@ def servo_steps_compiled(ref, m, u, v, k0: int, gains, ts: float, bg, ag, lo: fl
                          anti_windup: bool, reentry_after: int | None):
     """:func:`~predictive_pointing.control.pid.servo_steps` (same arguments and returns, same numbers),
     compiled: ~5 us -> ~0.05 us a sample, which matters with a DAC (every sample rounded, no linear
-    stretch). Falls back to the Python loop where numba is missing."""
+    stretch). Any strictly proper mirror order (``pid.servo_steps``: up to 2). Falls back to the
+    Python loop where numba is missing."""
     global _KERNEL
     from .pid import servo_steps
 
@@ -277,18 +298,20 @@ def servo_steps_compiled(ref, m, u, v, k0: int, gains, ts: float, bg, ag, lo: fl
             _KERNEL = False
     if _KERNEL is False:  # pragma: no cover
         return servo_steps(ref, m, u, v, k0, gains, ts, bg, ag, lo, hi, q, s, anti_windup, reentry_after)
-    bg = [float(x) for x in bg] + [0.0] * (3 - len(bg))
-    ag = [float(x) for x in ag] + [0.0] * (3 - len(ag))
-    if len(bg) > 3 or len(ag) > 3 or bg[0] != 0.0:
-        raise ValueError("servo_steps: expects a strictly proper mirror of order <= 2")
-    b1, b2, a1, a2 = bg[1], bg[2], ag[1], ag[2]
+    bg = [float(x) for x in bg] + [0.0] * max(0, 3 - len(bg))
+    ag = [float(x) for x in ag] + [0.0] * max(0, 3 - len(ag))
+    if bg[0] != 0.0 or ag[0] != 1.0:
+        raise ValueError("servo_steps: expects a strictly proper mirror, a[0] = 1")
+    bb, aa = np.array(bg[1:], dtype=float), np.array(ag[1:], dtype=float)
     kp, ki, kdn = gains.kp, gains.ki, gains.kd / ts
-    dc = (b1 + b2) / (1.0 + a1 + a2)
+    dc = float(np.sum(bg)) / float(np.sum(ag))
+    if len(bg) == 3 and len(ag) == 3:  # the same rounding as pid.servo_steps
+        dc = (bg[1] + bg[2]) / (1.0 + ag[1] + ag[2])
     r0 = float(ref[0])
     ref, m, u, v = (np.ascontiguousarray(x, dtype=float) for x in (ref, m, u, v))
     k = int(k0)
     out = [np.empty(len(ref) - k) for _ in range(3)] + [np.empty(len(ref) - k, dtype=np.bool_)]
-    k1 = _KERNEL(ref, m, u, v, k, float(kp), float(ki), float(kdn), b1, b2, a1, a2, r0, r0 / dc, float(lo), float(hi),
+    k1 = _KERNEL(ref, m, u, v, k, float(kp), float(ki), float(kdn), bb, aa, r0, r0 / dc, float(lo), float(hi),
                  float(q), float(s), bool(anti_windup), -1 if reentry_after is None else int(reentry_after), *out)
     return tuple(x[: k1 - k] for x in out) + (int(k1),)
 

@@ -295,12 +295,22 @@ class ResidualPID(Controller):
     the reading is ``y = d_hat - G_model u``, so ``u = C D / (1 + C D G_model) d_hat`` with
     ``G_model = loop.mirror`` of the view; with the true mirror in the loop this is exactly
     ``C D / (1 + C D G) (d + n)`` (:meth:`direct`, one ``lfilter``).
+
+    With ``loop.actuator`` (the faulted path, :func:`run_faulted_sensed`) it is the PID servo
+    of :func:`~predictive_pointing.control.actuator.simulate_servo` with the actuator inside and
+    its anti-windup (``anti_windup``: None keeps the actuator's), on the loop mirror ``D G_model``
+    (the delay inside) following ``D d_hat``: ``e = D d_hat - D G_model v = D y``. The same
+    per-sample loop as the upstream PIDs (one compiled kernel, any mirror order), exact
+    ``lfilter`` wherever nothing saturates. It is fault-aware: an invalid frame reaches it held
+    (the last valid ``d_hat``), so it holds.
     """
 
     lti = True
+    fault_aware = True
 
-    def __init__(self, name: str = "traditional"):
+    def __init__(self, name: str = "traditional", anti_windup: bool | None = None):
         self.name = name
+        self.anti_windup = anti_windup
 
     def lag(self, loop):
         return int(np.floor(_delay(loop) + _EPS))
@@ -308,11 +318,33 @@ class ResidualPID(Controller):
     def loop_of(self, loop) -> ResidualLoop:
         return ResidualLoop(loop.mirror, _residual_gains(loop), loop.ts, _delay(loop))
 
+    def servo_of(self, loop):
+        """The loop ``simulate_servo`` runs: PID ``C`` on the mirror ``D G`` (``G = loop.mirror``, the view's)."""
+        import control as ct
+        from types import SimpleNamespace
+
+        from .closed_loop import ServoLoop
+        from .pid import pid_tf
+
+        gains = _residual_gains(loop)
+        bd = delay_fir(_delay(loop))
+        dz = ct.tf(bd, np.r_[1.0, np.zeros(bd.size - 1)], loop.ts)  # powers of z^-1 -> of z
+        dg = loop.mirror * dz
+        return SimpleNamespace(ts=loop.ts, gains=gains, mirror=dg, servo=ServoLoop(dg, pid_tf(gains, loop.ts)))
+
     def run(self, xy, loop, done=None) -> Result:
         from .feedforward import mirror_filter
 
-        u = self.loop_of(loop).command(xy)
-        return Result(command=u, mirror=mirror_filter(u, loop.mirror))
+        if getattr(loop, "actuator", None) is None:
+            u = self.loop_of(loop).command(xy)
+            return Result(command=u, mirror=mirror_filter(u, loop.mirror))
+        from .actuator import simulate_servo
+
+        self.loop_of(loop).check_stable()
+        x = np.atleast_2d(np.asarray(xy, dtype=float))
+        ref = _filter(delay_fir(_delay(loop)), np.ones(1), x, "steady")  # D d_hat, the steady start of d_hat[0]
+        _, _, v, sat = simulate_servo(ref, self.servo_of(loop), loop.actuator, anti_windup=self.anti_windup)
+        return Result(command=v, mirror=mirror_filter(v, loop.mirror), extra={"saturated": sat.astype(float)})
 
     def direct(self, xy, noise, loop) -> Result:
         """Transfer-function simulation with the true mirror ``loop.mirror`` and sensor ``noise``."""
@@ -572,6 +604,225 @@ def simulate_per_sample(controller, xy: np.ndarray, noise: np.ndarray | None, lo
     return mirror_filter(u, loop.mirror), u
 
 
+# ---- faults and the actuator in the sensed loop ----------------------------------------------
+def _readback_mask(loop, fmap, n: int):
+    """``(n,)`` bool, True where the position readback works (``control.readback`` window and the
+    ``readback_dropout`` faults), or ``None`` without a readback."""
+    if not loop.mirror_readback:
+        return None
+    ok = np.ones(n, bool)
+    if loop.readback_valid is not None:
+        ok &= np.asarray(loop.readback_valid, bool)
+    if fmap is not None and fmap.readback is not None:
+        ok &= np.asarray(fmap.readback, bool)
+    return ok
+
+
+def _reading(v, s, loop, fmap, rb):
+    """``(frames, d_hat)`` for the commands the mirror was driven with, ``v (2, k)`` (a prefix is fine).
+
+    Downstream the camera reads ``y = d + n - G v`` (true mirror) and delivers ``fmap.apply(y)``;
+    ``d_hat = frames + m_measured`` (``G v + n_r``) where the readback works, else
+    ``frames + G_model v``: the controllers know ``v``, what the actuator let through. Upstream
+    the camera sits before the mirror: ``frames = fmap.apply(d + n) = d_hat``.
+    """
+    from .feedforward import mirror_filter
+
+    k = v.shape[1]
+    s = s[:, :k]
+    if loop.sensing == "upstream":
+        frames = s if fmap is None else fmap.apply(s)
+        return frames, frames
+    gv = mirror_filter(v, loop.mirror)
+    y = s - gv
+    frames = y if fmap is None else fmap.apply(y)
+    model = gv if mirrors_equal(loop.mirror, loop.mirror_model) else mirror_filter(v, loop.mirror_model)
+    if rb is None:
+        return frames, frames + model
+    meas = gv if loop.readback_noise is None else gv + np.asarray(loop.readback_noise, float)[:, :k]
+    return frames, frames + np.where(rb[None, :k], meas, model)
+
+
+def _validity(frames, d_hat, cam, loop):
+    """The frames the controllers may trust: the camera's flag, finite, and the loop's detector
+    (stale: repeats of the camera's ``frames``; outliers: jumps of ``d_hat``)."""
+    k = frames.shape[1]
+    ok = cam[:, :k] & np.isfinite(d_hat)
+    if loop.detector is not None:
+        ok = loop.detector(d_hat, ok, loop.ts, frames)
+    return ok
+
+
+def _faulted_step(controller, requirements, d_hat, valid, view):
+    """One run of ``controller`` (its requirements in its shadow) on ``d_hat`` with the frames ``valid``,
+    through the view's actuator: :func:`~predictive_pointing.control.controllers.run_faulted`, the
+    upstream path's one place for holding, bridging and the actuator."""
+    from .controllers import run_faulted
+
+    lp = replace(view, measured=d_hat, valid=valid, detector=None)
+    return run_faulted(d_hat, lp, list(requirements) + [controller])[controller.name]
+
+
+def _faulted_setup(xy, loop, fmap):
+    d = np.atleast_2d(np.asarray(xy, dtype=float))
+    if loop.measured is not None or loop.valid is not None:
+        raise ConfigError("control.sensing / control.noise with sensor faults: the faults act on the sensor's "
+                          "reading inside the loop; give them as faults.inject specs (faults.reading_map), not as "
+                          "Loop.measured / Loop.valid (docs/faults.md, 'Downstream sensing')")
+    noise = loop.noise
+    if noise is not None and np.shape(noise) != d.shape:
+        raise DataError(f"sensor noise has shape {np.shape(noise)}, the signal {d.shape}")
+    s = d if noise is None else d + noise
+    act = loop.actuator
+    if act is not None and act.centre is None:
+        act = act.centred(d)  # the alignment is on the beam, before the loop
+    loop = replace(loop, actuator=act)
+    cam = np.ones(d.shape, bool) if fmap is None else np.asarray(fmap.valid, bool)
+    if fmap is not None and (fmap.src.shape != (d.shape[1],) or cam.shape != d.shape):
+        raise DataError(f"faults: reading map of {fmap.src.shape[0]} frames, the signal {d.shape}")
+    return d, s, loop, cam, _readback_mask(loop, fmap, d.shape[1])
+
+
+def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (), fmap=None, tol: float | None = None,
+                  max_iter: int | None = None, depth: int = ANDERSON_DEPTH, stall_runs: int = STALL_RUNS):
+    """The sensed loop of ANY causal controller with sensor faults and the actuator, by waveform relaxation.
+
+    The iterate is ``(d_hat, valid)``: the controller runs (:func:`_faulted_step`) on ``d_hat``
+    with each invalid frame held, its command ``v`` (after the actuator) gives the reading
+    (:func:`_reading`), the camera's faults (``fmap``, :class:`~.faults.ReadingMap`), the validity
+    (:func:`_validity`) and the next ``d_hat``. Every step of that map is causal and the mirror
+    strictly proper, so the plain iteration is exact on the first ``i`` samples after ``i`` runs
+    (the actuator and the detector are nonlinear but causal); Anderson mixing is used while the
+    validity does not change and restarted where it does. Converged when the validity reproduces
+    itself and ``max |F(d_hat) - d_hat| <= tol x std(d + n)``; the same divergence reports as
+    :func:`relax`. ``extra['valid']`` holds the frames the controller trusted.
+    """
+    from .faults import hold_last_valid
+    from .feedforward import mirror_filter
+
+    tol = loop.relax_tol if tol is None else float(tol)
+    max_iter = loop.relax_max_iter if max_iter is None else int(max_iter)
+    d, s, loop, cam, rb = _faulted_setup(xy, loop, fmap)
+    view = view_loop(loop)
+    scale = _scale(s)
+    frames, dh = _reading(np.zeros_like(d), s, loop, fmap, rb)
+    valid = _validity(frames, dh, cam, loop)
+    x = hold_last_valid(dh, valid)
+    change, res, converged, history, fs, gs = float("inf"), None, False, [], [], []
+    it = 0
+    for it in range(1, max(int(max_iter), 1) + 1):
+        res = _faulted_step(controller, requirements, x, valid, view)
+        v = np.asarray(res.command, dtype=float)
+        if not np.all(np.isfinite(v)):
+            raise LoopDivergence(f"controller {controller.name!r}: non-finite command in downstream iteration {it}")
+        frames, dh = _reading(v, s, loop, fmap, rb)
+        valid_new = _validity(frames, dh, cam, loop)
+        g = hold_last_valid(dh, valid_new)
+        f = g - x
+        change = float(np.max(np.abs(f))) / scale
+        same = bool(np.array_equal(valid_new, valid))
+        if same and change <= tol:
+            converged = True
+            break
+        valid = valid_new
+        if not same:  # the detector changed its mind: restart the mixing from the plain step
+            x, fs, gs, history = g, [], [], []
+            continue
+        history.append(change)
+        if 0 < stall_runs <= len(history) and change > STALL_RATIO * history[0]:
+            raise LoopDivergence(
+                f"controller {controller.name!r}: the downstream loop through d_hat does not contract with the actuator "
+                f"/ faults (fixed-point residual {history[0]:.2e} -> {change:.2e} x std(signal) in {it} runs)")
+        x = g
+        if depth > 0:
+            fs.append(f.ravel())
+            gs.append(g.ravel())
+            if len(fs) > depth + 1:
+                fs.pop(0)
+                gs.pop(0)
+            if len(fs) > 1:
+                dF = np.diff(np.array(fs), axis=0).T
+                dG = np.diff(np.array(gs), axis=0).T
+                gamma = np.linalg.lstsq(dF, fs[-1], rcond=None)[0]
+                x = (gs[-1] - dG @ gamma).reshape(s.shape)
+    if not converged:
+        raise LoopDivergence(
+            f"controller {controller.name!r}: the downstream loop with the actuator / faults did not converge in "
+            f"control.relaxation.max_iter={max_iter} runs (last residual {change:.2e} > tol {tol:g}, or the "
+            f"detector's flags kept changing)")
+    m = mirror_filter(v, loop.mirror)
+    _check_growth(controller.name, d, m)
+    extra = {**res.extra, "valid": valid.astype(float)}
+    if "saturated" not in extra:
+        extra["saturated"] = np.zeros(v.shape)
+    return SensedResult(command=v, mirror=m, reference=res.reference, events=res.events, extra=extra,
+                        iterations=it, converged=True, change=change)
+
+
+def run_faulted_sensed(xy: np.ndarray, loop, controllers: Sequence, fmap=None) -> dict:
+    """Every controller (name -> Result, run order) in the sensed loop with the actuator and sensor faults.
+
+    ``xy`` is the true beam ``d`` (with a ``step`` fault: :func:`~.faults.inject`'s ``truth``),
+    ``fmap`` the camera's faults (:func:`~.faults.reading_map`, or None), ``loop.detector`` the
+    controllers' detector, ``loop.actuator`` the mirror's limits (centred on ``d`` where not yet).
+    Each controller drives its own loop (:func:`relax_faulted`), its requirements in its shadow;
+    downstream the traditional PID is the PID on the measured residual (:func:`as_sensed`).
+    """
+    if loop.sensing not in SENSING:
+        raise ConfigError(f"control.sensing: expected one of {', '.join(SENSING)}, got {loop.sensing!r}")
+    order = run_order([as_sensed(c, loop) for c in controllers])
+    by_name = {c.name: c for c in order}
+    d = np.atleast_2d(np.asarray(xy, dtype=float))
+    if loop.actuator is not None and loop.actuator.centre is None:
+        loop = replace(loop, actuator=loop.actuator.centred(d))
+    return {c.name: relax_faulted(c, d, loop, _transitive(c, by_name), fmap) for c in order}
+
+
+def simulate_faulted_sensed(xy: np.ndarray, loop, controllers: Sequence, fmap=None):
+    """:func:`run_faulted_sensed` as a :class:`~.controllers.SegmentSimulation` (``valid_from`` as
+    :func:`~.controllers.simulate_controllers` counts it)."""
+    from .controllers import SETTLE_TOL, SegmentSimulation
+
+    n = np.shape(xy)[1]
+    settle = loop.servo.settling_samples(SETTLE_TOL, cap=max(n // 10, 1))
+    if loop.sensing == "downstream":
+        settle = max(settle, settle_samples(loop, SETTLE_TOL, cap=max(n // 10, 1)))
+    warmup = max([c.warmup for c in controllers] + [0])
+    valid_from = int(warmup) + max(0, -loop.timing.lead) + settle
+    if valid_from >= n - 1:
+        raise DataError(f"segment of {n} samples: valid_from={valid_from} (warmup {warmup} + settle {settle}) leaves none")
+    return SegmentSimulation(results=run_faulted_sensed(xy, loop, controllers, fmap), valid_from=valid_from,
+                             settle=settle)
+
+
+def simulate_per_sample_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (), fmap=None):
+    """Reference implementation of :func:`relax_faulted`: one controller run per sample (O(n^2); tests only).
+
+    At each ``k``: the reading of frame ``k`` from the commands ``v[:k]`` (the mirror strictly
+    proper; frame 0 from the steady start), the camera's faults, the detector on the frames so far,
+    then ``v[k]`` = the controller's command at ``k`` through the actuator on ``d_hat[:k+1]``.
+    Returns ``(m, v, valid)``.
+    """
+    from .feedforward import mirror_filter
+
+    d, s, loop, cam, rb = _faulted_setup(xy, loop, fmap)
+    view = view_loop(loop)
+    n = d.shape[1]
+    v = np.zeros_like(d)
+    valid = np.zeros(d.shape, bool)
+    for k in range(n):
+        trial = v[:, : k + 1].copy()
+        trial[:, k] = v[:, k - 1] if k else 0.0
+        if k == 0:  # frame 0: the mirror at rest where the loop starts, y + G v = d + n whatever v[0] is
+            frames, dh = _reading(np.zeros((d.shape[0], 1)), s, loop, fmap, rb)
+        else:
+            frames, dh = _reading(trial, s, loop, fmap, rb)
+        ok = _validity(frames, dh, cam, loop)
+        valid[:, k] = ok[:, k]
+        v[:, k] = np.asarray(_faulted_step(controller, requirements, dh, ok, view).command)[:, k]
+    return mirror_filter(v, loop.mirror), v, valid
+
+
 def lti_closed_loop(b_k, a_k, loop) -> tuple[np.ndarray, np.ndarray]:
     """``s = d + n -> u`` of an LTI controller ``K = b_k / a_k`` (on ``d_hat``, powers of ``z^-1``).
 
@@ -759,7 +1010,7 @@ def simulate_dropout(controller, rows, xy, noise, loop) -> SensedResult:
 def as_sensed(controller, loop):
     """The controller that runs in ``loop.sensing``: downstream, the traditional PID acts on the residual."""
     if loop.sensing == "downstream" and type(controller) is TraditionalPID:
-        return ResidualPID(controller.name)
+        return ResidualPID(controller.name, anti_windup=controller.anti_windup)
     return controller
 
 
@@ -842,23 +1093,15 @@ def configure_loop(loop, cfg: dict, info: Mapping, segment_id: str, n: int):
 
     ``cfg['actuator']`` (``enabled: true``): the loop carries the
     :class:`~predictive_pointing.control.actuator.Actuator`, so every controller runs through
-    it (:func:`~predictive_pointing.control.controllers.run_faulted`; the stroke is centred per
-    ``actuator.centre`` there); refused with downstream sensing or sensor noise (not simulated).
+    it (upstream and noise-free: :func:`~predictive_pointing.control.controllers.run_faulted`;
+    downstream or with sensor noise: :func:`run_faulted_sensed`; the stroke is centred per
+    ``actuator.centre`` there).
     """
     from .actuator import Actuator
 
-    ctl = cfg["control"]
     out = _configured(loop, cfg, info, segment_id, n)
     act = Actuator.from_config(cfg)
-    if act is None:
-        return out
-    if out.sensing != "upstream" or out.noise is not None:
-        raise ConfigError(
-            "actuator.enabled: true is simulated with upstream sensing and no sensor noise only; this config has "
-            f"control.sensing: {ctl['sensing']}, control.noise.level: {ctl['noise']['level']}, control.noise.floor: "
-            f"{str(bool(ctl['noise']['floor'])).lower()} (set control.sensing: upstream, control.noise.level: 0 and "
-            "control.noise.floor: false, or actuator.enabled: false; docs/faults.md)")
-    return replace(out, actuator=act)
+    return out if act is None else replace(out, actuator=act)
 
 
 def _configured(loop, cfg: dict, info: Mapping, segment_id: str, n: int):

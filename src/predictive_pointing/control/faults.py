@@ -46,8 +46,10 @@ import numpy as np
 from ..config import _schema, schema_default
 from ..errors import ConfigError, DataError
 
-#: fault kinds of ``faults.inject``
-KINDS = ("missing", "stale", "outlier", "blackout", "step", "stuck")
+#: fault kinds of ``faults.inject`` (``readback_dropout``: the mirror's position readback, downstream only)
+KINDS = ("missing", "stale", "outlier", "blackout", "step", "stuck", "readback_dropout")
+#: kinds that act on the mirror's readback, not on the camera
+READBACK = ("readback_dropout",)
 #: kinds the camera flags itself
 FLAGGED = ("missing", "blackout")
 
@@ -129,6 +131,8 @@ def inject(xy: np.ndarray, specs, ts: float) -> Frames:
     for s in specs:
         a, b = s.window(ts, n)
         windows.append((s.kind, a, b))
+        if s.kind in READBACK:  # not the camera's: see reading_map
+            continue
         rng = np.random.default_rng([s.seed, KINDS.index(s.kind)])
         idx = np.arange(a, b)
         if s.rate < 1:
@@ -150,6 +154,76 @@ def inject(xy: np.ndarray, specs, ts: float) -> Frames:
 
 
 @dataclass
+class ReadingMap:
+    """The camera faults of :func:`inject` as a map of *any* reading ``y (2, n)``: what the camera delivers.
+
+    Frame ``k`` delivers ``y[:, src[k]] + offset[:, k]`` (``src[k] <= k``: a stale or stuck frame
+    repeats an earlier reading, an outlier adds an offset), NaN where ``nan``; ``valid`` is the
+    camera's flag, ``readback`` (``(n,)`` bool or None) False where the mirror's position readback
+    drops out (kind ``readback_dropout``). Downstream the reading is the residual
+    ``y = d - G v + n``, which depends on the loop, so the faults are applied to it inside the loop
+    (:func:`~predictive_pointing.control.downstream.run_faulted_sensed`); upstream
+    ``reading_map(xy).apply(truth)`` is :func:`inject`'s ``measured`` (tested).
+    """
+
+    src: np.ndarray
+    offset: np.ndarray
+    nan: np.ndarray
+    valid: np.ndarray
+    readback: np.ndarray | None = None
+
+    def apply(self, y: np.ndarray) -> np.ndarray:
+        """What the camera delivers for the reading ``y (2, n)`` (or a prefix of it: the first ``y.shape[1]`` frames)."""
+        y = np.asarray(y, dtype=float)
+        k = y.shape[1]
+        out = y[:, self.src[:k]] + self.offset[:, :k]
+        out[self.nan[:, :k]] = np.nan
+        return out
+
+
+def reading_map(xy: np.ndarray, specs, ts: float) -> ReadingMap:
+    """The :class:`ReadingMap` of ``specs`` on the segment ``xy (2, n)`` (the same draws as :func:`inject`;
+    ``magnitude`` in units of ``xy``'s P2V). A ``step`` changes the beam, not the reading: take it
+    from :func:`inject`'s ``truth``."""
+    xy = np.asarray(xy, dtype=float)
+    n = xy.shape[1]
+    specs = [s if isinstance(s, FaultSpec) else FaultSpec.from_dict(dict(s)) for s in specs]
+    p2v = np.ptp(xy, axis=1)
+    src = np.arange(n)
+    off = np.zeros(xy.shape)
+    nan = np.zeros(xy.shape, dtype=bool)
+    valid = np.ones(xy.shape, dtype=bool)
+    readback = None
+    for s in specs:
+        a, b = s.window(ts, n)
+        rng = np.random.default_rng([s.seed, KINDS.index(s.kind)])
+        idx = np.arange(a, b)
+        if s.kind in READBACK:
+            readback = np.ones(n, dtype=bool) if readback is None else readback
+            readback[a:b] = False
+            continue
+        if s.rate < 1:
+            idx = idx[rng.random(idx.size) < s.rate]
+        if s.kind in ("missing", "blackout"):
+            sel = idx if s.kind == "missing" else np.arange(a, b)
+            nan[:, sel] = True
+            valid[:, sel] = False
+        elif s.kind == "stale":
+            for k in idx:
+                if k > 0:
+                    src[k], off[:, k], nan[:, k] = src[k - 1], off[:, k - 1], nan[:, k - 1]
+        elif s.kind == "outlier":
+            sign = rng.choice([-1.0, 1.0], size=(2, idx.size))
+            src[idx] = idx
+            off[:, idx] = s.magnitude * p2v[:, None] * sign
+            nan[:, idx] = False
+        elif s.kind == "stuck":
+            j = max(a - 1, 0)
+            src[a:b], off[:, a:b], nan[:, a:b] = src[j], off[:, j][:, None], nan[:, j][:, None]
+    return ReadingMap(src=src, offset=off, nan=nan, valid=valid, readback=readback)
+
+
+@dataclass
 class Detector:
     """The causal detector of unflagged faults (config ``faults.detector``)."""
 
@@ -164,15 +238,19 @@ class Detector:
         sec = (cfg.get("faults") or {}).get("detector") or {}
         return cls(**{k: sec[k] for k in ("enabled", "stale", "outlier_sigma", "memory_ms", "max_reject_ms") if k in sec})
 
-    def __call__(self, measured: np.ndarray, valid: np.ndarray, ts: float) -> np.ndarray:
-        return detect(measured, valid, ts, self)
+    def __call__(self, measured: np.ndarray, valid: np.ndarray, ts: float, frames: np.ndarray | None = None) -> np.ndarray:
+        return detect(measured, valid, ts, self, frames)
 
 
-def detect(measured: np.ndarray, valid: np.ndarray, ts: float, det: Detector | None = None) -> np.ndarray:
+def detect(measured: np.ndarray, valid: np.ndarray, ts: float, det: Detector | None = None,
+           frames: np.ndarray | None = None) -> np.ndarray:
     """Validity after the causal detector: ``valid`` and not stale and not an outlier (see the module docstring).
 
     ``measured, valid (2, n)``; returns a new ``(2, n)`` bool array, the same for both axes
-    where the detector rejects a frame (a frame is one image).
+    where the detector rejects a frame (a frame is one image). ``frames``: what the camera
+    delivered, where the stale check looks for repeats (default ``measured``); downstream the
+    camera delivers the residual and the outlier check runs on ``d_hat`` (``measured``), the
+    beam's scale, as upstream.
     """
     det = det or Detector()
     measured = np.asarray(measured, dtype=float)
@@ -183,8 +261,9 @@ def detect(measured: np.ndarray, valid: np.ndarray, ts: float, det: Detector | N
     n = measured.shape[1]
     frame_ok = ok.all(axis=0)
     if det.stale:
+        fr = measured if frames is None else np.asarray(frames, dtype=float)
         rep = np.zeros(n, dtype=bool)
-        rep[1:] = np.all(measured[:, 1:] == measured[:, :-1], axis=0) & frame_ok[:-1]
+        rep[1:] = np.all(fr[:, 1:] == fr[:, :-1], axis=0) & frame_ok[:-1]
         frame_ok &= ~rep
     # outliers: per-sample recursion over the frames still accepted (a Python loop, fault runs only)
     lam = float(np.exp(-ts / (det.memory_ms * 1e-3)))
@@ -319,6 +398,7 @@ def fault_rows(segment_id: str, label: str, spec_window, xy_true, sim, clean, se
         ref = clean.results[c]
         r0 = ref.residual(clean.xy)
         sat = res.extra.get("saturated")
+        trusted = seen_valid if seen_valid is not None else res.extra["valid"] > 0  # downstream: per controller
         for i, axis in enumerate(AXES):
             mu = float(np.mean(r0[i, clean.valid_from:])) if mu_ref is None else float(mu_ref[i])
             fw, aw = r[i, a:b] - mu, r[i, b:c_end] - mu
@@ -340,7 +420,7 @@ def fault_rows(segment_id: str, label: str, spec_window, xy_true, sim, clean, se
                 "peak_command_clean": float(np.max(np.abs(ref.command[i, span] - centre[i]))),
                 "recovery_ms": steps * ts * 1e3, "recovered": bool(ok),
                 "saturated_fraction": float(np.mean(sat[i, span])) if sat is not None else 0.0,
-                "invalid_frames": int(np.sum(~seen_valid[i])),
+                "invalid_frames": int(np.sum(~trusted[i])),
                 "max_abs_residual": peak, "bound": bound if np.isfinite(bound) else -1.0,
                 "bounded": bool(peak <= bound),
             })
@@ -368,8 +448,11 @@ def study_segment(xy: np.ndarray, ts: float, segment_id: str, loop, controllers,
     """
     from dataclasses import replace
 
+    import logging
+
     from .actuator import Actuator
     from .controllers import frames_seen, simulate_controllers
+    from .downstream import simulate_faulted_sensed
 
     fcfg = cfg["faults"]
     act = Actuator.from_config(cfg) or Actuator()
@@ -379,17 +462,27 @@ def study_segment(xy: np.ndarray, ts: float, segment_id: str, loop, controllers,
     n = xy.shape[1]
     ones = np.ones(xy.shape, dtype=bool)
     act_c = act.centred(xy)
+    sensed = loop.sensing != "upstream" or loop.noise is not None  # the faults act on the sensor's reading in the loop
 
-    def run(truth, measured, valid, actuator, ctrls):
+    def run(truth, fr, actuator, ctrls):
+        if sensed:
+            fmap = None if fr is None else reading_map(xy, [fr], ts)
+            sim = simulate_faulted_sensed(truth, replace(loop, detector=det, actuator=actuator), ctrls, fmap)
+            return sim, None  # each controller's trusted frames are in its Result.extra['valid']
+        measured, valid = (truth, ones) if fr is None else (fr.measured, fr.valid)
         lp = replace(loop, measured=measured, valid=valid, detector=det, actuator=actuator)
         return simulate_controllers(truth, lp, ctrls), frames_seen(truth, lp)[1]
 
-    clean_sim, _ = run(xy, xy, ones, act_c, controllers)
+    clean_sim, _ = run(xy, None, act_c, controllers)
     clean = _Clean(xy, clean_sim.results, clean_sim.valid_from)
     rows = []
     for spec in specs_from_config(cfg):
+        if spec.kind in READBACK and not (sensed and loop.mirror_readback and loop.sensing == "downstream"):
+            logging.getLogger(__name__).warning("faults: %s needs control.sensing: downstream and "
+                                                "control.mirror_readback: true; skipped", spec.kind)
+            continue
         fr = inject(xy, [spec], ts)
-        sim, seen_valid = run(fr.truth, fr.measured, fr.valid, act_c, controllers)
+        sim, seen_valid = run(fr.truth, spec if sensed else fr, act_c, controllers)
         rows += fault_rows(segment_id, spec.kind, fr.windows[0][1:], fr.truth, sim, clean, seen_valid, act_c, ts, fcfg,
                            l1, spec.start_s, spec.duration_ms)
     # the windup check: a stroke of stroke_p2v x P2V, a step of step_p2v x P2V held, then removed
@@ -402,8 +495,8 @@ def study_segment(xy: np.ndarray, ts: float, segment_id: str, loop, controllers,
     a, b = step.window(ts, n)
     truth = xy.copy()
     truth[:, a:b] += w["step_p2v"] * p2v[:, None]
-    clean_w, _ = run(xy, xy, ones, act_w, ctrls)
-    sim, seen_valid = run(truth, truth, ones, act_w, ctrls)
+    clean_w, _ = run(xy, None, act_w, ctrls)
+    sim, seen_valid = run(truth, None, act_w, ctrls)
     rows += fault_rows(segment_id, "windup", (a, b), truth, sim, _Clean(xy, clean_w.results, clean_w.valid_from),
                        seen_valid, act_w, ts, fcfg, l1, step.start_s, step.duration_ms)
     return rows
@@ -430,12 +523,20 @@ def study(cfg: dict, index, control_dir, models_dir) -> tuple[list[dict], bool]:
     from ..data.segments import read_index, read_segment
     from ..realism import load_forecasters, select_segments
     from .controllers import TraditionalPID
+    from .downstream import _configured
     from .registry import Artefacts, build_controllers, load_loop
 
     log = logging.getLogger(__name__)
     fcfg = cfg["faults"]
-    if cfg["control"]["sensing"] != "upstream" or float(cfg["control"]["noise"]["level"]) > 0:
-        log.warning("faults: the study runs upstream without sensor noise (control.sensing / control.noise ignored)")
+    info = None
+    if cfg["control"]["sensing"] != "upstream" or float(cfg["control"]["noise"]["level"]) > 0 \
+            or cfg["control"]["noise"]["floor"]:
+        from .registry import read_pid_info
+
+        info = read_pid_info(Path(control_dir) / "pid.json")
+        log.info("faults: control.sensing: %s, sensor noise %s, mirror_readback %s: the faults act on the sensor's "
+                 "reading inside the loop (docs/faults.md, 'Downstream sensing')", cfg["control"]["sensing"],
+                 cfg["control"]["noise"]["level"], cfg["control"]["mirror_readback"])
     ccfg = copy.deepcopy(cfg)
     if fcfg["controllers"] is not None:
         ccfg["controllers"] = list(fcfg["controllers"])
@@ -449,6 +550,8 @@ def study(cfg: dict, index, control_dir, models_dir) -> tuple[list[dict], bool]:
         n = seg.xy.shape[1] if fcfg["duration_s"] is None else min(seg.xy.shape[1], int(round(fcfg["duration_s"] / seg.ts)))
         xy = seg.xy[:, :n]
         loop = load_loop(control_dir, seg.ts, cfg)
+        if info is not None:  # the configured sensing, noise, mirror error and readback (not the actuator)
+            loop = _configured(loop, cfg, info, seg.segment_id, n)
         art = Artefacts(control_dir=Path(control_dir), models_dir=Path(models_dir), forecasts=forecasters,
                         warmup=warmup, segment_id=seg.segment_id)
         ctrls = build_controllers(ccfg, art, loop)
