@@ -233,3 +233,158 @@ def test_design_from_config_is_made_once_per_process_for_the_same_inputs(tmp_pat
     again = lqg.design_from_config(cfg, art, lp)
     os.utime(index, ns=(os.stat(index).st_atime_ns, os.stat(index).st_mtime_ns + 10**9))  # new data
     assert lqg.design_from_config(cfg, art, lp) is not again
+
+
+# ---- the actuator: the LQG's mirror state is told what the mirror was driven with (docs/faults.md) ----
+def _naive_actuated(design, xy, act, slew_feedback=False):
+    """Reference: the LQG as its full state-space controller, per sample, with the actuator in the loop; the
+    mirror-model states are driven by what the actuator let through (stroke, DAC; the slew too if asked)."""
+    z = _shift_hold(np.asarray(xy, float), design.L)
+    u, v = np.empty_like(z), np.empty_like(z)
+    sat = np.zeros(z.shape, bool)
+    lo, hi = act.bounds(z.shape[0])
+    q, s = act.quantum, act.slew_per_sample(TS)
+    for r, ax in enumerate(design.axes):
+        mu, nm = ax.model.mean, ax.mirror_B.size
+        bv = np.zeros(ax.Ac.shape[0])
+        bv[-nm:] = ax.mirror_B
+        x = np.linalg.solve(np.eye(ax.Ac.shape[0]) - ax.Ac, ax.Bc * (z[r, 0] - mu))
+        for k in range(z.shape[1]):
+            e = z[r, k] - mu
+            uk = float(ax.Cc @ x + ax.Dc * e) + mu
+            w = min(max(uk, lo[r]), hi[r])
+            lim = w != uk
+            if q:
+                w = min(max(lo[r] + np.rint((w - lo[r]) / q) * q, lo[r]), hi[r])
+            told = w
+            if k and abs(w - v[r, k - 1]) > s:
+                w, lim = v[r, k - 1] + np.sign(w - v[r, k - 1]) * s, True
+            x = ax.Ac @ x + ax.Bc * e + bv * ((w if slew_feedback else told) - uk)
+            u[r, k], v[r, k], sat[r, k] = uk, w, lim
+    return u, v, sat
+
+
+def _stroke_act(xy, frac, **kw):
+    from predictive_pointing.control.actuator import Actuator
+
+    kw.setdefault("slew_per_ms", None)
+    kw.setdefault("dac_bits", 0)
+    c = xy.mean(axis=1)
+    return Actuator(stroke=float(frac), **kw).centred(xy), c
+
+
+@pytest.mark.parametrize("limits", [dict(), dict(dac_bits=8), dict(slew_per_ms=20.0), dict(slew_per_ms=20.0, dac_bits=8)])
+@pytest.mark.parametrize("slew_feedback", [False, True])
+def test_actuated_lqg_matches_the_per_sample_state_space_loop(design, limits, slew_feedback):
+    xy = modes(6000, 9)
+    u0 = design.command(xy)
+    act, _ = _stroke_act(xy, 0.6 * float(np.ptp(u0, axis=1).min()), **limits)
+    u, v, sat = lqg.actuated(u0, design.axes, act, TS, slew_feedback=slew_feedback)
+    u_ref, v_ref, sat_ref = _naive_actuated(design, xy, act, slew_feedback)
+    assert sat.mean() > 0.01  # (with the slew fed back it sits in its limit cycle: the parity holds there too)
+    tol = 1e-8 * float(np.ptp(u0))
+    np.testing.assert_allclose(u, u_ref, rtol=0, atol=tol)
+    np.testing.assert_allclose(v, v_ref, rtol=0, atol=tol)
+    assert np.mean(sat != sat_ref) < 1e-3  # a borderline sample may flip on sosfilt's rounding
+
+
+def test_compiled_kernel_is_the_python_loop(design):
+    xy = modes(4000, 10)
+    u0 = design.command(xy)
+    act, _ = _stroke_act(xy, 0.5 * float(np.ptp(u0, axis=1).min()), slew_per_ms=30.0, dac_bits=10)
+    km, acl, bm = design.axes[0].mirror_loop
+    lo, hi = act.bounds(2)
+    outs = []
+    for fn in (lqg._kernel(), lqg._sat_steps):
+        u, v, sat = u0[0].copy(), u0[0].copy(), np.zeros(u0.shape[1], bool)
+        k1 = fn(u0[0], 0, 0.0, False, km, acl, bm, float(lo[0]), float(hi[0]), act.quantum, act.slew_per_sample(TS),
+                False, u, v, sat)
+        outs.append((k1, u, v, sat))
+    assert outs[0][0] == outs[1][0]
+    for a, b in zip(outs[0][1:], outs[1][1:]):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_no_limit_acting_is_the_lti_command_bit_for_bit(design):
+    """Nothing saturates: the LTI (sosfilt) command itself; after an episode, bit for bit again once the
+    mirror-state difference has decayed to 0."""
+    xy = modes(30000, 11)
+    u0 = design.command(xy)
+    wide, _ = _stroke_act(xy, 10 * float(np.ptp(u0)))
+    u, v, sat = lqg.actuated(u0, design.axes, wide, TS)
+    np.testing.assert_array_equal(v, u0)
+    assert not sat.any()
+    bumped = xy.copy()
+    bumped[:, 2000:2100] += 5 * np.ptp(xy, axis=1, keepdims=True)
+    u0 = design.command(bumped)
+    act, _ = _stroke_act(xy, 1.2 * float(np.ptp(design.command(xy))))
+    u, v, sat = lqg.actuated(u0, design.axes, act, TS)
+    last = int(np.nonzero(sat.any(axis=0))[0][-1])
+    assert 2000 <= last < 20000
+    assert np.abs(u[:, last + 1:] - u0[:, last + 1:]).max() > 0  # told of the episode: the command differs after it
+    np.testing.assert_array_equal(u[:, -5000:], u0[:, -5000:])  # ... and is the LTI one again once that decayed
+
+
+def test_lqg_results_carry_the_applied_command_and_the_saturation(design):
+    from dataclasses import replace
+
+    from predictive_pointing.control.controllers import run_faulted
+
+    xy = modes(6000, 12)
+    u0 = design.command(xy)
+    act, _ = _stroke_act(xy, 0.6 * float(np.ptp(u0, axis=1).min()))
+    lp = replace(loop(), actuator=act)
+    res = run_faulted(xy, lp, [lqg.LQG(design)])["lqg"]
+    _, v, sat = lqg.actuated(u0, design.axes, act, TS)
+    np.testing.assert_array_equal(res.command, v)
+    np.testing.assert_array_equal(res.extra["saturated"], sat.astype(float))
+    np.testing.assert_array_equal(res.mirror, mirror_filter(v, G))
+    off = run_faulted(xy, replace(lp, actuator=replace(act, saturation_feedback=False)), [lqg.LQG(design)])["lqg"]
+    np.testing.assert_array_equal(off.command, act.apply(u0, TS)[0])  # feedback off: clipped afterwards, as before
+    plain = run_faulted(xy, replace(loop(), actuator=None), [lqg.LQG(design)])["lqg"]
+    np.testing.assert_array_equal(plain.command, u0)
+
+
+@pytest.mark.parametrize("name", ["twin", "bandlimited", "transient", "line_onset", "units"])
+def test_windup_scenario_recovers_no_worse_and_never_runs_away(name):
+    """Stroke 1.5 x the minute's P2V, a 2 x P2V step held 200 ms then removed (docs/faults.md): told of the
+    stroke, the LQG leaves no larger a residual over 0.1-1 s after the removal (measured: 3.6-4.4 x smaller
+    on the twin) and stays bounded; its fault-free residual under that stroke is the ideal mirror's within 5 %."""
+    sc = pytest.importorskip("signal_classes")
+    s = sc.make(name, duration_s=4.0)
+    d = lqg.design(s.train, s.ts, L, G, lqg.LQGSettings(nperseg=4096))
+    xy = s.test
+    p2v = np.ptp(xy, axis=1)
+    a, b = int(1.0 / TS), int(1.2 / TS)
+    stepped = xy.copy()
+    stepped[:, a:b] += 2 * p2v[:, None]
+    act, _ = _stroke_act(xy, 1.5 * float(p2v.min()))
+    u_st, u_cl = d.command(stepped), d.command(xy)
+    told = {k: lqg.actuated(u, d.axes, act, TS)[1] for k, u in (("step", u_st), ("clean", u_cl))}
+    clipped = {k: act.apply(u, TS)[0] for k, u in (("step", u_st), ("clean", u_cl))}
+    ideal = rms((xy - mirror_filter(u_cl, G))[:, 400:])
+    assert np.all(rms((xy - mirror_filter(told["clean"], G))[:, 400:]) <= 1.05 * ideal)
+    win = slice(b + int(0.1 / TS), b + int(1.0 / TS))  # (later, the transient class's own held step: up to +9 %)
+    r_told = rms((stepped - mirror_filter(told["step"], G))[:, win])
+    r_clip = rms((stepped - mirror_filter(clipped["step"], G))[:, win])
+    assert np.all(r_told <= 1.001 * r_clip), (name, r_told, r_clip)
+    r = stepped - mirror_filter(told["step"], G)
+    assert np.all(np.isfinite(r)) and np.max(np.abs(r[:, b + 400:])) < 2 * np.max(np.abs(xy - xy.mean(axis=1, keepdims=True)))
+
+
+def test_lqg_adaptive_told_of_the_stroke(design):
+    """lqg_adaptive: the same actuator path (also in its vetting); feedback off is clip-afterwards as before."""
+    from dataclasses import replace
+
+    xy = modes(20000, 13)
+    st = lqg.AdaptSettings(period_s=1.0, window_s=1.0, check_s=0.5, holdout_s=0.25)
+    ad = lqg.AdaptiveLQG(design, G, st, lqg.LQGSettings(nperseg=2048))
+    ideal = ad.run(xy, loop(), {})
+    act, _ = _stroke_act(xy, 0.6 * float(np.ptp(ideal.command, axis=1).min()))
+    res = ad.run(xy, replace(loop(), actuator=act), {})
+    assert res.extra["saturated"].mean() > 0.01 and np.all(np.isfinite(res.command))
+    lo, hi = act.bounds(2)
+    assert np.all(res.command >= lo[:, None]) and np.all(res.command <= hi[:, None])
+    off = ad.run(xy, replace(loop(), actuator=replace(act, saturation_feedback=False)), {})
+    np.testing.assert_array_equal(off.command, act.apply(ideal.command, TS)[0])
+    assert rms((xy - res.mirror)[:, 2000:]).max() <= rms((xy - off.mirror)[:, 2000:]).max()

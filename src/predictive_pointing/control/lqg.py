@@ -33,6 +33,14 @@ segment costs a few ms. :meth:`LQGDesign.streaming` is the same controller as a 
 state-space update (the streaming cost, tested equal to the filter). The offset is handled as
 the feedforward handles it: the controller acts on ``z - mean(train)`` and adds the mean.
 
+**With an actuator** (``loop.actuator``, docs/faults.md "Saturation and the model-based
+controllers"): the controller's mirror-model state is driven by what the actuator let through
+(the stroke and the DAC), not by the command it computed (:func:`actuated`: the exact LTI
+command wherever no limit acted since that state last agreed with it, a compiled per-sample
+loop inside); the slew limit is not fed back (measured: it drives the LQR's mirror inversion
+into a full-slew limit cycle), so a slew-limited command is clipped afterwards as before. With
+``actuator.saturation_feedback: false`` every limit clips afterwards (the behaviour before).
+
 The refit policy is the one of :mod:`~predictive_pointing.control.safe_refit` (hold out the newest
 targets, validate before acting, crossfade), applied in command space: its ``validate`` and
 trust region work on the Gram matrices of a linear-in-parameters model, which an LQG is not.
@@ -366,6 +374,17 @@ class AxisLQG:
     Dc: float
     sos: np.ndarray
     max_pole_radius: float
+    mirror_B: np.ndarray | None = None  # input vector of the mirror model's states (the last ones of Ac)
+
+    @property
+    def mirror_loop(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(Km, Acl, Bm)``: the LQR gain on the mirror model's state, its closed loop ``Am - Bm Km`` and
+        ``Bm``. They depend on the mirror model and ``lqg.control_weight`` only (:func:`lqr_gain_split`),
+        not on the disturbance model: every design of one loop shares them."""
+        if self.mirror_B is None:
+            raise ValueError("AxisLQG: made without the mirror model's input vector (use design_axis)")
+        nm = int(self.mirror_B.size)
+        return -self.Cc[-nm:].copy(), self.Ac[-nm:, -nm:].copy(), np.asarray(self.mirror_B, float).reshape(-1)
 
 
 def _to_sos(Ac, Bc, Cc, Dc) -> np.ndarray:
@@ -417,13 +436,136 @@ def design_axis(model: AxisModel, ts: float, L: int, mirror,
     r = float(np.max(np.abs(np.linalg.eigvals(Ac))))
     if not (np.isfinite(r) and r < 1.0):
         raise ConfigError(f"lqg: the designed controller is not stable (pole radius {r})")
-    return AxisLQG(model=model, Ac=Ac, Bc=Bc, Cc=Cc, Dc=Dc, sos=_to_sos(Ac, Bc, Cc, Dc), max_pole_radius=r)
+    return AxisLQG(model=model, Ac=Ac, Bc=Bc, Cc=Cc, Dc=Dc, sos=_to_sos(Ac, Bc, Cc, Dc), max_pole_radius=r,
+                   mirror_B=ss.B[ss.n_dist:].reshape(-1).copy())
 
 
 def _sos_steady(sos: np.ndarray, x: np.ndarray) -> np.ndarray:
     from scipy.signal import sosfilt, sosfilt_zi
 
     return sosfilt(sos, x, zi=sosfilt_zi(sos) * x[0])[0]
+
+
+# ---- the actuator: the controller's mirror state follows what the mirror was driven with ----------
+def _sat_steps(u0, k0, vprev, has_prev, km, acl, bm, lo, hi, q, s, slew_fb, u, v, sat):  # pragma: no cover - compiled
+    """The per-sample loop of :func:`actuated` on one axis, from sample ``k0``, in place on ``u, v, sat``.
+
+    ``e`` is the controller's mirror state less the one of the LTI command ``u0`` (0 at ``k0``):
+    ``u[k] = u0[k] - km e``, ``v[k]`` = the actuator's output for ``u[k]`` (stroke, DAC, slew; as
+    ``Actuator.apply``, in that order), ``e <- acl e + bm (v[k] - u[k])``. Returns the first sample
+    where ``e`` is exactly 0 again and the previous command passed unchanged (from there ``u = u0``
+    to the bit), or ``n``. Plain Python; :func:`_kernel` compiles this same function.
+    """
+    n = u0.shape[0]
+    nm = km.shape[0]
+    e = np.zeros(nm)
+    t = np.zeros(nm)
+    for k in range(k0, n):
+        if k > k0 and v[k - 1] == u0[k - 1]:
+            zero = True
+            for i in range(nm):
+                if e[i] != 0.0:
+                    zero = False
+            if zero:
+                return k
+        c = 0.0
+        for i in range(nm):
+            c += km[i] * e[i]
+        uk = u0[k] - c
+        w = lo if uk < lo else (hi if uk > hi else uk)
+        limited = w != uk
+        if q != 0.0:
+            w = lo + np.rint((w - lo) / q) * q
+            w = lo if w < lo else (hi if w > hi else w)
+        told = w  # what the mirror state is told: the stroke and the DAC (the slew limit: see actuated)
+        if has_prev:
+            if w > vprev + s:
+                w = vprev + s
+                limited = True
+            elif w < vprev - s:
+                w = vprev - s
+                limited = True
+        has_prev = True
+        dv = (w if slew_fb else told) - uk
+        for i in range(nm):
+            acc = bm[i] * dv
+            for j in range(nm):
+                acc += acl[i, j] * e[j]
+            t[i] = acc
+        for i in range(nm):
+            e[i] = t[i]
+        u[k] = uk
+        v[k] = w
+        sat[k] = limited
+        vprev = w
+    return n
+
+
+_KERNEL = None
+
+
+def _kernel():
+    """:func:`_sat_steps` compiled with numba (cached on disk; the Python function where numba is missing)."""
+    global _KERNEL
+    if _KERNEL is None:
+        try:
+            import numba
+
+            _KERNEL = numba.njit(cache=True, fastmath=False)(_sat_steps)
+        except ImportError:  # pragma: no cover - numba is a dependency
+            _KERNEL = _sat_steps
+    return _KERNEL
+
+
+def actuated(u0: np.ndarray, axes, actuator, ts: float, slew_feedback: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The LQG's commands with the actuator in its loop: ``(u, v, saturated)`` for the LTI commands ``u0 (rows, n)``.
+
+    The controller's state holds a model of the mirror, driven by its command (the LQR acts on
+    it: ``u = -Kd x_d - Km x_m``). Clipping the command afterwards leaves that state at a mirror
+    position that never happened; here it is driven by ``v``, what the actuator let through (the
+    LQG analogue of anti-windup). The disturbance estimate does not depend on the commands
+    (upstream sensing: it sees ``d[k - L]``), so only the mirror part differs from the LTI
+    controller, by ``e = x_m - x_m(LTI)``: ``u = u0 - Km e``, ``e <- (Am - Bm Km) e + Bm (v - u)``.
+    ``u0`` (the exact ``sosfilt`` path) is kept wherever no limit acted since ``e`` was last 0;
+    from the first sample where a limit acts (every sample with a DAC) the compiled per-sample
+    loop (:func:`_sat_steps`) runs until ``e`` is exactly 0 again, then ``u0`` holds to the bit
+    up to the next limit. ``axes[r].mirror_loop`` gives ``Km, Am - Bm Km, Bm`` per row.
+    """
+    kernel = _kernel()
+    u0 = np.ascontiguousarray(np.atleast_2d(np.asarray(u0, dtype=float)))
+    rows, n = u0.shape
+    u, v = u0.copy(), u0.copy()
+    sat = np.zeros(u0.shape, dtype=np.bool_)
+    lo, hi = actuator.bounds(rows)
+    q, s = float(actuator.quantum), float(actuator.slew_per_sample(ts))
+    for r in range(rows):
+        km, acl, bm = axes[r].mirror_loop
+        act = actuator.axis(r)
+        k0 = int(act.violated(u0[r:r + 1], ts)[0])
+        while k0 < n:
+            vprev = float(v[r, k0 - 1]) if k0 else 0.0
+            k1 = int(kernel(u0[r], k0, vprev, k0 > 0, km, acl, bm, float(lo[r]), float(hi[r]), q, s, bool(slew_feedback), u[r], v[r], sat[r]))
+            if k1 >= n:
+                break
+            # from k1 - 1 so that the slew check sees the step into k1 (k1 - 1 passed unchanged)
+            k0 = max(k1, k1 - 1 + int(act.violated(u0[r:r + 1, k1 - 1:], ts)[0]))
+    return u, v, sat
+
+
+def _through_actuator(u: np.ndarray, axes, loop, events=None) -> Result:
+    """The result of the LQG's commands ``u`` on ``loop``: with ``loop.actuator``, what the mirror was driven
+    with (the mirror state told of it where ``actuator.saturation_feedback``, else clipped afterwards as
+    every open-loop command) and where a limit acted (``extra['saturated']``)."""
+    from .feedforward import mirror_filter
+
+    act = getattr(loop, "actuator", None)
+    if act is None:
+        return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events)
+    if act.saturation_feedback:
+        _, v, sat = actuated(u, axes, act, loop.ts)
+    else:
+        v, sat = act.apply(u, loop.ts)
+    return Result(command=v, mirror=mirror_filter(v, loop.mirror), events=events, extra={"saturated": sat.astype(float)})
 
 
 @dataclass
@@ -506,6 +648,8 @@ class LQG(Controller):
     """``lqg``: the steady-state LQG of the training minute, an LTI command straight to the mirror."""
 
     name = "lqg"
+    #: runs ``loop.actuator`` itself (:func:`actuated`); an invalid frame is the held one (the sanitised signal)
+    fault_aware = True
 
     def __init__(self, design_: LQGDesign, name: str = "lqg"):
         self.design = design_
@@ -515,10 +659,7 @@ class LQG(Controller):
         return int(self.design.L)
 
     def run(self, xy, loop, done=None) -> Result:
-        from .feedforward import mirror_filter
-
-        u = self.design.command(xy)
-        return Result(command=u, mirror=mirror_filter(u, loop.mirror))
+        return _through_actuator(self.design.command(xy), self.design.axes, loop)
 
     def lti_rows(self) -> list:
         """Per axis ``(b, a)`` in powers of ``z^-1`` from ``d_hat`` to ``u`` (dead time included, offset aside),
@@ -572,6 +713,8 @@ class AdaptiveLQG(Controller):
     """
 
     lti = False
+    #: runs ``loop.actuator`` itself (:func:`actuated`, also in the vetting); invalid frames: held, as ``lqg``
+    fault_aware = True
 
     def __init__(self, base: LQGDesign, mirror, settings: AdaptSettings | None = None,
                  lqg_settings: LQGSettings | None = None, name: str = "lqg_adaptive"):
@@ -612,8 +755,18 @@ class AdaptiveLQG(Controller):
         fade = max(int(round(st.crossfade_ms * 1e-3 / ts)), 1)
         u = np.empty_like(xy)
         events = []
+        act = getattr(loop, "actuator", None)
+        feedback = act is not None and act.saturation_feedback
         for i in range(xy.shape[0]):
             cur = self.base.axes[i]
+            if feedback:  # vet on what the mirror was (would have been) driven with: the actuator in the loop
+                act_i, loop_i = act.axis(i), [self.base.axes[i]]  # Km, Am - Bm Km: the same for every design
+
+                def driven(c, act_i=act_i, loop_i=loop_i):
+                    return actuated(c[None, :], loop_i, act_i, ts)[1][0]
+            else:
+                def driven(c):
+                    return c
             cmd = _axis_command(cur, z[i])
             last_fit = 0
             for t in range(check, n, check):
@@ -640,8 +793,8 @@ class AdaptiveLQG(Controller):
                 # vet on the held-out newest samples: residual d - G u of both, the same past
                 cand_cmd = _axis_command(cand, z[i])
                 seg = slice(known - hold, known)
-                m_cur = mirror_filter(cmd[None, :known], self.mirror_model)[0, seg]
-                m_new = mirror_filter(cand_cmd[None, :known], self.mirror_model)[0, seg]
+                m_cur = mirror_filter(driven(cmd[:known])[None, :], self.mirror_model)[0, seg]
+                m_new = mirror_filter(driven(cand_cmd[:known])[None, :], self.mirror_model)[0, seg]
                 r_cur, r_new = _rms(xy[i, seg] - m_cur), _rms(xy[i, seg] - m_new)
                 if not (np.isfinite(r_new) and r_new < r_cur):
                     events.append({"axis": "xy"[i], "sample": t, "event": "refit_rejected",
@@ -658,7 +811,7 @@ class AdaptiveLQG(Controller):
         for e in events:
             e["time_s"] = e["sample"] * ts
         ev = pd.DataFrame(events, columns=["sample", "time_s", "event", "axis", "reason", "rms_old", "rms_new", "n_modes"])
-        return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=ev)
+        return _through_actuator(u, self.base.axes, loop, events=ev)
 
 
 # ---- factories -----------------------------------------------------------------------------
