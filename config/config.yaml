@@ -239,8 +239,7 @@ supervisor:                # supervised (control/supervisor.py): traditional PID
 
 identification:            # feedforward_identified (control/mirror_id.py): the mirror fitted from its position readback
   identify_s: 1.0          # readback seconds of each run fitted (output-error LS of g G(f, zeta)); the model before that
-  readback_noise: 0.01     # white noise of the position sensor, x the command's std per axis
-  seed: 0                  # seed of that noise
+                           # (the readback's noise and dropout: control.readback, the same sensor d_hat reads)
 
 lqg:                       # lqg / lqg_adaptive (control/lqg.py, docs/lqg_and_bound.md): Kalman + LQR on identified lines
   max_modes: 8             # cap on the lines modelled per axis (strongest first)

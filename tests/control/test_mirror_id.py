@@ -55,6 +55,16 @@ def _loop(f_true, readback=True):
                 gains=PIDGains(0.5, 0.23, 2.4e-4), mirror_readback=readback)
 
 
+def _noisy(loop, xy, level, valid=None):
+    """``loop`` with a readback whose white noise is ``level`` x the RMS of ``xy`` (control.readback's scale)."""
+    from dataclasses import replace
+
+    from predictive_pointing.control.downstream import readback_noise
+
+    noise = readback_noise(xy.shape, level * xy.std(axis=1), 0, "s")
+    return replace(loop, readback_noise=noise, readback_valid=valid)
+
+
 @pytest.fixture(scope="module")
 def adaptive():
     model = mirror_tf(200.0, 0.35, TS)
@@ -70,7 +80,7 @@ def _rms(xy, res, skip):
 def test_exact_model_changes_nothing_but_the_noise(adaptive):
     """With the model right and a clean readback, the identified FF is the adaptive FF."""
     xy, loop = modes(12000, 5), _loop(200.0)
-    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.5, readback_noise=0.0)
+    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.5)
     a, b = adaptive.run(xy, loop, {}), ident.run(xy, loop, {})
     n_id = int(round(0.5 / TS))
     np.testing.assert_array_equal(b.command[:, :n_id], a.command[:, :n_id])
@@ -88,17 +98,18 @@ def test_mirror_off_by_ten_percent_loses_less_than_half(adaptive):
     xy = modes(20000, 6)
     skip = int(round(1.0 / TS))
     nominal = _rms(xy, adaptive.run(xy, _loop(200.0), {}), skip)
-    off = _loop(180.0)
+    off = _noisy(_loop(180.0), xy, 0.01)
     lost_adaptive = _rms(xy, adaptive.run(xy, off, {}), skip) / nominal - 1
-    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.5, readback_noise=0.01)
+    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.5)
     lost_identified = _rms(xy, ident.run(xy, off, {}), skip) / nominal - 1
     assert lost_adaptive > 0.01
     assert lost_identified <= 0.5 * lost_adaptive
 
 
 def test_causal_contract(adaptive):
-    xy, loop = modes(6000, 7), _loop(185.0)
-    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.3, readback_noise=0.01)
+    xy = modes(6000, 7)
+    loop = _noisy(_loop(185.0), xy, 0.01)
+    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.3)
     for k in (500, int(round(0.3 / TS)) + 40, 5000):  # before, just after and long after the fit
         assert causality_violation(ident, xy, loop, k) == 0.0
 
@@ -111,7 +122,7 @@ def test_registry_builds_it_from_the_config(adaptive, tmp_path):
     cfg = load_config({"controllers": ["feedforward_identified"], "identification": {"identify_s": 0.25},
                        "control": {"mirror_readback": True}})
     c = FACTORIES["feedforward_identified"](cfg, Artefacts(control_dir=tmp_path), _loop(200.0))
-    assert isinstance(c, IdentifiedFeedforward) and c.identify_s == 0.25 and c.readback_noise == 0.01
+    assert isinstance(c, IdentifiedFeedforward) and c.identify_s == 0.25
     assert c.f0_hz == 200.0 and c.zeta0 == 0.35
 
 
@@ -132,15 +143,15 @@ def test_refused_without_a_position_readback(adaptive, tmp_path):
 def test_bad_settings_refused(adaptive):
     with pytest.raises(ConfigError, match="identify_s"):
         IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.0)
-    with pytest.raises(ConfigError, match="readback_noise"):
-        IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=1.0, readback_noise=-1.0)
+    with pytest.raises(ConfigError, match="identification"):  # the readback's own noise has its home in control.readback
+        load_config({"identification": {"readback_noise": 0.01}})
 
 
 def test_refit_events_are_those_of_the_run_in_force(adaptive):
     """The safe refits' events (control/safe_refit.py): one summary per axis (the second run's),
     rejections before the identification from the first run, after it from the second."""
     xy, loop = modes(12000, 6), _loop(190.0)
-    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.5, readback_noise=0.0)
+    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.5)
     ev = ident.run(xy, loop, {}).events
     n_id = int(round(0.5 / TS))
     assert sorted(ev[ev["event"] == "refits"]["axis"]) == ["x", "y"]
@@ -164,7 +175,7 @@ def test_identified_from_what_the_mirror_was_driven_with(adaptive):
     c = xy.mean(axis=1, keepdims=True)
     stroke = 2 * float(np.quantile(np.abs(ideal[:, :n_id] - c), 0.9))  # the limit acts on ~10 % of the samples
     act = Actuator(stroke=stroke, slew_per_ms=None, dac_bits=0).centred(xy)
-    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.5, readback_noise=0.0)
+    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.5)
     res = ident.run(xy, replace(loop, actuator=act), {})
     assert res.extra["saturated"][:, :n_id].mean() > 0.02
     np.testing.assert_allclose(res.extra["identified_f_hz"], 180.0, rtol=1e-4)
@@ -176,3 +187,37 @@ def test_identified_from_what_the_mirror_was_driven_with(adaptive):
     assert abs(biased.f_hz / 180.0 - 1) > 1e-2 or abs(biased.gain - 1) > 1e-2
     lo, hi = act.bounds(2)
     assert np.all(res.command >= lo[:, None] - 1e-12) and np.all(res.command <= hi[:, None] + 1e-12)
+
+
+def test_readback_is_control_readback_the_same_draw_as_d_hat(adaptive):
+    """The position sensor is one sensor: its noise is the loop's (control.readback.noise, the draw d_hat reads),
+    its dropout leaves those samples out of the fit; without either the readback is exact."""
+    xy = modes(8000, 14)
+    loop = _noisy(_loop(190.0), xy, 0.01)
+    ident = IdentifiedFeedforward(adaptive, 200.0, 0.35, identify_s=0.5)
+    u = adaptive.run(xy, loop, {}).command[:, :2000]
+    np.testing.assert_allclose(ident.readback(u, loop) - mirror_filter(u, loop.mirror), loop.readback_noise[:, :2000], rtol=0, atol=1e-12)
+    clean = _loop(190.0)
+    np.testing.assert_array_equal(ident.readback(u, clean), mirror_filter(u, clean.mirror))
+    valid = np.ones(xy.shape[1], bool)
+    valid[300:900] = False  # a dropout inside the fit window
+    gone = _noisy(_loop(190.0), xy, 0.0, valid=valid)
+    m = ident.readback(u, gone)
+    assert np.isnan(m[:, 300:900]).all() and np.isfinite(m[:, :300]).all()
+    m[:, 300:900] = 1e3  # garbage where the readback did not report: left out of the cost
+    fit = identify_mirror(u, m, TS, 200.0, 0.35, valid=valid[:2000])
+    assert fit.f_hz == pytest.approx(190.0, rel=1e-5) and fit.gain == pytest.approx(1.0, rel=1e-5)
+    res = ident.run(xy, gone, {})
+    np.testing.assert_allclose(res.extra["identified_f_hz"], 190.0, rtol=1e-5)
+
+
+def test_sensitivity_loop_takes_control_readback():
+    from predictive_pointing.control.mirror_id import readback_loop
+
+    xy = modes(4000, 15)
+    cfg = load_config({"control": {"mirror_readback": True, "readback": {"noise": 0.02, "seed": 3}}})
+    rb = readback_loop(_loop(200.0, readback=False), cfg, xy, "seg")
+    assert rb.mirror_readback and rb.readback_valid is None
+    np.testing.assert_allclose(rb.readback_noise.std(axis=1), 0.02 * xy.std(axis=1), rtol=0.1)
+    off = readback_loop(_loop(200.0, readback=False), load_config({"control": {"mirror_readback": True}}), xy, "seg")
+    assert off.readback_noise is None  # control.readback.noise: 0, the default: an exact readback

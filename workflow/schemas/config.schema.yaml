@@ -351,8 +351,6 @@ properties:
     default: {}
     properties:
       identify_s: {type: number, exclusiveMinimum: 0, default: 1.0}
-      readback_noise: {type: number, minimum: 0, default: 0.01}
-      seed: {type: integer, default: 0}
   lqg:
     type: object
     additionalProperties: false

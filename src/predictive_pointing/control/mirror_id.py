@@ -20,6 +20,11 @@ under white readback noise, unlike an ARX fit). :class:`IdentifiedFeedforward`
 then, and from then on the same adaptive feedforward with the identified mirror in its
 regressors and its target: the adaptation now sees the residual the real mirror leaves.
 
+The readback is one sensor (``control.readback``): the fit reads the loop's readback noise
+(``Loop.readback_noise``, the same draw that enters ``d_hat`` downstream) and leaves its dropout
+(``Loop.readback_valid``) out of the cost; the mirror-error sensitivity table, whose loop carries
+no readback, gets one from ``control.readback`` (:func:`readback_loop`).
+
 Causality: the fit uses commands and readback before ``n_id``; the second run's
 solutions at samples ``k >= n_id`` use targets up to ``k - lag`` (its regressors are
 recomputed with the identified mirror once, at ``n_id``, from the stored signal), so the
@@ -63,13 +68,16 @@ class MirrorFit:
         return self.gain * mirror_tf(self.f_hz, self.zeta, ts)
 
 
-def identify_mirror(u: np.ndarray, m: np.ndarray, ts: float, f0_hz: float, zeta0: float) -> MirrorFit:
+def identify_mirror(u: np.ndarray, m: np.ndarray, ts: float, f0_hz: float, zeta0: float,
+                    valid: np.ndarray | None = None) -> MirrorFit:
     """Fit ``m ~ g G(f, zeta) u`` (rows = axes, one mirror for all) by output-error least squares.
 
     ``u``, ``m``: command and readback ``(rows, n)``; the fit starts from the model
     ``(f0_hz, zeta0, 1)``. Both are taken relative to their first sample (the mirror at
     rest there), with a free offset per axis (the first readback sample is noisy too), and
-    the first :data:`SKIP_S` seconds are left out of the cost.
+    the first :data:`SKIP_S` seconds are left out of the cost. ``valid (n,)``: the samples
+    where the readback reported (a dropout, ``control.readback.dropout_*``: left out of the cost;
+    the command is known throughout, so the model's output stays exact across it).
     """
     from scipy.optimize import least_squares
     from scipy.signal import lfilter
@@ -85,8 +93,16 @@ def identify_mirror(u: np.ndarray, m: np.ndarray, ts: float, f0_hz: float, zeta0
     if u.shape[1] < 2 * skip + 8:
         raise ConfigError(f"identification.identify_s: {u.shape[1]} samples are too few to identify the mirror "
                           f"(need more than {2 * skip + 8}, i.e. {(2 * skip + 8) * ts:.3f} s)")
+    keep = np.ones(u.shape[1], bool) if valid is None else np.asarray(valid, bool).reshape(-1)
+    if keep.shape != (u.shape[1],):
+        raise ValueError(f"identify_mirror: valid has shape {np.shape(valid)}, expected ({u.shape[1]},)")
+    keep = keep[skip:] & np.all(np.isfinite(m[:, skip:]), axis=0)
+    if keep.sum() < 8:
+        raise ConfigError(f"identification.identify_s: the readback reported on {int(keep.sum())} samples of the fit window "
+                          "(control.readback.dropout_start_s / dropout_s); nothing to identify")
     du = u - u[:, :1]
-    dm = (m - m[:, :1])[:, skip:]
+    first = int(np.argmax(np.all(np.isfinite(m), axis=0)))  # the first sample the readback reported
+    dm = (m - m[:, first:first + 1])[:, skip:][:, keep]
     scale = float(np.sqrt(np.mean(dm**2)))
     if not scale > 0:
         raise ConfigError("identification: the readback does not move in the fit window; nothing to identify")
@@ -97,7 +113,7 @@ def identify_mirror(u: np.ndarray, m: np.ndarray, ts: float, f0_hz: float, zeta0
     def residual(p):
         f, z, g, offset = math.exp(p[0]), math.exp(p[1]), p[2], np.asarray(p[3:])[:, None]
         b, a = tf_coefficients(mirror_tf(min(f, 0.99 * nyquist), z, ts))
-        return ((dm - g * lfilter(b, a, du, axis=1)[:, skip:] - offset) / scale).ravel()
+        return ((dm - g * lfilter(b, a, du, axis=1)[:, skip:][:, keep] - offset) / scale).ravel()
 
     sol = least_squares(residual, x0=[math.log(f0_hz), math.log(zeta0), 1.0] + [0.0] * rows,
                         x_scale=[0.1, 0.1, 0.1] + [scale] * rows, xtol=1e-10, ftol=1e-12)
@@ -119,17 +135,12 @@ class IdentifiedFeedforward(Controller):
     #: hands ``loop.valid`` and ``loop.actuator`` to its adaptive feedforward
     fault_aware = True
 
-    def __init__(self, adaptive, f0_hz: float, zeta0: float, identify_s: float, readback_noise: float = 0.0,
-                 seed: int = 0, name: str = "feedforward_identified"):
+    def __init__(self, adaptive, f0_hz: float, zeta0: float, identify_s: float, name: str = "feedforward_identified"):
         if not identify_s > 0:
             raise ConfigError(f"identification.identify_s: expected > 0 s, got {identify_s}")
-        if not readback_noise >= 0:
-            raise ConfigError(f"identification.readback_noise: expected >= 0, got {readback_noise}")
         self.adaptive = adaptive
         self.f0_hz, self.zeta0 = float(f0_hz), float(zeta0)
         self.identify_s = float(identify_s)
-        self.readback_noise = float(readback_noise)
-        self.seed = int(seed)
         self.name = name
 
     @classmethod
@@ -137,8 +148,7 @@ class IdentifiedFeedforward(Controller):
         """From the loaded config's ``identification`` section; refused without ``control.mirror_readback``."""
         if not cfg["control"]["mirror_readback"]:
             raise ConfigError(NEEDS_READBACK)
-        s = cfg["identification"]
-        return cls(adaptive, f0_hz, zeta0, s["identify_s"], s["readback_noise"], s["seed"])
+        return cls(adaptive, f0_hz, zeta0, cfg["identification"]["identify_s"])
 
     @property
     def warmup(self) -> int:
@@ -148,14 +158,17 @@ class IdentifiedFeedforward(Controller):
         return self.adaptive.lag(loop)
 
     def readback(self, command: np.ndarray, loop: Loop) -> np.ndarray:
-        """What the position sensor reports: the true mirror's response, plus white noise of
-        ``readback_noise`` times the command's standard deviation per axis."""
+        """What the position sensor reports for the first ``command.shape[1]`` samples: the true mirror's
+        response plus the loop's readback noise (``loop.readback_noise``: ``control.readback.noise``, the
+        same draw that enters ``d_hat``), NaN where the readback drops out (``loop.readback_valid``)."""
         from .feedforward import mirror_filter
 
         m = mirror_filter(command, loop.mirror)
-        if self.readback_noise > 0:
-            rng = np.random.default_rng(self.seed)
-            m = m + self.readback_noise * command.std(axis=1, keepdims=True) * rng.standard_normal(m.shape)
+        n = m.shape[1]
+        if getattr(loop, "readback_noise", None) is not None:
+            m = m + np.asarray(loop.readback_noise, float)[:, :n]
+        if getattr(loop, "readback_valid", None) is not None:
+            m = np.where(np.asarray(loop.readback_valid, bool)[None, :n], m, np.nan)
         return m
 
     def run(self, xy, loop, done=None) -> Result:
@@ -171,8 +184,9 @@ class IdentifiedFeedforward(Controller):
         n_id = int(round(self.identify_s / loop.ts))
         if n_id >= n:
             return first
-        fit = identify_mirror(first.command[:, :n_id], self.readback(first.command[:, :n_id], loop), loop.ts,
-                              self.f0_hz, self.zeta0)
+        m = self.readback(first.command[:, :n_id], loop)
+        fit = identify_mirror(first.command[:, :n_id], m, loop.ts, self.f0_hz, self.zeta0,
+                              valid=np.all(np.isfinite(m), axis=0))
         second = self.adaptive.run(xy, dataclasses.replace(loop, mirror_model=fit.tf(loop.ts)), done)
         u = first.command.copy()
         u[:, n_id:] = second.command[:, n_id:]
@@ -207,12 +221,14 @@ def _refit_events_around(before, after, n_id: int, ident):
     return pd.concat([p for p in parts if len(p)], ignore_index=True)
 
 
-def adaptive_sensitivity_commands(cfg: dict, fir, xy: np.ndarray, loop: Loop, f0_hz: float, zeta0: float) -> dict:
+def adaptive_sensitivity_commands(cfg: dict, fir, xy: np.ndarray, loop: Loop, f0_hz: float, zeta0: float,
+                                  segment_id: str = "train") -> dict:
     """The adaptive feedforwards for the mirror-error sensitivity table, those in ``controllers``.
 
     ``feedforward_adaptive`` (from ``fir``) adapts on the model mirror only, so upstream its
     command is the same for every true mirror: an array. ``feedforward_identified`` measures
-    the true mirror: a function of it (``robust_feedforward.sensitivity_table`` runs it per row).
+    the true mirror: a function of it (``robust_feedforward.sensitivity_table`` runs it per row), through
+    the readback of ``control.readback`` (:func:`readback_loop`; ``segment_id`` seeds its noise).
     """
     from .adaptive import AdaptiveFeedforward
 
@@ -223,9 +239,27 @@ def adaptive_sensitivity_commands(cfg: dict, fir, xy: np.ndarray, loop: Loop, f0
     ident = IdentifiedFeedforward.from_config(adaptive, cfg, f0_hz, zeta0) if "feedforward_identified" in wanted else None
     out = {"feedforward_adaptive": adaptive.run(xy, loop, {}).command}
     if ident is not None:
-        out["feedforward_identified"] = lambda true_g: ident.run(
-            xy, dataclasses.replace(loop, mirror=true_g, mirror_readback=True), {}).command
+        rb = readback_loop(loop, cfg, xy, segment_id)
+        out["feedforward_identified"] = lambda true_g: ident.run(xy, dataclasses.replace(rb, mirror=true_g), {}).command
     return out
+
+
+def readback_loop(loop: Loop, cfg: dict, xy: np.ndarray, segment_id: str) -> Loop:
+    """``loop`` with the position readback of ``control.readback`` on ``xy`` where it carries none (the
+    sensitivity table's plain loop): noise std ``control.readback.noise`` x the RMS of ``xy`` per axis (the
+    training minute's raw RMS, as :func:`~.downstream.sensed_loop` scales it), drawn as the segment's
+    (:func:`~.downstream.readback_noise` of ``(control.readback.seed, segment_id)``), and its dropout window."""
+    from .downstream import readback_noise, readback_valid
+
+    if loop.mirror_readback and (loop.readback_noise is not None or loop.readback_valid is not None):
+        return loop
+    rb = cfg["control"]["readback"]
+    xy = np.asarray(xy, float)
+    level = float(rb["noise"])
+    raw_rms = np.sqrt(np.mean((xy - xy.mean(axis=1, keepdims=True)) ** 2, axis=1))
+    noise = readback_noise(xy.shape, level * raw_rms, int(rb["seed"]), segment_id) if level > 0 else None
+    valid = readback_valid(xy.shape[1], loop.ts, float(rb["dropout_start_s"]), float(rb["dropout_s"]))
+    return dataclasses.replace(loop, mirror_readback=True, readback_noise=noise, readback_valid=valid)
 
 
 def _register():
