@@ -1,10 +1,12 @@
-"""Import hygiene of the per-segment simulate job: what it loads decides its start-up time.
+"""Import hygiene of the simulate job: what it loads decides its start-up time.
 
-Importing the stage (and the CLI) loads none of torch, python-control, matplotlib or rerun;
-simulating the LTI controllers from forecasts that need no model (persistence, oracle) loads
-neither torch nor rerun nor numba (python-control, and the matplotlib it imports, are still
-loaded: PENDING_LTI). Checked in a fresh interpreter, since pytest itself
-has imported them already.
+Importing the stage (and the CLI) loads none of torch, python-control, matplotlib, rerun or
+numba. A batch of the default config (every default predictor and controller, upstream
+sensing) loads torch for the Patch-MLP forecast and nothing else heavy: the mirror, the PID
+and the closed loop are coefficients (``control.closed_loop.DiscreteTF``, scipy's
+``cont2discrete``), python-control and its matplotlib are for figures and margins. The LTI and
+adaptive controllers from a persistence forecast load no heavy module at all. Checked in a
+fresh interpreter (pytest has imported them).
 """
 
 import json
@@ -13,12 +15,20 @@ import sys
 
 import numpy as np
 import pytest
+from tiny_bundle import TS, signal
 
+from predictive_pointing.config import load_config
 from predictive_pointing.data.segments import Segment, write_index, write_segment
-from predictive_pointing.stages import forecast, tune
+from predictive_pointing.stages import train, tune
 
 HEAVY = ("torch", "control", "matplotlib", "rerun", "numba")
-TS = 0.244e-3
+
+#: still loaded until two one-line changes outside control/{mirror,pid,closed_loop,registry}.py land:
+#: ``controllers.Loop.servo`` builds its PID with ``pid_discrete`` (not ``pid_tf``) and
+#: ``downstream.sensed_loop`` its mirrors with ``mirror_discrete`` (not ``mirror_tf``). Then set()
+#: (the strict xfail below then fails until it is).
+PENDING = {"control", "matplotlib"}
+pending = pytest.mark.xfail(bool(PENDING), strict=True, reason=f"{sorted(PENDING)} loaded until PENDING's changes land")
 
 PROBE = """
 import json, sys
@@ -28,50 +38,79 @@ from predictive_pointing import cli
 from predictive_pointing.stages import simulate, forecast
 from predictive_pointing import simulation
 at_import = loaded()
-cfg, index, root = json.loads(sys.argv[1]), sys.argv[2], sys.argv[3]
-simulate.main_batch(cfg, index, ["s001"], root + "/control", root + "/simulate", root + "/forecasts",
-                    models_dir=root, forecast=True)
+cfg, root, out = json.loads(sys.argv[1]), sys.argv[2], sys.argv[3]
+simulate.main_batch(cfg, root + "/data/index.csv", ["seg001"], root + "/control", out + "/simulate",
+                    out + "/forecasts", models_dir=root + "/models", forecast=True, threads=1)
 print(json.dumps({{"import": at_import, "run": loaded()}}))
 """
+
+#: the default config on a tiny dataset: small Patch-MLP, short Welch segments for the LQG
+CFG = {
+    "model": {"window": 200, "patch": 20, "d_model": 16, "hidden": [32, 16], "horizon": 5, "epochs": 0,
+              "batch_size": 64, "chunk": 256, "trainer": "fast", "device": "cpu", "threads": 1},
+    "linear": {"orders": [4, 8], "ridge": 1e-6},
+    "lqg": {"nperseg": 1024, "median_hz": 60.0},
+}
 
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
+    """Tuned PID, linear and Patch-MLP models on a 0.7 s training and a 0.6 s test segment."""
     root = tmp_path_factory.mktemp("imports")
-    rng = np.random.default_rng(0)
+    cfg = load_config(CFG)
     rows = []
-    for i in range(2):
-        xy = np.cumsum(rng.normal(size=(2, 4000)), axis=1) * 0.01 + 5.0
-        seg = Segment(f"s{i:03d}", xy, TS, f"2024-01-01T10:0{i}:00", role="train" if i == 0 else "test",
-                      source="synthetic", units="px")
+    for i, (n, role) in enumerate([(3000, "train"), (2500, "test")]):
+        seg = Segment(f"seg{i:03d}", signal(n, i), TS, f"2024-01-01T00:0{i}:00", role=role, source="synthetic",
+                      provenance="test", units="px")
         rows.append(seg.index_row(write_segment(root / "data", seg)))
     index = write_index(root / "data", rows)
-    cfg = {"model": {"horizon": 5}, "predictors": ["persistence"], "controllers": ["feedforward"],
-           "control": {"pid": {"tune": False, "kp": 0.3, "ki": 0.5, "kd": 5e-4}, "feedforward": {"taps": 16}}}
     tune.main(cfg, index, root / "control")
-    return root, index, cfg
+    for model in ("linear", "patchmlp"):
+        train.main(cfg, index, root / "models", model=model, threads=1, progress=False)
+    return root
 
 
-def _probe(tiny):
-    root, index, cfg = tiny
-    proc = subprocess.run([sys.executable, "-c", PROBE.format(heavy=HEAVY), json.dumps(cfg), str(index), str(root)],
+def _probe(root, cfg, name):
+    out = root / name
+    proc = subprocess.run([sys.executable, "-c", PROBE.format(heavy=HEAVY), json.dumps(cfg), str(root), str(out)],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    with np.load(out / "simulate" / "seg001.npz") as z:
+        controllers = [str(c) for c in z["controllers"]]
+    return json.loads(proc.stdout.strip().splitlines()[-1]), controllers
 
 
-def test_importing_the_simulate_stage_loads_no_heavy_module(tiny):
-    assert _probe(tiny)["import"] == []
+@pytest.fixture(scope="module")
+def default_run(tiny):
+    return _probe(tiny, CFG, "default")
 
 
-#: still loaded on the LTI path: python-control builds the mirror and PID transfer functions
-#: (control/mirror.py, pid.py, closed_loop.py, controllers.Loop) and imports matplotlib itself.
-#: scipy.signal.cont2discrete and the stored PID coefficients would do; remove them here then.
-PENDING_LTI = {"control", "matplotlib"}
+#: they load ``forecast.linear``, which imports ``MinMaxScaler`` from ``model.patch_mlp`` (torch)
+NEEDS_LINEAR = ("linear_adaptive",)
 
 
-def test_lti_path_loads_no_torch_rerun_or_numba(tiny):
-    loaded = set(_probe(tiny)["run"])
-    assert not loaded & {"torch", "rerun", "numba"}, loaded
-    assert loaded <= PENDING_LTI, loaded
-    assert (tiny[0] / "simulate" / "s001.npz").is_file()
+@pytest.fixture(scope="module")
+def no_torch_run(tiny):
+    controllers = [c for c in load_config(CFG)["controllers"] if c not in NEEDS_LINEAR]
+    return _probe(tiny, {**CFG, "predictors": ["persistence"], "controllers": controllers}, "no_torch")
+
+
+def test_importing_the_simulate_stage_loads_no_heavy_module(default_run):
+    assert default_run[0]["import"] == []
+
+
+def test_the_default_batch_ran_every_default_controller(default_run):
+    cfg = load_config(CFG)
+    assert default_run[1] == ["traditional", *cfg["predictors"], "oracle", *cfg["controllers"]]
+    assert "patchmlp" in cfg["predictors"] and cfg["control"]["sensing"] == "upstream"
+
+
+def test_default_batch_loads_nothing_heavy_but_torch_or_pending(default_run, no_torch_run):
+    assert set(default_run[0]["run"]) - PENDING == {"torch"}  # the Patch-MLP forecast
+    assert set(no_torch_run[0]["run"]) <= PENDING
+
+
+@pending
+def test_default_batch_loads_only_torch_for_the_patch_mlp(default_run, no_torch_run):
+    assert default_run[0]["run"] == ["torch"]
+    assert no_torch_run[0]["run"] == []
