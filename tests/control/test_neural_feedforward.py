@@ -131,3 +131,40 @@ def test_keyword_defaults_are_the_schemas():
     assert_signature_defaults(NeuralFeedforwardModel, method)
     assert_signature_defaults(NeuralFeedforwardModel.load, method)
     assert_signature_defaults(NeuralFeedforward, {}, not_config={"name"})
+
+
+def test_clipping_afterwards_is_the_per_sample_actuator_loop(loop):
+    """The neural feedforward has no mirror state: its command at k is a function of the signal up to k - L
+    only (the Patch-MLP window, or the linear warm start before it). So the per-sample loop with the actuator
+    in it, where the controller is handed everything it could use at k, gives the same commands as computing
+    them all first and clipping afterwards (what run_faulted does): docs/faults.md, "Saturation and the
+    model-based controllers"."""
+    from dataclasses import replace
+
+    from scipy.signal import lfilter, lfilter_zi
+
+    from predictive_pointing.control.actuator import Actuator
+    from predictive_pointing.control.closed_loop import tf_coefficients
+    from predictive_pointing.control.controllers import run_faulted
+
+    xy = signal(3, n=700)
+    net = _net(H, xy, trained=True, method="plain")
+    u_all = net.command(xy)
+    act = Actuator(stroke=0.8 * float(np.ptp(u_all, axis=1).min()), slew_per_ms=4.0, dac_bits=10).centred(xy)
+    res = run_faulted(xy, replace(loop, actuator=act), [NeuralFeedforward(net)])["feedforward_neural"]
+    lo, hi = act.bounds(2)
+    q, s = act.quantum, act.slew_per_sample(TS)
+    b, a = tf_coefficients(loop.mirror)
+    v = np.empty_like(xy)
+    for k in range(xy.shape[1]):  # the loop as it runs: at k the signal up to k is all there is
+        uk = net.command(xy[:, : k + 1])[:, k]
+        w = np.clip(uk, lo, hi)
+        w = np.clip(lo + np.rint((w - lo) / q) * q, lo, hi)
+        if k:
+            w = np.clip(w, v[:, k - 1] - s, v[:, k - 1] + s)
+        v[:, k] = w
+    assert res.extra["saturated"].mean() > 0.05  # the limits act
+    np.testing.assert_allclose(res.command, v, rtol=0, atol=1e-9 * float(np.ptp(u_all)))
+    # the mirror driven with what the actuator let through, at rest on the first command (as every simulation)
+    m = np.vstack([lfilter(b, a, row, zi=lfilter_zi(b, a) * row[0])[0] for row in v])
+    np.testing.assert_allclose(res.mirror, m, rtol=0, atol=1e-9 * float(np.ptp(u_all)))

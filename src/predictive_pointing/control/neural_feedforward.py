@@ -12,6 +12,15 @@
 * ``patchmlp_control``: the predictive PID fed by the forecaster fine-tuned on the closed-loop
   residual (``models/patchmlp_control.pt``, a Patch-MLP forecaster checkpoint).
 
+State: a neural feedforward has none that depends on its own commands or on the mirror (the
+command at ``k`` is the network, or the linear warm start, on the signal window ending at
+``k - L``; :meth:`NeuralFeedforwardModel.streaming` keeps only that window). So with an actuator
+(``actuator.enabled``) clipping its commands afterwards (``controllers.run_faulted``) is exactly
+the per-sample loop with the actuator in it: there is no internal mirror state to tell what the
+mirror did (tested; docs/faults.md, "Saturation and the model-based controllers").
+``feedforward_robust`` (an FIR on the signal, :class:`~.controllers.Feedforward`) likewise;
+``patchmlp_control`` is a predictive PID (the PID's anti-windup).
+
 Causality: the command at ``k`` depends on ``xy[:, :k - L + 1]`` only. The plain path
 meets that exactly; the FFT path computes a block of windows at once, so a change after
 ``k - L`` moves earlier commands by float rounding only (~1e-7 of the command's scale).
@@ -102,7 +111,8 @@ class NeuralFeedforwardModel:
 
 
 class NeuralFeedforward(Controller):
-    """The neural feedforward as a controller: command straight to the mirror, no PID."""
+    """The neural feedforward as a controller: command straight to the mirror, no PID, no mirror state
+    (an actuator clips its commands afterwards, exactly: module docstring)."""
 
     #: not linear (ReLU), but open loop and time-invariant: the whole-segment simulation is exact
     lti = False
