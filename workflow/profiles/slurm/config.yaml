@@ -41,8 +41,8 @@ set-resources:
   sweep_point:          {mem_mb: 4000, runtime: 60, cpus_per_task: 1}
   sweep_summary:        {mem_mb: 2000, runtime: 15, cpus_per_task: 1}
 
-# simulate is batched by the workflow itself (workflow.segments_per_job segments per job, 14 jobs
-# for 111 segments at the default 8), so it needs no grouping: each batch is one SLURM job of a
+# simulate is batched by the workflow itself (workflow.segments_per_job segments per job: 4 jobs
+# for 111 segments at the default 28), so it needs no grouping: each batch is one SLURM job of a
 # minute or two. The sweep's per-segment forecast jobs (seconds each, 110 per swept horizon) run
 # 20 to a SLURM job instead of flooding the queue: a group job takes 20 connected components.
 groups:
