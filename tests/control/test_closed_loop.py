@@ -152,3 +152,12 @@ def test_discrete_tf_trims_like_python_control_and_converts():
     assert b.tolist() == [0.0, 1.0, 2.0] and a.tolist() == [1.0, -0.5, 0.0]
     with pytest.raises(ValueError, match="denominator"):
         DiscreteTF([1.0], [0.0, 0.0], TS)
+
+
+def test_discrete_tf_block_algebra_is_python_controls():
+    Gd, Cd = mirror_discrete(200.0, 0.35, TS), pid_discrete(BRISK, TS)
+    Cc = pid_tf(BRISK, TS)
+    dz = ct.tf([0.5, 0.5], [1.0, 0.0], TS)
+    for got, want in ((Cd * Gd, Cc * G), (Cc * Gd, Cc * G), (Gd * dz, G * dz), (2.0 * Gd, 2.0 * G),
+                      (Gd - G, G - G), (1 - Gd, 1 - G), (Gd + Cd, G + Cc), (-Gd, -G)):
+        assert isinstance(got, ct.TransferFunction) and _bits(got) == _bits(want)

@@ -46,7 +46,9 @@ class DiscreteTF:
     leading zeros dropped as ``control.TransferFunction`` drops them) and ``dt`` the sample
     time: all that :func:`tf_coefficients` and the ``lfilter`` paths read. :attr:`tf` is the
     same system as a ``control.TransferFunction`` (same arrays; python-control is imported on
-    first use) for frequency responses, margins, state space and block algebra.
+    first use) for frequency responses, margins, state space and block algebra; the arithmetic
+    operators go through it (``G * D`` is a python-control object). python-control's functions
+    (``ct.ss``, ``ct.feedback``, ...) want :attr:`tf` (:func:`as_transfer_function`).
     """
 
     def __init__(self, num, den, dt: float):
@@ -65,6 +67,28 @@ class DiscreteTF:
 
             self._tf = ct.tf(self.num[0][0], self.den[0][0], self.dt)
         return self._tf
+
+    # block algebra: python-control's, on :attr:`tf`
+    def __mul__(self, other):
+        return self.tf * as_transfer_function(other)
+
+    def __rmul__(self, other):
+        return as_transfer_function(other) * self.tf
+
+    def __add__(self, other):
+        return self.tf + as_transfer_function(other)
+
+    def __radd__(self, other):
+        return as_transfer_function(other) + self.tf
+
+    def __sub__(self, other):
+        return self.tf - as_transfer_function(other)
+
+    def __rsub__(self, other):
+        return as_transfer_function(other) - self.tf
+
+    def __neg__(self):
+        return -self.tf
 
     def __repr__(self) -> str:
         return f"DiscreteTF(num={self.num[0][0].tolist()}, den={self.den[0][0].tolist()}, dt={self.dt!r})"
@@ -162,7 +186,7 @@ class ServoLoop:
     @property
     def open_loop(self):
         """The loop transfer function ``C G`` (python-control)."""
-        return as_transfer_function(self.pid) * as_transfer_function(self.mirror)
+        return as_transfer_function(self.pid) * self.mirror
 
     def poles(self) -> np.ndarray:
         """Closed-loop poles (roots of ``1 + C G``, in ``z``)."""
