@@ -552,3 +552,41 @@ def test_downstream_anti_windup_recovers_faster():
         tol = 0.1 * np.std(r0[:, 1800:], axis=1, keepdims=True)
         times[aw] = max(int(np.nonzero(dev[i] > tol[i])[0][-1]) for i in range(2))
     assert times[True] * 2 <= times[False], times
+
+
+@pytest.mark.parametrize("name", ["twin", "bandlimited", "transient", "line_onset", "units"])
+def test_faulted_downstream_loop_on_the_signal_classes(name):
+    """Every signal class, downstream with a 5 % mirror error, a stroke of 0.8 x the test minute's P2V
+    (it clips), dropped frames, a stuck sensor and a beam step: no NaN, commands inside the stroke,
+    residuals within the stroke's bound; with a stroke that never binds the PID on the residual is
+    its LTI loop."""
+    from dataclasses import replace
+
+    from signal_classes import make
+
+    from predictive_pointing.control import faults as F
+    from predictive_pointing.control.actuator import Actuator
+
+    sc = make(name, duration_s=2.0)
+    d = sc.test[:, :4000]
+    ts = sc.ts
+    G = mirror_tf(200.0, 0.35, ts)
+    lp = Loop(ts, TimingModel(ts), mirror_tf(190.0, 0.35, ts), PIDGains(0.5, 0.23, 2.4e-4), mirror_model=G,
+              sensing="downstream", residual_gains=PIDGains(0.15, 0.08, 1e-4))
+    wide = replace(lp, actuator=Actuator(stroke=1e3 * float(np.ptp(d)), slew_per_ms=None, dac_bits=0))
+    np.testing.assert_allclose(ds.relax(ds.ResidualPID(), d, None, wide).command, ds.relax(ds.ResidualPID(), d, None, lp).command,
+                               rtol=0, atol=1e-8 * np.max(np.abs(d)))
+    p2v = np.ptp(d, axis=1)
+    act = Actuator(stroke=float(0.8 * p2v.max()), slew_per_ms=None, dac_bits=16).centred(d)
+    lp = replace(lp, actuator=act, detector=F.Detector())
+    specs = [F.FaultSpec("missing", 0.3, 100.0, rate=0.2), F.FaultSpec("stuck", 0.5, 20.0), F.FaultSpec("step", 0.7, 100.0, magnitude=0.5)]
+    truth = F.inject(d, specs, ts).truth
+    ff = Feedforward(fit_feedforward(sc.train[:, :8000], G, TimingModel(ts).latency_samples, taps=8, ridge=1e-4))
+    res = ds.run_faulted_sensed(truth, lp, [TraditionalPID(), ff], F.reading_map(d, specs, ts))
+    lo, hi = act.bounds(2)
+    l1 = F.mirror_l1(lp.mirror)
+    for c, r in res.items():
+        assert np.all(np.isfinite(r.command)) and np.all((r.command >= lo[:, None]) & (r.command <= hi[:, None])), c
+        bound = np.max(np.abs(truth - act.centre[:, None]), axis=1) + l1 * act.stroke / 2
+        assert np.all(np.max(np.abs(r.residual(truth)), axis=1) <= bound), c
+        assert (r.extra["valid"] == 0).sum() > 0 and r.extra["saturated"].any(), c

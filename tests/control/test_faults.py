@@ -196,3 +196,35 @@ def test_detector_checks_staleness_on_the_camera_frames():
     assert F.detect(xy, valid, TS).all()
     flags = F.detect(xy, valid, TS, frames=frames)
     assert not flags[:, 3001].any() and flags.sum() == flags.size - 2
+
+
+@pytest.mark.parametrize("readback", [False, True])
+def test_study_segment_runs_downstream(readback):
+    """control.sensing: downstream: the study injects the faults on the sensor's reading inside the loop
+    (run_faulted_sensed), with and without the readback: every row finite and bounded, the faults'
+    frames distrusted, a readback dropout only with the readback, and anti-windup recovers faster."""
+    from dataclasses import replace
+
+    from predictive_pointing.config import load_config
+    from predictive_pointing.control import PIDGains, TimingModel, mirror_tf
+    from predictive_pointing.control.controllers import Loop, TraditionalPID
+
+    xy = wave(12300, noise=0.05)
+    G = mirror_tf(200.0, 0.35, TS)
+    loop = Loop(TS, TimingModel(TS), mirror_tf(190.0, 0.35, TS), PIDGains(0.5, 0.23, 2.4e-4), mirror_model=G,
+                sensing="downstream", residual_gains=PIDGains(0.15, 0.08, 1e-4), mirror_readback=readback)
+    cfg = load_config({"faults": {"inject": [{"kind": "missing", "start_s": 1.0, "duration_ms": 100.0, "rate": 0.2},
+                                             {"kind": "stuck", "start_s": 1.0, "duration_ms": 20.0},
+                                             {"kind": "readback_dropout", "start_s": 1.0, "duration_ms": 30.0}]}})
+    pid = TraditionalPID()
+    rows = F.study_segment(xy, TS, "s", loop, [pid], cfg,
+                           windup_controllers=[pid, TraditionalPID("traditional_no_antiwindup", anti_windup=False)])
+    faults_seen = {r["fault"] for r in rows}
+    assert faults_seen == ({"missing", "stuck", "windup"} | ({"readback_dropout"} if readback else set()))
+    for r in rows:
+        assert np.isfinite([r[k] for k in ("rms_fault", "rms_after", "peak_command", "max_abs_residual")]).all()
+        assert r["bounded"], r
+    assert all(r["invalid_frames"] > 0 for r in rows if r["fault"] in ("missing", "stuck"))
+    w = {(r["controller"], r["axis"]): r["recovery_ms"] for r in rows if r["fault"] == "windup"}
+    for axis in "xy":
+        assert 2 * w[("traditional", axis)] <= w[("traditional_no_antiwindup", axis)]

@@ -497,7 +497,7 @@ def _check_growth(name: str, d: np.ndarray, m: np.ndarray) -> None:
 
 def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requirements: Sequence = (),
           tol: float | None = None, max_iter: int | None = None, depth: int = ANDERSON_DEPTH,
-          stall_runs: int = STALL_RUNS):
+          stall_runs: int = STALL_RUNS, fmap=None):
     """The downstream loop of ANY causal controller by waveform relaxation on the whole series.
 
     ``xy`` is ``d (2, n)``, ``noise`` the sensor noise (or ``None``), ``loop`` the true loop
@@ -512,9 +512,14 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
     ``max_iter`` runs, if the residual has not fallen below :data:`STALL_RATIO` x its first
     value after ``stall_runs`` runs (0: no such check), if it keeps growing, if a command is
     not finite, or if the loop's residual on the beam grows.
+
+    With the actuator, a detector or camera faults (``fmap``) it is :func:`relax_faulted`.
     """
     from .feedforward import mirror_filter
 
+    if loop.actuator is not None or loop.detector is not None or fmap is not None:
+        return relax_faulted(controller, xy, replace(loop, noise=noise), requirements, fmap, tol, max_iter, depth,
+                             stall_runs)
     tol = loop.relax_tol if tol is None else float(tol)
     max_iter = loop.relax_max_iter if max_iter is None else int(max_iter)
     d = np.atleast_2d(np.asarray(xy, dtype=float))
@@ -576,14 +581,20 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
                         iterations=it, converged=True, change=change)
 
 
-def simulate_per_sample(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requirements: Sequence = ()):
+def simulate_per_sample(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requirements: Sequence = (),
+                        fmap=None):
     """Reference implementation of the downstream loop: one controller run per sample (O(n^2); tests only).
 
     At each ``k``: ``d_hat[k] = d[k] + n[k] - ((G - G_model) u)[k]`` from ``u[:k]`` (strictly
     proper), then ``u[k]`` = the controller's command at ``k`` on ``d_hat[:k+1]``.
-    Returns ``(m, u)``.
+    Returns ``(m, u)``. With the actuator, a detector or camera faults (``fmap``):
+    :func:`simulate_per_sample_faulted` (``u`` is then what the mirror was driven with).
     """
     from .feedforward import mirror_filter
+
+    if loop.actuator is not None or loop.detector is not None or fmap is not None:
+        m, v, _ = simulate_per_sample_faulted(controller, xy, replace(loop, noise=noise), requirements, fmap)
+        return m, v
 
     d = np.atleast_2d(np.asarray(xy, dtype=float))
     s = d if noise is None else d + noise
@@ -753,8 +764,6 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
     m = mirror_filter(v, loop.mirror)
     _check_growth(controller.name, d, m)
     extra = {**res.extra, "valid": valid.astype(float)}
-    if "saturated" not in extra:
-        extra["saturated"] = np.zeros(v.shape)
     return SensedResult(command=v, mirror=m, reference=res.reference, events=res.events, extra=extra,
                         iterations=it, converged=True, change=change)
 
