@@ -232,6 +232,7 @@ from predictive_pointing.config import load_config, schema_default  # noqa: E402
 from predictive_pointing.control import faults as F  # noqa: E402
 from predictive_pointing.control.actuator import Actuator  # noqa: E402
 from predictive_pointing.control.adaptive import AdaptiveFeedforward, target_lag  # noqa: E402
+from predictive_pointing.control.controllers import frames_seen  # noqa: E402
 import signal_classes as sc  # noqa: E402
 
 
@@ -250,21 +251,50 @@ def test_a_trip_hands_the_mirror_state_to_the_pid():
     np.testing.assert_allclose(m_s[:, trip + 2: trip + 1000], m_p[:, trip + 2: trip + 1000], atol=1e-9 * scale)  # the hold
 
 
-def test_invalid_frames_keep_the_pid_until_the_hold_after_the_last_one(loop):
+def test_a_clipped_transfer_still_hands_over_the_state():
+    """A bang-bang learned command at the mirror's resonance, then a trip: the deadbeat correction needs more
+    than the stroke, so the actuator clips it; the transfer goes on until two corrected commands in a row are
+    within the limits, after which the mirror is exactly the PID's (it used to stop after two samples and
+    leave the rest of the state ringing for ~20 ms)."""
+    from predictive_pointing.control.actuator import Actuator as Act
+    from predictive_pointing.control.supervisor import transfer
+
+    lp = Loop(ts=TS, timing=TimingModel(TS), mirror=mirror_tf(200.0, 0.35, TS), gains=PIDGains(0.5, 0.23, 2.4e-4),
+              actuator=Act(stroke=2.0, slew_per_ms=None, dac_bits=0))
+    n, kt = 600, 300
+    k = np.arange(n)
+    u_p = np.full((2, n), 0.1)
+    u_l = np.where(np.sin(2 * np.pi * 200.0 * k * TS) > 0, 0.99, -0.99)[None].repeat(2, axis=0)
+    blended = np.where((k >= 20) & (k < kt), u_l, u_p)
+    u, sat = transfer(blended.copy(), u_p, blended, [[kt], [kt]], lp, np.zeros((2, n), bool))
+    assert sat[:, kt].all() and np.abs(u).max() <= 1.0  # the stroke clipped the first correction
+    m_s, m_p = mirror_filter(u, lp.mirror), mirror_filter(u_p, lp.mirror)
+    done = kt + int(np.flatnonzero(~sat[0, kt:])[:2].max()) + 2  # two corrected commands within the limits
+    assert done < kt + 20
+    np.testing.assert_allclose(m_s[:, done:], m_p[:, done:], atol=1e-9)
+    np.testing.assert_array_equal(u[:, done:], u_p[:, done:])
+
+
+@pytest.mark.parametrize("fault_hold_ms", [None, 0.0, 80.0])
+def test_invalid_frames_keep_the_pid_until_the_hold_after_the_last_one(loop, fault_hold_ms):
     """Frames dropped over 600 ms (longer than guard_hold_ms): the learned candidate does not take the mirror
-    back between them, and not before trip_wait after the last one is known."""
+    back between them, and not before the wait after the last one is known: trip_wait with fault_hold_ms
+    None, else fault_wait (fault_hold_ms, and a comparison window that starts after the last invalid frame)."""
     xy = modes(16000, 24)
     fir = fit_feedforward(modes(8000, 11), loop.mirror_model, loop.timing.latency_samples, taps=16)
     valid = np.ones(xy.shape, bool)
     bad = np.arange(6000, 6000 + int(0.6 / TS), 200)
     valid[:, bad] = False
     faulty = replace(loop, valid=valid)
-    sup = supervisor("feedforward", guard_hold_ms=100.0, dwell_ms=5.0)
+    sup = supervisor("feedforward", guard_hold_ms=100.0, dwell_ms=5.0, fault_hold_ms=fault_hold_ms)
     res = simulate_controllers(xy, faulty, [TraditionalPID(), Feedforward(fir), sup]).results["supervised"]
     a = res.extra["active"]
     assert a[:, 5990].min() == 1.0  # on the learned one before
     window, dwell, _ = sup.samples(loop)
     wait = sup.trip_wait(dwell, sup.hold_samples(loop), int(round(100.0 / (TS * 1e3))), window, sup.decision_lag(loop))
+    if fault_hold_ms is not None:
+        wait = sup.fault_wait(sup.fault_hold_samples(loop), window)
+        assert wait == max(window, int(round(fault_hold_ms / (TS * 1e3)))) < int(round(100.0 / (TS * 1e3)))
     last_known = int(bad[-1]) + target_lag(loop)
     assert np.all(a[:, bad[0] + target_lag(loop): last_known + wait + 1] == 0.0)
     assert a[:, last_known + wait + 1:].max() > 0.0  # and back afterwards
@@ -375,41 +405,50 @@ def test_saturation_settings_are_checked():
 
 
 @pytest.mark.parametrize("name", ["twin", "bandlimited", "transient"])
-def test_never_worse_than_the_pid_once_a_fault_is_known(name):
+def test_the_pid_from_a_known_fault_to_the_evidenced_return(name):
     """Every fault kind of the default faults.inject, the default actuator and detector. The supervisor
     knows of a fault from its trip (an invalid frame ``ceil(delay / Ts)`` after it arrived); the mirror
     at the next sample still carries the learned commands' state. From the second sample after the
-    trip to the end of the fault window and of the 100 ms after, its residual is the PID's (to the DAC's
-    rounding of the transfer's commands) and so its RMS and P2V there are at most the PID's; before,
-    the learned candidate had the mirror, as it had without the fault."""
+    trip until the learned candidate takes the mirror back, its residual is the PID's (to the DAC's
+    rounding of the transfer's commands); that return comes no earlier than ``fault_wait`` after the
+    last invalid frame is known (a comparison window of valid frames only), and over the 200 ms step
+    (valid frames after the detector accepts the new level) it comes inside the fault window, which
+    the supervisor then wins back from the PID (docs/faults.md, Measured)."""
     c = sc.make(name, duration_s=2.5)
     lp = Loop(ts=c.ts, timing=TimingModel(c.ts), mirror=mirror_tf(200.0, 0.35, c.ts), gains=PIDGains(0.5, 0.23, 2.4e-4))
     fir = fit_feedforward(c.train, lp.mirror_model, lp.timing.latency_samples, taps=32)
-    ctrls = [TraditionalPID(), AdaptiveFeedforward.from_config(fir, load_config()),
-             supervisor("feedforward_adaptive", guard=schema_default("supervisor.guard"))]
+    sup = supervisor("feedforward_adaptive", guard=schema_default("supervisor.guard"))
+    ctrls = [TraditionalPID(), AdaptiveFeedforward.from_config(fir, load_config()), sup]
     xy = c.test
     act = Actuator().centred(xy)
     after = int(round(0.1 / c.ts))
-    tripped = 0
+    wait = sup.fault_wait(sup.fault_hold_samples(lp), sup.samples(lp)[0])
+    tripped = returned = 0
     for spec in F.specs_from_config({}):
         fr = F.inject(xy, [spec], c.ts)
         faulty = replace(lp, measured=fr.measured, valid=fr.valid, detector=F.Detector(), actuator=act)
         res = simulate_controllers(fr.truth, faulty, ctrls).results
         _, a, b = fr.windows[0]
         r_s, r_p = res["supervised"].residual(fr.truth), res["traditional"].residual(fr.truth)
+        share = res["supervised"].extra["active"]
         ev = res["supervised"].events
         trips = ev[(ev["event"] == "guard trip") & (ev["sample"] >= a)].groupby("axis")["sample"].min()
+        _, valid = frames_seen(fr.truth, faulty)  # the frames the supervisor was told it may trust
         for i, axis in enumerate("xy"):
-            if axis not in trips or res["supervised"].extra["active"][i, a - 1] == 0.0:
+            if axis not in trips or share[i, a - 1] == 0.0:
                 continue  # the PID had the mirror already
             tripped += 1
-            k0 = int(trips[axis]) + 2
-            assert k0 <= b + 8, spec.kind  # known within delay + a few frames of the first invalid one
-            for lo, hi in ((max(a, k0), b), (max(b, k0), b + after)):
-                if hi <= lo:
-                    continue
-                rs, rp = r_s[i, lo:hi], r_p[i, lo:hi]
-                np.testing.assert_allclose(rs, rp, atol=1e-3 * xy[i].std())
-                assert np.sqrt(np.mean(rs**2)) <= np.sqrt(np.mean(rp**2)) * (1 + 1e-4), (spec.kind, axis, lo)
-                assert np.ptp(rs) <= np.ptp(rp) * (1 + 1e-4), (spec.kind, axis, lo)
+            kt = int(trips[axis])
+            assert kt <= b + 8, spec.kind  # known within delay + a few frames of the first invalid one
+            back = np.flatnonzero(share[i, kt:] > 0.0)
+            k1 = kt + int(back[0]) if back.size else xy.shape[1]
+            np.testing.assert_allclose(r_s[i, kt + 2 : k1], r_p[i, kt + 2 : k1], atol=1e-3 * xy[i].std())
+            if back.size:
+                known = np.flatnonzero(~valid.all(axis=0)) + target_lag(lp)  # when each invalid frame is known
+                assert k1 > int(known[known < k1].max()) + wait, spec.kind  # the last one before the return
+            if spec.kind == "step" and k1 < b:
+                returned += 1
+                rs, rp = r_s[i, a:b], r_p[i, a:b]
+                assert np.sqrt(np.mean(rs**2)) < np.sqrt(np.mean(rp**2)), (name, axis)
     assert tripped >= 4  # the learned candidate had the mirror when faults came
+    assert returned >= 1  # and took it back inside the step's window

@@ -75,9 +75,11 @@ def _same_events(res, st):
     return want
 
 
-def test_invalid_frames_as_the_faulted_simulation(loop, transient):
+@pytest.mark.parametrize("fault_hold_ms", [None, 0.0, 30.0])
+def test_invalid_frames_as_the_faulted_simulation(loop, transient, fault_hold_ms):
     """Frames flagged invalid (and NaN frames) are held and trip the guard, as simulate_controllers with
-    loop.valid does it: the same commands, bit for bit, and the same events."""
+    loop.valid does it: the same commands, bit for bit, and the same events; with fault_hold_ms the
+    learned candidate returns between the faults (the wait after an invalid frame alone)."""
     from dataclasses import replace
 
     from predictive_pointing.control.controllers import simulate_controllers
@@ -90,7 +92,8 @@ def test_invalid_frames_as_the_faulted_simulation(loop, transient):
     measured[:, 900] = np.nan  # a NaN frame the camera did not flag
     valid = fr.valid.copy()
     valid[:, 1500] = False  # a flagged frame that still has a value
-    sup = Supervisor("feedforward_adaptive", 50.0, 1.2, 100.0, 10.0, 0.0, guard=10.0, guard_hold_ms=100.0)
+    sup = Supervisor("feedforward_adaptive", 50.0, 1.2, 100.0, 10.0, 0.0, guard=10.0, guard_hold_ms=100.0,
+                     fault_hold_ms=fault_hold_ms)
     c = sc.make("transient", duration_s=2.0)
     fir = fit_feedforward(c.train, loop.mirror_model, loop.timing.latency_samples, taps=32)
     keys = ["enabled", "mode", "memory_ms", "block", "blend", "prior_samples", "anchor", "max_condition", "holdout",
@@ -103,6 +106,11 @@ def test_invalid_frames_as_the_faulted_simulation(loop, transient):
     np.testing.assert_array_equal(got, res.command)
     want = _same_events(res, st)
     assert sum(e[2] == "guard trip" for e in want) >= 2  # the faults tripped it
+    end = int(round(0.62 / TS)) + sup.decision_lag(loop) - 1  # the blackout's last frame is known then
+    back = min(e[0] for e in want if e[2] == "switch" and e[3] == "feedforward_adaptive" and e[0] > end)
+    wait = st.trip_wait if fault_hold_ms is None else st.fault_wait
+    assert back - 1 >= end - 1 + wait  # decided no earlier than the wait after the last invalid frame is known
+    assert back < 1.2 / TS  # and back between the blackout and the drops
 
 
 @pytest.mark.parametrize("saturation_ms, trips", [(0.0, [(5000, "x"), (6500, "x"), (7800, "x")]),
@@ -139,6 +147,8 @@ def test_saturation_defaults_are_the_schema_ones(loop):
     bare = StreamingSupervisor("feedforward_adaptive", st.window, st.dwell, st.blend, st.hold, st.guard_hold, st.ratio,
                                st.peaks, st.guard, st.guard_w, st.lag, st.guard_lag, *st.mirror, TS)
     assert (bare.sat_allowed, bare.sat_window) == (st.sat_allowed, st.sat_window) == sup.saturation_samples(loop)
+    assert bare.fault_hold == st.fault_hold == sup.fault_hold_samples(loop)
+    assert bare.fault_wait == st.fault_wait
     assert st.sat_allowed == round(schema_default("supervisor.saturation_ms") / (TS * 1e3))
 
 

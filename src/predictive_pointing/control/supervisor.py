@@ -48,9 +48,19 @@ to whichever would have left the smaller residual recently:
 * a trip hands over the mirror's *state* too (:func:`transfer`): the PID's command plus the
   deadbeat correction of the state the learned commands left in the model mirror, for the
   mirror's order in samples, so from the second sample after the trip the mirror is where the
-  PID's is (not ringing beside it for ~10 ms); a trip while the PID has the mirror restarts the
-  wait, and the learned candidate takes over again only ``trip_wait`` after the last trip (the
-  holds, and a comparison window that starts after it).
+  PID's is (not ringing beside it for ~10 ms; where the actuator clips a corrected command the
+  transfer goes on until ``order`` of them in a row are within the limits); a trip while the PID
+  has the mirror restarts the wait, and the learned candidate takes over again only ``trip_wait``
+  after the last trip (the holds, and a comparison window that starts after it).
+* the return after a fault (``fault_hold_ms``): a trip on an invalid frame *alone* (no departure,
+  no saturation: the candidate did nothing wrong, the frame was bad) waits only
+  :meth:`Supervisor.fault_wait`: ``fault_hold_ms`` (default 0) and a comparison window of valid
+  frames, i.e. one that starts after the last invalid frame; then the usual evidence (power x
+  ``ratio`` and peak below the PID's over that window) hands the mirror back, crossfaded. A
+  fault costs the supervisor the samples before it can know of it (a beam step reaches both
+  candidates' residuals ``ceil(delay / Ts) + 1`` samples before the trip acts on the mirror);
+  on the PID for the rest of a long fault window it could never win them back, the candidate's
+  much lower residual does (docs/faults.md, Measured). ``null``: the wait of any trip.
 
 It starts on the PID. Events: one row per switch (``sample`` = first sample of the new
 target, ``time_s``, ``event`` = ``switch`` or ``guard trip``, ``axis``, ``from``, ``to``, both
@@ -86,7 +96,8 @@ class Supervisor(Controller):
                  guard_hold_ms: float = schema_default("supervisor.guard_hold_ms"),
                  peaks: bool = schema_default("supervisor.peaks"),
                  saturation_ms: float = schema_default("supervisor.saturation_ms"),
-                 saturation_window_ms: float = schema_default("supervisor.saturation_window_ms")):
+                 saturation_window_ms: float = schema_default("supervisor.saturation_window_ms"),
+                 fault_hold_ms: float | None = schema_default("supervisor.fault_hold_ms")):
         if learned == SHADOW:
             raise ConfigError(f"supervisor.learned: expected a learned controller, not {SHADOW!r}")
         for key, value, ok in (("window_ms", window_ms, window_ms > 0), ("ratio", ratio, ratio >= 1),
@@ -96,7 +107,9 @@ class Supervisor(Controller):
                                ("guard_window_ms", guard_window_ms, guard_window_ms > 0),
                                ("guard_hold_ms", guard_hold_ms, guard_hold_ms >= 0),
                                ("saturation_ms", saturation_ms, saturation_ms >= 0),
-                               ("saturation_window_ms", saturation_window_ms, saturation_window_ms > 0)):
+                               ("saturation_window_ms", saturation_window_ms, saturation_window_ms > 0),
+                               ("fault_hold_ms", 0.0 if fault_hold_ms is None else fault_hold_ms,
+                                fault_hold_ms is None or fault_hold_ms >= 0)):
             if key == "guard" and value == np.inf:
                 continue
             if not (np.isfinite(value) and ok):
@@ -108,6 +121,7 @@ class Supervisor(Controller):
         self.guard, self.guard_window_ms, self.guard_hold_ms = float(guard), float(guard_window_ms), float(guard_hold_ms)
         self.peaks = bool(peaks)
         self.saturation_ms, self.saturation_window_ms = float(saturation_ms), float(saturation_window_ms)
+        self.fault_hold_ms = None if fault_hold_ms is None else float(fault_hold_ms)
         self.name = name
         self.requires = (SHADOW, self.learned)
 
@@ -138,6 +152,10 @@ class Supervisor(Controller):
         """Minimum stay on the PID after a fallback from the learned controller, in samples."""
         return int(round(self.fallback_hold_ms / (loop.ts * 1e3)))
 
+    def fault_hold_samples(self, loop: Loop) -> int | None:
+        """``fault_hold_ms`` in samples (None: a trip on an invalid frame waits as any trip)."""
+        return None if self.fault_hold_ms is None else int(round(self.fault_hold_ms / (loop.ts * 1e3)))
+
     def run(self, xy, loop, done) -> Result:
         import pandas as pd
 
@@ -161,7 +179,10 @@ class Supervisor(Controller):
             pk_p, pk_l = sliding_p2v(r_p, window), sliding_p2v(r_l, window)
         lag = self.decision_lag(loop)
         trips, departure = self.trips(xy, xy - r_l, loop)
-        trips = trips | self.fault_trips(done, loop, xy.shape, r_p, r_l)
+        trips = trips | self.saturation_trips(done, loop, xy.shape, r_p, r_l)
+        invalid = self.invalid_trips(loop, xy.shape)
+        soft = invalid & ~trips  # an invalid frame alone: the candidate did nothing wrong
+        trips = trips | invalid
         share = np.zeros((xy.shape[0], n))
         rows = []
         gh = int(round(self.guard_hold_ms / (loop.ts * 1e3)))
@@ -169,7 +190,7 @@ class Supervisor(Controller):
         for ax in range(xy.shape[0]):
             a, events = self._share(pw_p[ax], pw_l[ax], n, lag, window, dwell, blend, self.hold_samples(loop),
                                     None if pk_p is None else pk_p[ax], None if pk_l is None else pk_l[ax],
-                                    trips[ax], gh)
+                                    trips[ax], gh, soft[ax], self.fault_hold_samples(loop))
             share[ax] = a
             trip_at.append([k for k, *_, kind in events if kind == TRIP])
             for k, to, pp, pl, kind in events:
@@ -210,6 +231,11 @@ class Supervisor(Controller):
           handed over on the sample, not a comparison window and a dwell later. Mean square, not
           variance: a limit leaves an offset.
         """
+        return self.invalid_trips(loop, shape) | self.saturation_trips(done, loop, shape, r_p, r_l)
+
+    @staticmethod
+    def invalid_trips(loop: Loop, shape) -> np.ndarray:
+        """``(axes, n)`` bool: an invalid frame ``j`` (either axis) is known at ``j + ceil(delay / Ts)``."""
         n = shape[1]
         fault = np.zeros(shape, dtype=bool)
         if loop.valid is not None and not np.all(loop.valid):
@@ -217,6 +243,11 @@ class Supervisor(Controller):
             known_bad = np.zeros(shape, dtype=bool)
             known_bad[:, lag_v:] = ~np.asarray(loop.valid, dtype=bool)[:, : n - lag_v]
             fault |= known_bad.any(axis=0, keepdims=True)
+        return fault
+
+    def saturation_trips(self, done, loop: Loop, shape, r_p=None, r_l=None) -> np.ndarray:
+        """``(axes, n)`` bool: the saturation rules of :meth:`fault_trips`."""
+        fault = np.zeros(shape, dtype=bool)
         sat_l = done[self.learned].extra.get("saturated")
         if sat_l is not None:
             sat_p = done[SHADOW].extra.get("saturated")
@@ -274,8 +305,20 @@ class Supervisor(Controller):
         decision at ``k`` compares the residuals ``k + 2 - lag - window .. k + 1 - lag``)."""
         return max(int(dwell), int(hold), int(guard_hold), int(window) + int(lag) - 1)
 
-    def _share(self, pw_p, pw_l, n, lag, window, dwell, blend, hold, pk_p=None, pk_l=None, trip=None, guard_hold=0):
-        """Learned share ``a (n,)`` and the switches ``(sample, to, power_pid, power_learned, kind)`` of one axis."""
+    @staticmethod
+    def fault_wait(fault_hold: int, window: int) -> int:
+        """Samples after a trip on an invalid frame alone (known ``ceil(delay / Ts)`` after it) before the
+        learned candidate may take the mirror again: ``fault_hold``, and long enough that the window its
+        comparison uses (residuals ``k + 1 - ceil(delay / Ts) - window .. k - ceil(delay / Ts)``) starts
+        after that frame."""
+        return max(int(fault_hold), int(window))
+
+    def _share(self, pw_p, pw_l, n, lag, window, dwell, blend, hold, pk_p=None, pk_l=None, trip=None, guard_hold=0,
+               soft=None, fault_hold=None):
+        """Learned share ``a (n,)`` and the switches ``(sample, to, power_pid, power_learned, kind)`` of one axis.
+
+        ``soft`` (n,) bool: trips on an invalid frame alone; with ``fault_hold`` (samples, not None)
+        they wait :meth:`fault_wait`, the others ``trip_wait``."""
         # the decision at k takes effect at k + 1, so it may see residuals up to j = k + 1 - lag
         ks = np.arange(n)
         j = ks + 1 - lag
@@ -294,9 +337,12 @@ class Supervisor(Controller):
         # after a trip (also one while the PID has the mirror) the learned candidate waits trip_wait samples:
         # the guard's hold, and a comparison window that starts after the trip
         trip_wait = self.trip_wait(dwell, hold, guard_hold, window, lag)
+        waits = np.full(n, trip_wait, dtype=np.int64)
+        if soft is not None and fault_hold is not None:
+            waits[np.asarray(soft, dtype=bool)] = self.fault_wait(fault_hold, window)
         if trip.any():
-            last_trip = np.maximum.accumulate(np.where(trip, ks, -(10**18)))
-            want_l = want_l & (ks - last_trip >= trip_wait)
+            ready = np.maximum.accumulate(np.where(trip, ks + waits, -(10**18)))  # the latest wait of the trips so far
+            want_l = want_l & (ks >= ready)
         state, last, k, wait = 0, -(10**18), 0, 0
         switches = []
         while k < n - 1:
@@ -321,7 +367,7 @@ class Supervisor(Controller):
                 break
             state = 0
             if kt <= kw:
-                last, wait = kt, trip_wait
+                last, wait = kt, int(waits[kt])
                 switches.append((kt, SHADOW, float(p_p[kt]), float(p_l[kt]), TRIP))
                 k = kt
             else:
@@ -397,8 +443,8 @@ def transfer(u, u_p, blended, trip_at, loop: Loop, sat=None):
                 u[r, k] = v
                 if sat is not None:
                     sat[r, k] = hit
-                if hit and k + 1 >= stop:
-                    stop = min(k + 2, kt + MIRROR_MEMORY)
+                if hit:  # the state is matched only after ``order`` corrected samples in a row within the limits
+                    stop = min(max(stop, k + 1 + order), kt + MIRROR_MEMORY)
                 z = lfilter(bw, am, [v - u_p[r, k]], zi=z)[1]
                 prev, k = v, k + 1
             if lim is not None:  # what the limits make of the later commands from the new last one
@@ -460,7 +506,8 @@ def _register():
                           float(s["blend_ms"]), float(s["fallback_hold_ms"]), guard=float(s["guard"]),
                           guard_window_ms=float(s["guard_window_ms"]), guard_hold_ms=float(s["guard_hold_ms"]),
                           peaks=bool(s["peaks"]), saturation_ms=float(s["saturation_ms"]),
-                          saturation_window_ms=float(s["saturation_window_ms"]))
+                          saturation_window_ms=float(s["saturation_window_ms"]),
+                          fault_hold_ms=None if s["fault_hold_ms"] is None else float(s["fault_hold_ms"]))
 
 
 _register()

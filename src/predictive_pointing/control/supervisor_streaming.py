@@ -15,7 +15,10 @@ and trips the guard from the sample it is known (``ceil(delay / Ts)`` later, bot
 learned command saturated and the PID's did not. After a trip the mirror's state is handed to
 the PID bumplessly (``supervisor.transfer``: ``u = u_p - z0`` for the model mirror's order in
 samples, ``z0`` the state of ``(1 / A)(u - u_p)``), and the learned candidate waits
-``Supervisor.trip_wait`` after the last trip, also one while the PID has the mirror.
+``Supervisor.trip_wait`` after the last trip, also one while the PID has the mirror, or
+``Supervisor.fault_wait`` after a trip on an invalid frame alone (``fault_hold``, samples: the
+configured ``supervisor.fault_hold_ms`` unless given; None: ``trip_wait``); ``ready`` keeps the
+latest end of those waits, as the batch's running maximum.
 
 Saturation (``supervisor.saturation_ms`` within ``saturation_window_ms``, as ``Supervisor.fault_trips``):
 a ring of the last ``saturation_window`` samples' "learned saturated, PID not" flags and its count;
@@ -43,6 +46,8 @@ import numpy as np
 from .adaptive_streaming import df2t_filter, df2t_step
 
 from .supervisor import SHADOW, SWITCH, TRIP
+
+_SCHEMA = object()  # a keyword's "the configured default"
 
 
 class _Window:
@@ -112,7 +117,7 @@ class _Axis:
     __slots__ = ("zp", "zl", "zw", "c1p", "c2p", "c1l", "c2l", "h1p", "h2p", "h1l", "h2l", "hip", "lop", "hil", "lol",
                  "past", "c1g", "c2g", "h1g", "h2g", "hig", "log", "g_past", "absmax", "held", "sat", "sat_n",
                  "ep", "el", "hep", "hel", "e_past",
-                 "transfer", "last_trip", "state", "last", "wait", "pending", "level", "target", "count", "flat", "a")
+                 "transfer", "ready", "state", "last", "wait", "pending", "level", "target", "count", "flat", "a")
 
     def __init__(self, sup: "StreamingSupervisor"):
         nz = len(sup.fb) - 1
@@ -131,7 +136,7 @@ class _Axis:
         self.ep = self.el = 0.0  # running sums of r_p ** 2, r_l ** 2 (supervisor._energy) and their rings
         self.hep, self.hel = [0.0] * (sup.sat_window + 1), [0.0] * (sup.sat_window + 1)
         self.e_past: deque = deque(maxlen=sup.guard_lag + 1)  # (energy_p, energy_l) of samples k - guard_lag .. k
-        self.transfer, self.last_trip = 0, -(10**18)
+        self.transfer, self.ready = 0, -(10**18)  # ready: the first sample the last trips' waits allow a return
         self.state, self.last, self.wait, self.pending = 0, -(10**18), 0, None
         self.level, self.target, self.count, self.flat = 0.0, 0.0, 0, True  # the current crossfade segment
         self.a = 0.0
@@ -152,7 +157,7 @@ class StreamingSupervisor:
     def __init__(self, learned: str, window: int, dwell: int, blend: int, hold: int, guard_hold: int, ratio: float,
                  peaks: bool, guard: float, guard_window: int, lag: int, guard_lag: int, mirror_b, mirror_a,
                  ts: float, axes: int = 2, saturation_allowed: int | None = None,
-                 saturation_window: int | None = None):
+                 saturation_window: int | None = None, fault_hold=_SCHEMA):
         self.learned = str(learned)
         self.window, self.dwell, self.blend, self.hold = int(window), int(dwell), int(blend), int(hold)
         self.guard_hold, self.ratio, self.root = int(guard_hold), float(ratio), float(np.sqrt(float(ratio)))
@@ -169,10 +174,19 @@ class StreamingSupervisor:
             saturation_allowed = allowed if saturation_allowed is None else saturation_allowed
             saturation_window = win if saturation_window is None else saturation_window
         self.sat_allowed, self.sat_window = int(saturation_allowed), max(int(saturation_window), 1)
+        if fault_hold is _SCHEMA:  # the configured default, in samples (None: as any trip)
+            from ..config import schema_default
+
+            ms = schema_default("supervisor.fault_hold_ms")
+            fault_hold = None if ms is None else int(round(float(ms) / (self.ts * 1e3)))
+        self.fault_hold = None if fault_hold is None else int(fault_hold)
         self.step_a = 1.0 if self.blend <= 0 else 1.0 / self.blend
         from .supervisor import Supervisor
 
         self.trip_wait = Supervisor.trip_wait(self.dwell, self.hold, self.guard_hold, self.window, self.lag)
+        # after a trip on an invalid frame alone (Supervisor._share's ``soft`` trips)
+        self.fault_wait = (self.trip_wait if self.fault_hold is None
+                           else Supervisor.fault_wait(self.fault_hold, self.window))
         self.order = self.mirror[1].size - 1
         self.fb, self.fa, self.fzi = df2t_filter(*self.mirror)  # model mirror
         self.wb, self.wa, _ = df2t_filter(np.r_[1.0, np.zeros(self.mirror[1].size - 1)], self.mirror[1])  # 1 / A
@@ -193,7 +207,7 @@ class StreamingSupervisor:
         return cls(sup.learned, window, dwell, blend, sup.hold_samples(loop),
                    int(round(sup.guard_hold_ms / (loop.ts * 1e3))), sup.ratio, sup.peaks, sup.guard,
                    max(int(round(sup.guard_window_ms / (loop.ts * 1e3))), 2), sup.decision_lag(loop),
-                   target_lag(loop), b, a, loop.ts, axes, allowed, sat_w)
+                   target_lag(loop), b, a, loop.ts, axes, allowed, sat_w, sup.fault_hold_samples(loop))
 
     def reset(self) -> None:
         self.k = -1
@@ -371,9 +385,12 @@ class StreamingSupervisor:
                 ring[js] = now
                 if now and st.sat_n > self.sat_allowed:
                     trip = True
-            trip = trip or known_bad
             if trip:
-                st.last_trip = k
+                wait = self.trip_wait
+            elif known_bad:  # an invalid frame alone
+                trip, wait = True, self.fault_wait
+            if trip and k + wait > st.ready:
+                st.ready = k + wait
             p_p, p_l, q_p, q_l = st.past[0]  # sample j (j < 0: not ok anyway)
             want_l = ok and p_l * ratio < p_p
             want_p = ok and p_p * ratio < p_l
@@ -381,7 +398,7 @@ class StreamingSupervisor:
                 want_l = want_l and q_l * root < q_p
                 want_p = want_p or (ok and q_p * ratio < q_l)
             if st.pending is not None or (want_l if st.state == 0 else trip or (want_p and k >= st.last + dwell)):
-                self._decide(st, i, k, want_l, want_p, trip, dep, p_p, p_l)  # something may change
+                self._decide(st, i, k, want_l, want_p, trip, dep, p_p, p_l, wait if trip else 0)  # may change
             # the learned share: a ramp from the segment's start level (a trip, and the start: 0)
             if st.flat:
                 a = 0.0
@@ -415,7 +432,7 @@ class StreamingSupervisor:
                             "from": self.learned if to == SHADOW else SHADOW, "to": to, "power_traditional": p_p,
                             "power_learned": p_l, "departure": dep if kind == TRIP else math.nan})
 
-    def _decide(self, st: _Axis, i, k, want_l, want_p, trip, dep, p_p, p_l) -> None:
+    def _decide(self, st: _Axis, i, k, want_l, want_p, trip, dep, p_p, p_l, wait=0) -> None:
         """``Supervisor._share``'s search, one sample at a time (a decision at ``k`` acts at ``k + 1``)."""
         if st.pending is not None and st.pending[0] == SWITCH:  # to the learned one, decided at k - 1
             _, pp, pl = st.pending
@@ -423,7 +440,7 @@ class StreamingSupervisor:
             self._event(st, i, k, self.learned, SWITCH, pp, pl, dep)
         if st.state == 1:
             if trip:
-                st.state, st.last, st.wait, st.pending = 0, k, self.trip_wait, None
+                st.state, st.last, st.wait, st.pending = 0, k, wait, None
                 self._event(st, i, k, SHADOW, TRIP, p_p, p_l, dep)
             elif st.pending is not None:  # the windowed fallback decided at k - 1
                 _, pp, pl = st.pending
@@ -432,5 +449,5 @@ class StreamingSupervisor:
             elif k >= st.last + self.dwell and want_p:
                 st.pending = ("fallback", p_p, p_l)
                 return
-        if st.state == 0 and k >= st.last + st.wait and k - st.last_trip >= self.trip_wait and want_l:
+        if st.state == 0 and k >= st.last + st.wait and k >= st.ready and want_l:
             st.pending, st.last = (SWITCH, p_p, p_l), k
