@@ -272,7 +272,7 @@ actuator:                  # the mirror's limits (control/actuator.py, docs/faul
   dac_bits: 16             # driver resolution over the stroke (0: continuous); 16 bits of 100 um: 1.5 nm steps
   anti_windup: true        # PID: conditional integration (clamping) while a limit acts
   centre: mean             # the stroke is centred on the segment's mean beam position (alignment) | start (its first sample)
-  saturation_feedback: true   # the adaptive fits leave out the targets a limit touched (false: they fit as if the mirror followed every command)
+  saturation_feedback: true   # the adaptive fits leave out the targets a limit touched, lqg's mirror state follows the stroke and DAC (false: as if the mirror followed every command)
 
 faults:                    # sensor faults (control/faults.py, snakemake faults -> tables/faults.csv; docs/faults.md)
   enabled: false           # true: the faults rule is part of `all` (config/quick.yaml and config/faults.yaml turn it on)
