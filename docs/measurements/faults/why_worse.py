@@ -8,10 +8,14 @@ feedforward_adaptive) are simulated as the study does; per fault, axis and windo
 and the 100 ms after) the excess of the supervisor's sum of squared residuals over the PID's
 (about the fault-free PID's mean, as tables/faults.csv) is split by when it arose:
 
-* ``before``: samples up to the trip, the first sample the supervisor knows of the fault (an
-  invalid frame ceil(delay / Ts) after it arrived): the mirror is the learned candidate's;
+* ``before``: samples up to the first trip inside the window (for the 100 ms after a step: the
+  step's removal), the first sample the supervisor knows of it (an invalid frame ceil(delay / Ts)
+  after it arrived); the mirror is the one it had;
 * ``transfer``: the sample after the trip (the mirror still carries the learned commands' state);
-* ``later``: from the second sample after the trip: the PID's mirror (to the DAC's rounding).
+* ``pid``: from the second sample after the trip until the learned candidate takes the mirror back:
+  the PID's mirror (to the DAC's rounding);
+* ``back``: from that return (``supervisor.fault_hold_ms``: a comparison window of valid frames after
+  the last invalid one) to the window's end, crossfade and any later trip included.
 
 Only cells where the supervisor is worse than the PID (RMS or P2V, relative 1e-9) are listed.
 """
@@ -82,9 +86,10 @@ def main():
                 ev = sup.events
                 e = min(n, b + int(round(0.1 / seg.ts)))
                 for i, axis in enumerate("xy"):
-                    trips = ev[(ev["event"] == "guard trip") & (ev["axis"] == axis) & (ev["sample"] >= a)]["sample"]
-                    kt = int(trips.min()) if len(trips) else None
                     for name, lo, hi in (("fault", a, b), ("after", b, e)):
+                        trips = ev[(ev["event"] == "guard trip") & (ev["axis"] == axis) & (ev["sample"] >= lo)
+                                   & (ev["sample"] < hi)]["sample"]  # the first trip inside this window
+                        kt = int(trips.min()) if len(trips) else None
                         rs, rp = r_s[i, lo:hi], r_p[i, lo:hi]
                         d_rms = np.sqrt(np.mean(rs**2)) / np.sqrt(np.mean(rp**2)) - 1
                         d_p2v = np.ptp(rs) / np.ptp(rp) - 1 if np.ptp(rp) > 0 else 0.0
@@ -92,18 +97,25 @@ def main():
                             continue
                         ex = rs**2 - rp**2
                         ks = np.arange(lo, hi)
+                        act = sup.extra["active"][i]
+                        back = np.flatnonzero(act[kt:] > 0) if kt is not None else np.empty(0, int)
+                        k1 = kt + int(back[0]) if back.size else n
                         parts = {"before": ks <= (kt if kt is not None else -1), "transfer": ks == (kt + 1 if kt is not None else -1)}
-                        parts["later"] = ~(parts["before"] | parts["transfer"])
-                        share = sup.extra["active"][i, a - 1]
+                        parts["back"] = ks >= k1
+                        parts["pid"] = ~(parts["before"] | parts["transfer"] | parts["back"])
+                        if kt is None:
+                            parts = {"no trip in the window": ks >= lo}
+                        share = sup.extra["active"][i, lo - 1]
                         split = ", ".join(f"{k} {ex[m].sum():+.4f} ({int(m.sum())} samples)" for k, m in parts.items())
-                        late = parts["later"]
+                        late = parts.get("pid", np.zeros(ks.shape, bool))
                         late_txt = ""
                         if late.any():
-                            late_txt = (f"; from trip + 2: RMS {np.sqrt(np.mean(rs[late] ** 2)):.4f} vs {np.sqrt(np.mean(rp[late] ** 2)):.4f}"
+                            late_txt = (f"; on the PID: RMS {np.sqrt(np.mean(rs[late] ** 2)):.4f} vs {np.sqrt(np.mean(rp[late] ** 2)):.4f}"
                                         f", max |r_s - r_p| {np.max(np.abs(rs[late] - rp[late])):.1e}")
+                        ret = f"back {(k1 - kt) * seg.ts * 1e3:.1f} ms after that trip" if kt is not None and k1 < n else "not back"
                         print(f"{seg.segment_id} {label:8s} {axis} {name:5s}: RMS {100 * d_rms:+.4f} %, P2V {100 * d_p2v:+.4f} %; "
-                              f"learned share before the fault {share:.2f}, trip at {'-' if kt is None else kt - a:>3} samples into "
-                              f"the fault window; excess sum of squares: {split}{late_txt}")
+                              f"learned share before the window {share:.2f}, first trip {'-' if kt is None else kt - lo:>3} samples into "
+                              f"the window, {ret}; excess sum of squares: {split}{late_txt}")
         print()
 
 
