@@ -82,6 +82,30 @@ for label, kw in (("stroke only", dict(slew_per_ms=None, dac_bits=0)),
               f"max|r| after {np.abs(r[:, b + 400:]).max():.2f}; recovery (faults.recovery_samples, 10 ms, 10 %) "
               f"{fmt(rec)} ms")
 
+print("\nthe correction with a gentler gain (model-recovery anti-windup: the mirror DARE with weight rho instead of the"
+      " LQR's Km), stroke 1.5 x P2V only:")
+from scipy.linalg import solve_discrete_are  # noqa: E402
+
+Am_, Bm_, Cm_, _ = lqg._mirror_ss(G)
+act = Actuator(stroke=float(1.5 * p2v.min()), slew_per_ms=None, dac_bits=0).centred(xy)
+
+
+class _Gain:  # an axis whose mirror-state correction uses another gain
+    def __init__(self, k):
+        bm = Bm_.reshape(-1)
+        self.mirror_loop = (k, Am_ - np.outer(bm, k), bm)
+
+
+for rho in (None, 1e-4, 1e-3, 1e-2, 1e-1, 1.0):
+    if rho is None:
+        axes, label = design.axes, "Km (the LQR's)"
+    else:
+        X = solve_discrete_are(Am_, Bm_, np.outer(Cm_, Cm_), np.array([[rho]]))
+        axes, label = [_Gain(np.linalg.solve(rho + Bm_.T @ X @ Bm_, Bm_.T @ X @ Am_).reshape(-1))] * 2, f"rho {rho:g}"
+    v, v0 = lqg.actuated(u_st, axes, act, ts)[1], lqg.actuated(u_cl, axes, act, ts)[1]
+    r, r0 = stepped - mirror_filter(v, G), xy - mirror_filter(v0, G)
+    print(f"  {label:15s} fault-free {fmt(rms(r0[:, 500:]))}; " + ", ".join(f"{k} {fmt(rms(r[:, w]))}" for k, w in wins.items()))
+
 print("\nwhole minute seg001 (60 s), default limits (stroke 100, slew 1000 um/ms, 16-bit DAC), clean:")
 xy = test.xy
 act = Actuator().centred(xy)
