@@ -42,7 +42,7 @@ import numpy as np
 from ..config import schema_default
 from ..errors import ConfigError, DataError
 from .closed_loop import ServoLoop
-from .pid import PIDGains, pid_tf
+from .pid import PIDGains, pid_discrete
 from .timing import TimingModel
 
 #: tolerance of the closed loop's settling after a controller's warm-up switch
@@ -59,7 +59,7 @@ class Loop:
 
     ts: float
     timing: TimingModel
-    mirror: object  # python-control TransferFunction, discrete at ts: the true mirror
+    mirror: object  # DiscreteTF (closed_loop) or python-control TF, discrete at ts: the true mirror
     gains: PIDGains
     mirror_model: object | None = None  # what the controllers assume; None -> the true mirror
     sensing: str = schema_default("control.sensing")  # "upstream" (paper: controllers see d) | "downstream" (sensor after the mirror)
@@ -96,7 +96,7 @@ class Loop:
     @cached_property
     def servo(self) -> ServoLoop:
         """The PID-mirror loop (true mirror) that every PID-based controller uses."""
-        return ServoLoop(self.mirror, pid_tf(self.gains, self.ts))
+        return ServoLoop(self.mirror, pid_discrete(self.gains, self.ts))
 
 
 @dataclass
