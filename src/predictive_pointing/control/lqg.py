@@ -447,12 +447,13 @@ def _sos_steady(sos: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 # ---- the actuator: the controller's mirror state follows what the mirror was driven with ----------
-def _sat_steps(u0, k0, vprev, has_prev, km, acl, bm, lo, hi, q, s, slew_fb, u, v, sat):  # pragma: no cover - compiled
+def _sat_steps(u0, k0, vprev, has_prev, km, acl, bm, lo, hi, q, s, slew_fb, u, v, sat):
     """The per-sample loop of :func:`actuated` on one axis, from sample ``k0``, in place on ``u, v, sat``.
 
     ``e`` is the controller's mirror state less the one of the LTI command ``u0`` (0 at ``k0``):
     ``u[k] = u0[k] - km e``, ``v[k]`` = the actuator's output for ``u[k]`` (stroke, DAC, slew; as
-    ``Actuator.apply``, in that order), ``e <- acl e + bm (v[k] - u[k])``. Returns the first sample
+    ``Actuator.apply``, in that order), ``e <- acl e + bm (v[k] - u[k])`` with ``v[k]`` before the slew
+    limit unless ``slew_fb``. Returns the first sample
     where ``e`` is exactly 0 again and the previous command passed unchanged (from there ``u = u0``
     to the bit), or ``n``. Plain Python; :func:`_kernel` compiles this same function.
     """
@@ -517,13 +518,16 @@ def _kernel():
     return _KERNEL
 
 
-def actuated(u0: np.ndarray, axes, actuator, ts: float, slew_feedback: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def actuated(u0: np.ndarray, axes, actuator, ts: float,
+             slew_feedback: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The LQG's commands with the actuator in its loop: ``(u, v, saturated)`` for the LTI commands ``u0 (rows, n)``.
 
     The controller's state holds a model of the mirror, driven by its command (the LQR acts on
     it: ``u = -Kd x_d - Km x_m``). Clipping the command afterwards leaves that state at a mirror
     position that never happened; here it is driven by ``v``, what the actuator let through (the
-    LQG analogue of anti-windup). The disturbance estimate does not depend on the commands
+    LQG analogue of anti-windup): the stroke and the DAC; the slew limit only with
+    ``slew_feedback`` (off: told of it, the LQR's mirror inversion runs into a full-slew limit
+    cycle, docs/faults.md; a slew-limited command is clipped afterwards). The disturbance estimate does not depend on the commands
     (upstream sensing: it sees ``d[k - L]``), so only the mirror part differs from the LTI
     controller, by ``e = x_m - x_m(LTI)``: ``u = u0 - Km e``, ``e <- (Am - Bm Km) e + Bm (v - u)``.
     ``u0`` (the exact ``sosfilt`` path) is kept wherever no limit acted since ``e`` was last 0;
@@ -544,7 +548,8 @@ def actuated(u0: np.ndarray, axes, actuator, ts: float, slew_feedback: bool = Fa
         k0 = int(act.violated(u0[r:r + 1], ts)[0])
         while k0 < n:
             vprev = float(v[r, k0 - 1]) if k0 else 0.0
-            k1 = int(kernel(u0[r], k0, vprev, k0 > 0, km, acl, bm, float(lo[r]), float(hi[r]), q, s, bool(slew_feedback), u[r], v[r], sat[r]))
+            k1 = int(kernel(u0[r], k0, vprev, k0 > 0, km, acl, bm, float(lo[r]), float(hi[r]), q, s,
+                            bool(slew_feedback), u[r], v[r], sat[r]))
             if k1 >= n:
                 break
             # from k1 - 1 so that the slew check sees the step into k1 (k1 - 1 passed unchanged)
