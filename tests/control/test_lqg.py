@@ -388,3 +388,29 @@ def test_lqg_adaptive_told_of_the_stroke(design):
     off = ad.run(xy, replace(loop(), actuator=replace(act, saturation_feedback=False)), {})
     np.testing.assert_array_equal(off.command, act.apply(ideal.command, TS)[0])
     assert rms((xy - res.mirror)[:, 2000:]).max() <= rms((xy - off.mirror)[:, 2000:]).max()
+
+
+def test_streaming_told_of_the_actuator_is_actuated(design):
+    """The real-time form: ``step(z, applied)`` with what the actuator let through of the previous command
+    (stroke, DAC; not the slew limit) gives :func:`lqg.actuated`'s commands."""
+    xy = modes(5000, 14)
+    u0 = design.command(xy)
+    act, _ = _stroke_act(xy, 0.6 * float(np.ptp(u0, axis=1).min()), slew_per_ms=30.0, dac_bits=10)
+    u_ref, v_ref, _ = lqg.actuated(u0, design.axes, act, TS)
+    z = _shift_hold(xy, L)
+    lo, hi = act.bounds(2)
+    q, s = act.quantum, act.slew_per_sample(TS)
+    for r in (0, 1):
+        step = design.streaming(r)
+        told, v_prev, us, vs = None, None, [], []
+        for zk in z[r]:
+            uk = step(zk, told)
+            w = min(max(lo[r] + np.rint((min(max(uk, lo[r]), hi[r]) - lo[r]) / q) * q, lo[r]), hi[r])
+            told = w
+            if v_prev is not None:
+                w = min(max(w, v_prev - s), v_prev + s)
+            us.append(uk)
+            vs.append(w)
+            v_prev = w
+        np.testing.assert_allclose(us, u_ref[r], rtol=0, atol=1e-8 * float(np.ptp(u0)))
+        np.testing.assert_allclose(vs, v_ref[r], rtol=0, atol=1e-8 * float(np.ptp(u0)))

@@ -592,19 +592,32 @@ class LQGDesign:
         return out
 
     def streaming(self, axis: int = 0):
-        """A per-sample update ``step(z) -> u`` of one axis (the real-time form, same numbers as :meth:`command`)."""
+        """A per-sample update ``step(z, applied=None) -> u`` of one axis (the real-time form, same numbers
+        as :meth:`command`).
+
+        ``applied``: what the actuator let through of the previous command (its stroke and DAC,
+        not its slew limit: :func:`actuated`); the mirror-model states are corrected by it before
+        this sample's command, so the stream is :func:`actuated`'s loop. None: the mirror took the
+        previous command as it was.
+        """
         ax = self.axes[axis]
         Ac, Bc, Cc, Dc, mu = ax.Ac, ax.Bc, ax.Cc, ax.Dc, ax.model.mean
-        state = {"x": None}
+        bv = np.zeros(Ac.shape[0])
+        if ax.mirror_B is not None:
+            bv[-ax.mirror_B.size:] = ax.mirror_B
+        state = {"x": None, "u": None}
 
-        def step(z: float) -> float:
+        def step(z: float, applied: float | None = None) -> float:
             e = z - mu
             if state["x"] is None:  # steady start on the first sample
                 state["x"] = np.linalg.solve(np.eye(Ac.shape[0]) - Ac, Bc * e)
+            elif applied is not None and applied != state["u"]:
+                state["x"] = state["x"] + bv * (float(applied) - state["u"])
             x = state["x"]
-            u = Cc @ x + Dc * e
+            u = float(Cc @ x + Dc * e) + mu
             state["x"] = Ac @ x + Bc * e
-            return float(u + mu)
+            state["u"] = u
+            return u
 
         return step
 
