@@ -590,3 +590,22 @@ def test_faulted_downstream_loop_on_the_signal_classes(name):
         bound = np.max(np.abs(truth - act.centre[:, None]), axis=1) + l1 * act.stroke / 2
         assert np.all(np.max(np.abs(r.residual(truth)), axis=1) <= bound), c
         assert (r.extra["valid"] == 0).sum() > 0 and r.extra["saturated"].any(), c
+
+
+def test_the_pid_on_the_residual_never_uses_the_readback():
+    """With the actuator and camera faults, readback noise and a readback dropout change nothing for the
+    PID on the measured residual (its e = D y), while they do change a controller of d_hat."""
+    from dataclasses import replace
+
+    from predictive_pointing.control import faults as F
+
+    d = signal(1200, seed=7)
+    specs = [F.FaultSpec("stale", 0.05, 20.0, rate=0.5), F.FaultSpec("readback_dropout", 0.1, 40.0)]
+    fmap = F.reading_map(d, specs, TS)
+    plain = _faulted(loop(true=OFF), readback=False)
+    plain = replace(plain, actuator=replace(plain.actuator, dac_bits=0))  # (a DAC turns rounding into steps)
+    rb = replace(plain, mirror_readback=True, readback_noise=0.05 * ds.readback_noise(d.shape, [1.0, 1.0], 0, "s"))
+    a = ds.relax_faulted(ds.ResidualPID(), d, plain, fmap=fmap, tol=1e-12, stall_runs=0, max_iter=100)
+    b = ds.relax_faulted(ds.ResidualPID(), d, rb, fmap=fmap, tol=1e-12, stall_runs=0, max_iter=100)
+    assert a.extra["saturated"].any()
+    np.testing.assert_allclose(b.command, a.command, rtol=0, atol=1e-9 * np.max(np.abs(a.command)))

@@ -71,6 +71,10 @@ ANDERSON_DEPTH = 3
 #: a relaxation whose fixed-point residual has not fallen below STALL_RATIO x its first value after
 #: STALL_RUNS runs is reported as not contracting (a loop gain near or above 1), not run to max_iter
 STALL_RUNS, STALL_RATIO = 8, 0.05
+#: the same check in the loop with the actuator / faults (:func:`relax_faulted`): the DAC's rounding, the clamping
+#: and a supervisor's trips are discontinuous and slow the mixing (the quick twin's supervisor at a 5 % mirror
+#: error: 0.2 x its first residual after 8 runs, converged after 16)
+FAULTED_STALL_RUNS = 2 * STALL_RUNS
 #: tolerance when splitting a delay in samples into integer and fractional parts
 _EPS = 1e-9
 
@@ -497,7 +501,7 @@ def _check_growth(name: str, d: np.ndarray, m: np.ndarray) -> None:
 
 def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requirements: Sequence = (),
           tol: float | None = None, max_iter: int | None = None, depth: int = ANDERSON_DEPTH,
-          stall_runs: int = STALL_RUNS, fmap=None):
+          stall_runs: int | None = None, fmap=None):
     """The downstream loop of ANY causal controller by waveform relaxation on the whole series.
 
     ``xy`` is ``d (2, n)``, ``noise`` the sensor noise (or ``None``), ``loop`` the true loop
@@ -510,7 +514,7 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
     Stops when ``max |F(d_hat) - d_hat| <= tol x std(d + n)`` (then ``u = K(d_hat)`` is the
     loop's command to that accuracy); raises :class:`LoopDivergence` if that does not happen in
     ``max_iter`` runs, if the residual has not fallen below :data:`STALL_RATIO` x its first
-    value after ``stall_runs`` runs (0: no such check), if it keeps growing, if a command is
+    value after ``stall_runs`` runs (None: :data:`STALL_RUNS`; 0: no such check), if it keeps growing, if a command is
     not finite, or if the loop's residual on the beam grows.
 
     With the actuator, a detector or camera faults (``fmap``) it is :func:`relax_faulted`.
@@ -520,6 +524,7 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
     if loop.actuator is not None or loop.detector is not None or fmap is not None:
         return relax_faulted(controller, xy, replace(loop, noise=noise), requirements, fmap, tol, max_iter, depth,
                              stall_runs)
+    stall_runs = STALL_RUNS if stall_runs is None else int(stall_runs)
     tol = loop.relax_tol if tol is None else float(tol)
     max_iter = loop.relax_max_iter if max_iter is None else int(max_iter)
     d = np.atleast_2d(np.asarray(xy, dtype=float))
@@ -629,13 +634,17 @@ def _readback_mask(loop, fmap, n: int):
     return ok
 
 
-def _reading(v, s, loop, fmap, rb):
+def _reading(v, s, loop, fmap, rb, residual: bool = False):
     """``(frames, d_hat)`` for the commands the mirror was driven with, ``v (2, k)`` (a prefix is fine).
 
     Downstream the camera reads ``y = d + n - G v`` (true mirror) and delivers ``fmap.apply(y)``;
     ``d_hat = frames + m_measured`` (``G v + n_r``) where the readback works, else
     ``frames + G_model v``: the controllers know ``v``, what the actuator let through. Upstream
-    the camera sits before the mirror: ``frames = fmap.apply(d + n) = d_hat``.
+    the camera sits before the mirror: ``frames = fmap.apply(d + n) = d_hat``. ``residual``: the
+    input of the PID on the measured residual (:class:`ResidualPID`, run with the model as its
+    mirror), ``frames + G_model v``, so that the residual it forms, ``d_hat - G_model v``, is the
+    frames themselves (and a held frame holds ``d_hat``, as without a readback): it never uses
+    the readback.
     """
     from .feedforward import mirror_filter
 
@@ -647,6 +656,8 @@ def _reading(v, s, loop, fmap, rb):
     gv = mirror_filter(v, loop.mirror)
     y = s - gv
     frames = y if fmap is None else fmap.apply(y)
+    if residual:
+        return frames, frames + (gv if mirrors_equal(loop.mirror, loop.mirror_model) else mirror_filter(v, loop.mirror_model))
     model = gv if mirrors_equal(loop.mirror, loop.mirror_model) else mirror_filter(v, loop.mirror_model)
     if rb is None:
         return frames, frames + model
@@ -662,6 +673,30 @@ def _validity(frames, d_hat, cam, loop):
     if loop.detector is not None:
         ok = loop.detector(d_hat, ok, loop.ts, frames)
     return ok
+
+
+def _dac_tolerance(loop, rb) -> float:
+    """What the DAC's rounding alone can leave in the fixed point: ``q x sum |g - g_model|``.
+
+    With a DAC the command is rounded to steps of ``q``, so the map ``d_hat -> d_hat`` is
+    piecewise constant and an iteration can flip one sample's rounding back and forth: each flip
+    moves ``d_hat`` by at most ``q x sum |g - g_model|`` (the impulse response of the model error;
+    0 where the readback makes ``d_hat`` independent of the commands). The relaxation stops
+    within that (measured: 2.9e-5 x std on the quick twin at a 5 % mirror error, above
+    ``control.relaxation.tol`` = 1e-5, where the plain iteration kept flipping)."""
+    from scipy.signal import lfilter
+
+    from .closed_loop import tf_coefficients
+
+    act = loop.actuator
+    if act is None or not act.quantum or loop.sensing == "upstream" or mirrors_equal(loop.mirror, loop.mirror_model):
+        return 0.0
+    if rb is not None and rb.all():
+        return 0.0
+    imp = np.zeros(4096)
+    imp[0] = 1.0
+    (bg, ag), (bm, am) = tf_coefficients(loop.mirror), tf_coefficients(loop.mirror_model)
+    return float(act.quantum * np.sum(np.abs(lfilter(bg, ag, imp) - lfilter(bm, am, imp))))
 
 
 def _faulted_step(controller, requirements, d_hat, valid, view):
@@ -695,7 +730,7 @@ def _faulted_setup(xy, loop, fmap):
 
 
 def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (), fmap=None, tol: float | None = None,
-                  max_iter: int | None = None, depth: int = ANDERSON_DEPTH, stall_runs: int = STALL_RUNS):
+                  max_iter: int | None = None, depth: int = ANDERSON_DEPTH, stall_runs: int | None = None):
     """The sensed loop of ANY causal controller with sensor faults and the actuator, by waveform relaxation.
 
     The iterate is ``(d_hat, valid)``: the controller runs (:func:`_faulted_step`) on ``d_hat``
@@ -705,18 +740,27 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
     strictly proper, so the plain iteration is exact on the first ``i`` samples after ``i`` runs
     (the actuator and the detector are nonlinear but causal); Anderson mixing is used while the
     validity does not change and restarted where it does. Converged when the validity reproduces
-    itself and ``max |F(d_hat) - d_hat| <= tol x std(d + n)``; the same divergence reports as
-    :func:`relax`. ``extra['valid']`` holds the frames the controller trusted.
+    itself and ``max |F(d_hat) - d_hat| <= tol x std(d + n)`` plus, with a DAC and the default
+    ``tol`` (``control.relaxation.tol``), what its rounding alone can flip (:func:`_dac_tolerance`:
+    the answer is then a loop solution to within one DAC step per sample); an explicit ``tol`` is
+    met as given. The same divergence reports as :func:`relax`
+    (``stall_runs`` None: :data:`FAULTED_STALL_RUNS`). ``extra['valid']`` holds the frames the controller trusted.
     """
     from .faults import hold_last_valid
     from .feedforward import mirror_filter
 
+    allow_dac = tol is None  # an explicit tol asks for the fixed point to that accuracy, DAC or not
     tol = loop.relax_tol if tol is None else float(tol)
     max_iter = loop.relax_max_iter if max_iter is None else int(max_iter)
+    stall_runs = FAULTED_STALL_RUNS if stall_runs is None else int(stall_runs)
     d, s, loop, cam, rb = _faulted_setup(xy, loop, fmap)
     view = view_loop(loop)
     scale = _scale(s)
-    frames, dh = _reading(np.zeros_like(d), s, loop, fmap, rb)
+    own = isinstance(controller, ResidualPID)  # it forms the residual from the frames, never the readback
+    if own:
+        view = replace(view, mirror=loop.mirror_model)
+    dac_tol = _dac_tolerance(loop, None if own else rb) / scale if allow_dac else 0.0
+    frames, dh = _reading(np.zeros_like(d), s, loop, fmap, rb, own)
     valid = _validity(frames, dh, cam, loop)
     x = hold_last_valid(dh, valid)
     change, res, converged, history, fs, gs = float("inf"), None, False, [], [], []
@@ -726,13 +770,13 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
         v = np.asarray(res.command, dtype=float)
         if not np.all(np.isfinite(v)):
             raise LoopDivergence(f"controller {controller.name!r}: non-finite command in downstream iteration {it}")
-        frames, dh = _reading(v, s, loop, fmap, rb)
+        frames, dh = _reading(v, s, loop, fmap, rb, own)
         valid_new = _validity(frames, dh, cam, loop)
         g = hold_last_valid(dh, valid_new)
         f = g - x
         change = float(np.max(np.abs(f))) / scale
         same = bool(np.array_equal(valid_new, valid))
-        if same and change <= tol:
+        if same and change <= tol + dac_tol:
             converged = True
             break
         valid = valid_new
@@ -816,6 +860,9 @@ def simulate_per_sample_faulted(controller, xy: np.ndarray, loop, requirements: 
 
     d, s, loop, cam, rb = _faulted_setup(xy, loop, fmap)
     view = view_loop(loop)
+    own = isinstance(controller, ResidualPID)
+    if own:
+        view = replace(view, mirror=loop.mirror_model)
     n = d.shape[1]
     v = np.zeros_like(d)
     valid = np.zeros(d.shape, bool)
@@ -823,9 +870,9 @@ def simulate_per_sample_faulted(controller, xy: np.ndarray, loop, requirements: 
         trial = v[:, : k + 1].copy()
         trial[:, k] = v[:, k - 1] if k else 0.0
         if k == 0:  # frame 0: the mirror at rest where the loop starts, y + G v = d + n whatever v[0] is
-            frames, dh = _reading(np.zeros((d.shape[0], 1)), s, loop, fmap, rb)
+            frames, dh = _reading(np.zeros((d.shape[0], 1)), s, loop, fmap, rb, own)
         else:
-            frames, dh = _reading(trial, s, loop, fmap, rb)
+            frames, dh = _reading(trial, s, loop, fmap, rb, own)
         ok = _validity(frames, dh, cam, loop)
         valid[:, k] = ok[:, k]
         v[:, k] = np.asarray(_faulted_step(controller, requirements, dh, ok, view).command)[:, k]

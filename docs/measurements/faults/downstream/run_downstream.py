@@ -4,7 +4,8 @@
     nice -n 10 python docs/measurements/faults/downstream/run_downstream.py model      # d_hat = y + G_model v
     nice -n 10 python docs/measurements/faults/downstream/run_downstream.py upstream   # the same set upstream
     nice -n 10 python docs/measurements/faults/downstream/run_downstream.py readback -5   # the true mirror 5 % slower
-    nice -n 10 python docs/measurements/faults/downstream/run_downstream.py model -5      # than the model
+    nice -n 10 python docs/measurements/faults/downstream/run_downstream.py model -5 100  # than the model
+                                                                     # (control.relaxation.max_iter 100)
 
 control.sensing: downstream; 1 test segment x its first 3 s; a few fault kinds (dropped frames, an
 outlier, a 30 ms blackout, a beam step, a stuck sensor; with the readback also a 30 ms
@@ -32,6 +33,8 @@ out.mkdir(exist_ok=True)
 cfg = load_config("config/quick.yaml")
 cfg["control"]["sensing"] = "upstream" if mode == "upstream" else "downstream"
 cfg["control"]["mirror_error"]["f_pct"] = f_pct
+if len(sys.argv) > 3:
+    cfg["control"]["relaxation"]["max_iter"] = int(sys.argv[3])
 cfg["control"]["mirror_readback"] = mode == "readback"
 cfg["faults"]["segments"] = 1
 cfg["faults"]["duration_s"] = 3.0
