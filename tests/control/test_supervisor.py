@@ -402,6 +402,11 @@ def test_saturation_settings_are_checked():
         supervisor("feedforward", saturation_ms=-1.0)
     with pytest.raises(ConfigError, match="saturation_window_ms"):
         supervisor("feedforward", saturation_window_ms=0.0)
+    with pytest.raises(ConfigError, match="fault_hold_ms"):
+        supervisor("feedforward", fault_hold_ms=-1.0)
+    with pytest.raises(ConfigError, match="fault_hold_ms"):
+        supervisor("feedforward", fault_hold_ms=float("nan"))
+    assert supervisor("feedforward", fault_hold_ms=None).fault_hold_samples(None) is None
 
 
 @pytest.mark.parametrize("name", ["twin", "bandlimited", "transient"])
