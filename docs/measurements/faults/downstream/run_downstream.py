@@ -4,8 +4,9 @@
     nice -n 10 python docs/measurements/faults/downstream/run_downstream.py model      # d_hat = y + G_model v
     nice -n 10 python docs/measurements/faults/downstream/run_downstream.py upstream   # the same set upstream
     nice -n 10 python docs/measurements/faults/downstream/run_downstream.py readback -5   # the true mirror 5 % slower
-    nice -n 10 python docs/measurements/faults/downstream/run_downstream.py model -5 100  # than the model
-                                                                     # (control.relaxation.max_iter 100)
+    nice -n 10 python docs/measurements/faults/downstream/run_downstream.py model -5 100 nostall  # than the
+        # model (control.relaxation.max_iter 100; nostall: downstream.FAULTED_STALL_RUNS = 0, no stall check:
+        # the supervisor's loop through d_hat contracts too slowly for it at this mirror error)
 
 control.sensing: downstream; 1 test segment x its first 3 s; a few fault kinds (dropped frames, an
 outlier, a 30 ms blackout, a beam step, a stuck sensor; with the readback also a 30 ms
@@ -35,6 +36,10 @@ cfg["control"]["sensing"] = "upstream" if mode == "upstream" else "downstream"
 cfg["control"]["mirror_error"]["f_pct"] = f_pct
 if len(sys.argv) > 3:
     cfg["control"]["relaxation"]["max_iter"] = int(sys.argv[3])
+if "nostall" in sys.argv[4:]:
+    from predictive_pointing.control import downstream
+
+    downstream.FAULTED_STALL_RUNS = 0
 cfg["control"]["mirror_readback"] = mode == "readback"
 cfg["faults"]["segments"] = 1
 cfg["faults"]["duration_s"] = 3.0
