@@ -120,3 +120,25 @@ def test_supervisor_with_another_learned_candidate_is_skipped(tiny, tmp_path):
     cfg = load_config({**CFG, "controllers": ["feedforward", "supervised"], "supervisor": {"learned": "feedforward"}})
     out = export_bundles(cfg, res, tmp_path / "e", controllers=["supervised"], check_windows=10)
     assert out["bundles"] == {} and "feedforward_adaptive" in out["skipped"]["supervised"]
+
+
+def test_supervisor_settings_reach_the_bundle_and_the_runtime(tiny, tmp_path):
+    """Non-default saturation and fault-return settings travel in the manifest; the runtime's supervisor uses them."""
+    from predictive_pointing.config import load_config
+    from predictive_pointing.deploy.manifest import validate_manifest
+    from predictive_pointing.deploy.runtime import load_controller
+    from tiny_bundle import CFG
+
+    _, res = tiny
+    cfg = load_config({**CFG, "controllers": ["feedforward_adaptive", "supervised"],
+                       "supervisor": {"saturation_ms": 5.0, "saturation_window_ms": 20.0, "fault_hold_ms": 30.0}})
+    export_bundles(cfg, res, tmp_path / "e", controllers=["supervised"], check_windows=10)
+    m = json.loads((tmp_path / "e" / "supervised" / "manifest.json").read_text())
+    validate_manifest(m)
+    ms = m["sample_period_s"] * 1e3
+    s = m["adaptive"]["supervisor"]
+    assert (s["saturation_allowed"], s["saturation_window"], s["fault_hold"]) == (
+        round(5.0 / ms), round(20.0 / ms), round(30.0 / ms))
+    sup = load_controller(tmp_path / "e" / "supervised").sup
+    assert (sup.sat_allowed, sup.sat_window, sup.fault_hold) == (s["saturation_allowed"], s["saturation_window"],
+                                                                 s["fault_hold"])

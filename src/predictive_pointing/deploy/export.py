@@ -417,12 +417,15 @@ def _supervisor_spec(cfg: dict, loop) -> dict:
     _load_plugins()
     sup = FACTORIES["supervised"](cfg, None, loop)
     window, dwell, blend = sup.samples(loop)
+    allowed, sat_window = sup.saturation_samples(loop)
     ms = loop.ts * 1e3
     return {"learned": sup.learned, "window": int(window), "dwell": int(dwell), "blend": int(blend),
             "hold": int(sup.hold_samples(loop)), "guard_hold": int(round(sup.guard_hold_ms / ms)),
             "ratio": float(sup.ratio), "peaks": bool(sup.peaks), "guard": _num(sup.guard),
             "guard_window": max(int(round(sup.guard_window_ms / ms)), 2), "decision_lag": int(sup.decision_lag(loop)),
             "guard_lag": int(target_lag(loop)), "mirror_model": _model_mirror(loop),
+            "saturation_allowed": int(allowed), "saturation_window": int(sat_window),
+            "fault_hold": sup.fault_hold_samples(loop),
             "form": "per axis: residual powers (about the window mean) and peak-to-valley of d - G_model u_c over "
                     "`window`, compared decision_lag samples late with hysteresis `ratio`, `dwell`, `hold`; the guard "
                     "trips to the PID when G_model u_learned at k + 1 leaves the range of d over `guard_window` "

@@ -767,7 +767,11 @@ class SupervisedController(BundleController):
         mm = s["mirror_model"]
         self.sup = StreamingSupervisor(s["learned"], s["window"], s["dwell"], s["blend"], s["hold"], s["guard_hold"],
                                        s["ratio"], s["peaks"], _inf(s["guard"]), s["guard_window"], s["decision_lag"],
-                                       s["guard_lag"], mm["b"], mm["a"], self.ts)
+                                       s["guard_lag"], mm["b"], mm["a"], self.ts,
+                                       # absent in bundles before these keys: the schema's defaults, as then
+                                       saturation_allowed=s.get("saturation_allowed"),
+                                       saturation_window=s.get("saturation_window"),
+                                       **({"fault_hold": s["fault_hold"]} if "fault_hold" in s else {}))
         import inspect
 
         self.sup_valid = "valid" in inspect.signature(self.sup.step).parameters
