@@ -118,3 +118,23 @@ vc, satc = act.apply(u0, ts)
 print(f"  on a limit: {sat.mean():.2e}; residual told {fmt(rms((xy - mirror_filter(v, G))[:, 500:]))}, clipped "
       f"{fmt(rms((xy - mirror_filter(vc, G))[:, 500:]))}, ideal {fmt(rms((xy - mirror_filter(u0, G))[:, 500:]))}; "
       f"max |v_told - v_clipped| {np.abs(v - vc).max():.2e}; actuated: {dt:.3f} s CPU")
+
+print("\ndownstream (control.sensing: downstream; the default config has no sensor noise and an exact mirror model, so"
+      " d_hat = y + G_model v = d: the same numbers through the sensed loop), seg001 first 8 s,"
+      " stroke 1.5 x P2V and the default DAC:")
+import copy  # noqa: E402
+
+from predictive_pointing.control.downstream import configure_loop, simulate_faulted_sensed  # noqa: E402
+from predictive_pointing.control.registry import load_loop, read_pid_info  # noqa: E402
+
+dcfg = copy.deepcopy(cfg)
+dcfg["control"]["sensing"] = "downstream"
+xy = test.xy[:, :n8]
+base = load_loop("results/synthetic/control", ts, dcfg)
+lp = configure_loop(base, dcfg, read_pid_info("results/synthetic/control/pid.json"), "seg001", xy.shape[1])
+for told in (True, False):
+    act = Actuator(stroke=float(1.5 * np.ptp(xy, axis=1).min()), slew_per_ms=None, dac_bits=16,
+                   saturation_feedback=told)
+    res = simulate_faulted_sensed(xy, replace(lp, actuator=act), [lqg.LQG(design)]).results["lqg"]
+    print(f"  {'told' if told else 'clipped':8s} relaxation runs {res.iterations}, on a limit "
+          f"{res.extra['saturated'].mean():.3f}, residual {fmt(rms((xy - res.mirror)[:, 500:]))}")
