@@ -212,7 +212,7 @@ def _sensitivity(cfg, mcfg, seg, loop, fz, models_dir: Path, out) -> list[Path]:
     for name in ("feedforward_neural", "feedforward_neural_robust"):
         if (models_dir / f"{name}.pt").is_file():
             commands[name] = NeuralFeedforwardModel.load(models_dir / f"{name}.pt", method=cl["inference"]).command(xy)
-    commands.update(adaptive_sensitivity_commands(cfg, fir, xy, loop, f_hz, zeta))
+    commands.update(adaptive_sensitivity_commands(cfg, fir, xy, loop, f_hz, zeta, segment_id=seg.segment_id))
     history = impulse_response(loop.mirror, float(cl["response_tol"])).length
     valid_from = split + mcfg.window - 1 + L + history  # every window and the mirror's memory inside validation
     pcts = sorted(set(float(p) for p in ff_cfg["mismatch_pct"]) | set(float(p) for p in cl["robust"]["sensitivity_pct"]))
