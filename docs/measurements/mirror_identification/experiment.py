@@ -20,18 +20,21 @@ from predictive_pointing.control.adaptive import AdaptiveFeedforward
 from predictive_pointing.control.controllers import Feedforward, Loop
 from predictive_pointing.control.feedforward import fit_feedforward
 from predictive_pointing.control.mirror import mirror_tf
-from predictive_pointing.control.mirror_id import IdentifiedFeedforward
+from predictive_pointing.control.mirror_id import IdentifiedFeedforward, readback_loop
 from predictive_pointing.control.pid import PIDGains
 from predictive_pointing.control.robust_feedforward import draw_mirrors, fit_robust_feedforward
 from predictive_pointing.control.timing import TimingModel
 from predictive_pointing.data.synthetic import SyntheticParams, generate_segment
 
+#: readback noise, x the raw RMS per axis (control.readback.noise; the files here were made with the
+#: earlier identification.readback_noise: 1 % of the command's std, about the same scale)
+READBACK_NOISE = 0.01
 seed = int(sys.argv[1]) if len(sys.argv) > 1 else 4034
 variant = {}
 if len(sys.argv) > 4:
     variant = dict(mode_scale=float(sys.argv[2]), novel_line_hz=float(sys.argv[3]), novel_line_onset_s=float(sys.argv[4]),
                    novel_line_segments=[1, 2, 3])
-cfg = load_config()
+cfg = load_config({"control": {"readback": {"noise": READBACK_NOISE}}})
 ctl = cfg["control"]
 f0, z0 = ctl["mirror"]["f_hz"], ctl["mirror"]["zeta"]
 params = SyntheticParams(**{"seed": seed, "n_segments": 4, "duration_s": 30.0, "novel_line_segments": [], **variant})
@@ -48,7 +51,7 @@ drawn = [mirror_tf(f, z, ts) for f, z in draw_mirrors(f0, z0, rob["spread_pct"],
 robust = fit_robust_feedforward(train.xy, drawn, L, taps, ridge)
 adaptive = AdaptiveFeedforward.from_config(fir, cfg)
 ident = cfg["identification"]
-identified = IdentifiedFeedforward(adaptive, f0, z0, ident["identify_s"], ident["readback_noise"], ident["seed"])
+identified = IdentifiedFeedforward(adaptive, f0, z0, ident["identify_s"])
 controllers = {"feedforward": Feedforward(fir), "feedforward_robust": Feedforward(robust, name="feedforward_robust"),
                "feedforward_skewed_-5%": Feedforward(skewed, name="skewed"),
                "feedforward_adaptive": adaptive, "feedforward_identified": identified}
@@ -61,13 +64,14 @@ for seg_i in (1, 2, 3):
     for fe in errors:
         loop = Loop(ts=ts, timing=timing, mirror=mirror_tf(f0 * (1 + fe / 100), z0, ts), mirror_model=model,
                     gains=PIDGains(ctl["pid"]["kp"], ctl["pid"]["ki"], ctl["pid"]["kd"]))
+        loop = readback_loop(loop, cfg, xy, f"seg{seg_i:03d}")  # the position readback of control.readback
         for name, c in controllers.items():
             res = c.run(xy, loop, {})
             r = (xy - res.mirror)[:, skip:]
             rms.setdefault((name, fe), []).append(np.sqrt(np.mean((r - r.mean(axis=1, keepdims=True)) ** 2)))
             if name == "feedforward_identified" and seg_i == 1:
                 print(f"# seg {seg_i} true f error {fe:+.0f} %: {res.events.iloc[0]['to']}")
-print(f"# seed {seed} {variant}; segments 1-3 of 30 s; identify_s {ident['identify_s']}, readback_noise {ident['readback_noise']}; "
+print(f"# seed {seed} {variant}; segments 1-3 of 30 s; identify_s {ident['identify_s']}, readback noise {READBACK_NOISE} x raw RMS; "
       f"process CPU {time.process_time() - t_start:.1f} s")
 print(f"{'controller':26s} " + " ".join(f"{'f' + format(e, '+.0f') + '%':>16s}" for e in errors))
 for name in controllers:
