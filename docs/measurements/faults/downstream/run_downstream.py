@@ -7,6 +7,7 @@
     nice -n 10 python docs/measurements/faults/downstream/run_downstream.py model -5 100 nostall  # than the
         # model (control.relaxation.max_iter 100; nostall: downstream.FAULTED_STALL_RUNS = 0, no stall check:
         # the supervisor's loop through d_hat contracts too slowly for it at this mirror error)
+    ... model -5 100 nosup   # without the supervisor (its loop does not converge there: docs/faults.md)
 
 control.sensing: downstream; 1 test segment x its first 3 s; a few fault kinds (dropped frames, an
 outlier, a 30 ms blackout, a beam step, a stuck sensor; with the readback also a 30 ms
@@ -44,6 +45,8 @@ cfg["control"]["mirror_readback"] = mode == "readback"
 cfg["faults"]["segments"] = 1
 cfg["faults"]["duration_s"] = 3.0
 cfg["faults"]["controllers"] = ["feedforward", "feedforward_adaptive", "supervised"]
+if "nosup" in sys.argv[4:]:
+    cfg["faults"]["controllers"] = ["feedforward", "feedforward_adaptive"]
 inject = [{"kind": "missing", "start_s": 1.0, "duration_ms": 200.0, "rate": 0.2},
           {"kind": "outlier", "start_s": 1.0, "duration_ms": 0.0, "magnitude": 5.0},
           {"kind": "blackout", "start_s": 1.0, "duration_ms": 30.0},
@@ -66,6 +69,8 @@ num = t.select_dtypes("number")
 print("all finite:", bool(np.isfinite(num.to_numpy()).all()), " all bounded:", bool(t["bounded"].all()),
       " max |r| / bound:", round(float((t["max_abs_residual"] / t["bound"]).max()), 3))
 key = ["segment_id", "fault", "axis"]
+if "supervised" not in set(t.controller):
+    sys.exit(0)
 p = t[t.controller == "traditional"].set_index(key)
 s = t[t.controller == "supervised"].set_index(key)
 for col in ("rms_fault", "rms_after", "p2v_fault", "p2v_after"):

@@ -19,7 +19,8 @@ for r, t in tabs.items():
     key = ["segment_id", "fault", "axis"]
     p = t[t.controller == "traditional"].set_index(key)
     s = t[t.controller == "supervised"].set_index(key)
-    worse = {c: float(((s[c] / p[c] - 1) * 100).max()) for c in ("rms_fault", "rms_after", "p2v_fault", "p2v_after")}
+    worse = {c: float(((s[c] / p[c] - 1) * 100).max()) if len(s) else float("nan")
+             for c in ("rms_fault", "rms_after", "p2v_fault", "p2v_after")}
     w = t[t.fault == "windup"].set_index(["controller", "axis"])["recovery_ms"]
     aw, no = w["traditional"], w["traditional_no_antiwindup"]
     print(f"\n{r}: {len(t)} rows, finite {bool(np.isfinite(num).all())}, all bounded {bool(t['bounded'].all())}, "
