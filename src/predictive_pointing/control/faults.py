@@ -12,13 +12,17 @@ outlier   an absurd centroid (hot pixel, reflection)       no               size
 blackout  no frames at all (shutter, saturated image)      yes              -
 step      the *beam* steps (a bumped mount): d changes     -                size x P2V
 stuck     the sensor repeats one value                     no               -
+readback  (``readback_dropout``) the mirror's position       the hardware     -
+          readback is missing: downstream ``d_hat = y +
+          G_model v`` there (with ``control.mirror_readback``)
 ========  ==============================================  ===============  =====================
 
 The window is ``[start_s, start_s + duration_ms)`` (``duration_ms: 0``: one frame); ``rate``
 picks that share of its frames (seeded by ``seed``); ``magnitude`` is in units of the
 segment's raw peak-to-peak (per axis, sign drawn from the seed for outliers). A step changes
 the true disturbance ``d`` (the residual is ``d + step - m``), every other kind only what the
-sensor reports.
+sensor reports. Downstream (``control.sensing: downstream``) the camera reads the residual, so
+the faults are applied to that reading inside the loop (:class:`ReadingMap`, :func:`reading_map`).
 
 :func:`inject` returns :class:`Frames`: the true beam, what the camera delivered (NaN where no
 frame came) and the camera's validity flag. :func:`detect` is the controllers' own causal
