@@ -297,10 +297,19 @@ def test_actuator_that_never_acts_changes_nothing(loop, feedforward, linear):
         np.testing.assert_allclose(b.results[c].mirror, a.results[c].mirror, atol=1e-12, rtol=0)
 
 
-def test_faults_refuse_downstream_sensing(loop):
-    with pytest.raises(ConfigError, match="upstream sensing"):
-        simulate_controllers(signal(0, 3000), replace(loop, sensing="downstream", valid=np.ones((2, 3000), bool)),
-                             [TraditionalPID()])
+def test_the_actuator_downstream_goes_through_the_sensed_loop(loop):
+    """Downstream, an actuator's loop is closed by control.downstream: limits that never bind give the plain
+    sensed loop (the ResidualPID through the anti-windup servo equals its linear loop)."""
+    from predictive_pointing.control.actuator import Actuator
+
+    xy = signal(0, 3000)
+    down = replace(loop, sensing="downstream")
+    wide = replace(down, actuator=Actuator(stroke=1e6, slew_per_ms=None, dac_bits=0))
+    assert wide.faulted
+    plain = simulate_controllers(xy, down, [TraditionalPID()]).results["traditional"]
+    limited = simulate_controllers(xy, wide, [TraditionalPID()]).results["traditional"]
+    np.testing.assert_allclose(limited.command, plain.command, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(limited.mirror, plain.mirror, atol=1e-9, rtol=0)
 
 
 # ---- the adaptive feedforward and the supervisor under faults --------------------------------------

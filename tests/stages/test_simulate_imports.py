@@ -27,7 +27,7 @@ HEAVY = ("torch", "control", "matplotlib", "rerun", "numba")
 #: ``controllers.Loop.servo`` builds its PID with ``pid_discrete`` (not ``pid_tf``) and
 #: ``downstream.sensed_loop`` its mirrors with ``mirror_discrete`` (not ``mirror_tf``). Then set()
 #: (the strict xfail below then fails until it is).
-PENDING = {"control", "matplotlib"}
+PENDING = set()
 pending = pytest.mark.xfail(bool(PENDING), strict=True, reason=f"{sorted(PENDING)} loaded until PENDING's changes land")
 
 PROBE = """

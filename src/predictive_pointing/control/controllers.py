@@ -400,10 +400,12 @@ def simulate_controllers(xy: np.ndarray, loop: Loop, controllers: Sequence[Contr
         raise DataError(f"segment of {n} samples: valid_from={valid_from} (warmup {warmup} + settle {settle}) leaves none")
     results: dict = {}
     if loop.faulted:  # sensor faults and / or the actuator (module docstring)
-        if sensed:
-            raise ConfigError("faults / actuator: simulated with upstream sensing and no sensor noise only "
-                              "(control.sensing: upstream, control.noise.level: 0); see docs/faults.md")
-        results = run_faulted(xy, loop, controllers)
+        if sensed:  # the faults and the actuator inside the sensed loop (control.downstream)
+            from .downstream import run_faulted_sensed
+
+            results = run_faulted_sensed(xy, loop, controllers)
+        else:
+            results = run_faulted(xy, loop, controllers)
     elif sensed:  # downstream sensor and / or sensor noise: control.downstream
         from .downstream import run_sensed
 

@@ -56,7 +56,7 @@ import numpy as np
 
 from ..config import schema_default
 from ..errors import ConfigError, DataError
-from .closed_loop import _filter, tf_coefficients
+from .closed_loop import _filter, as_transfer_function, tf_coefficients
 from .controllers import Controller, Feedforward, PredictivePID, Result, TraditionalPID, run_order
 from .pid import PIDGains, pid_coefficients
 
@@ -1011,7 +1011,7 @@ def _closed_loop_ss(b_k, a_k, loop, x: np.ndarray, ss=None) -> tuple[float, np.n
     import control as ct
 
     k = _controller_ss(b_k, a_k, loop.ts, ss)
-    dg = ct.ss(loop.mirror) - ct.ss(loop.mirror_model) if not reconstruction_exact(loop) else None
+    dg = ct.ss(as_transfer_function(loop.mirror)) - ct.ss(as_transfer_function(loop.mirror_model)) if not reconstruction_exact(loop) else None
     cl = k if dg is None else ct.feedback(k, dg)
     r = float(np.max(np.abs(np.linalg.eigvals(cl.A)))) if cl.nstates else 0.0
     if not r < 1.0:
@@ -1040,7 +1040,7 @@ def simulate_dropout(controller, rows, xy, noise, loop) -> SensedResult:
     u0 = np.asarray(controller.run(s0, view_loop(loop)).command, dtype=float)
     x = s_r - s0
     spaces = lti_state_space(controller)
-    dg = ct.ss(loop.mirror) - ct.ss(loop.mirror_model)
+    dg = ct.ss(as_transfer_function(loop.mirror)) - ct.ss(as_transfer_function(loop.mirror_model))
     Ad, Bd, Cd = np.asarray(dg.A), np.asarray(dg.B)[:, 0], np.asarray(dg.C)[0]
     u = np.empty_like(d)
     for i, (b_k, a_k) in enumerate(rows):
@@ -1192,15 +1192,15 @@ def sensed_loop(loop, info: Mapping, segment_id: str, n: int, sensing: str,
     the mirror follows the disturbance, so that is its position's scale), and it drops out
     over ``[dropout_start_s, dropout_start_s + dropout_s)``.
     """
-    from .mirror import mirror_tf
+    from .mirror import mirror_discrete
     from .pid import PIDGains
 
     if sensing not in SENSING:
         raise ConfigError(f"control.sensing: expected one of {', '.join(SENSING)}, got {sensing!r}")
     mirror = info["mirror"]
-    model = mirror_tf(mirror["f_hz"], mirror["zeta"], loop.ts)
+    model = mirror_discrete(mirror["f_hz"], mirror["zeta"], loop.ts)
     if f_pct or zeta_pct:
-        true = mirror_tf(mirror["f_hz"] * (1 + f_pct / 100.0), mirror["zeta"] * (1 + zeta_pct / 100.0), loop.ts)
+        true = mirror_discrete(mirror["f_hz"] * (1 + f_pct / 100.0), mirror["zeta"] * (1 + zeta_pct / 100.0), loop.ts)
     else:
         true = model
     if servo_gains not in SERVO_GAINS:
