@@ -92,26 +92,39 @@ def mark_synthetic(fig, synthetic: bool = True) -> None:
     """
     if not synthetic:
         return
-    bbox = fig.get_tightbbox(fig.canvas.get_renderer())  # inches
+    from matplotlib.transforms import Bbox
+
+    renderer = fig.canvas.get_renderer()
+    bbox = fig.get_tightbbox(renderer)  # inches
     w, h = fig.get_figwidth(), fig.get_figheight()
-    fig.text(
+    mark = fig.text(
         bbox.x1 / w, bbox.y0 / h - 0.01, "SYNTHETIC DATA (PHELIX twin)", ha="right", va="top",
         fontsize=7, color="#b00020", alpha=0.8, fontweight="bold",
     )
+    # the tight box with the mark, for save(): what savefig's "tight" would measure, without its two extra draws
+    fig._pp_tight_inches = Bbox.union([bbox, mark.get_window_extent(renderer).transformed(fig.dpi_scale_trans.inverted())])
 
 
 def save(fig, stem: str | os.PathLike, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
     """Save ``fig`` as ``stem.png`` and ``stem.pdf`` atomically; close it; return the paths."""
     import matplotlib.pyplot as plt
 
+    import matplotlib as mpl
+
     stem = Path(stem)
     if stem.suffix in (".png", ".pdf"):
         stem = stem.with_suffix("")
+    kwargs = {}
+    if mpl.rcParams["savefig.bbox"] == "tight" and fig.get_layout_engine() is None:
+        # measured once here (or by mark_synthetic), not twice per format by savefig: the same box, padded as
+        # savefig pads it; saves about half of the figures stage's drawing
+        bbox = getattr(fig, "_pp_tight_inches", None) or fig.get_tightbbox(fig.canvas.get_renderer())
+        kwargs["bbox_inches"] = bbox.padded(mpl.rcParams["savefig.pad_inches"])
     out = []
     for fmt in formats:
         path = stem.with_suffix(f".{fmt}")
         with atomic_path(path) as tmp:
-            fig.savefig(tmp, format=fmt)
+            fig.savefig(tmp, format=fmt, **kwargs)
         out.append(path)
     plt.close(fig)
     return out
