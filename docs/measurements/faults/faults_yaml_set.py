@@ -31,11 +31,7 @@ HOLDS = (None, 0.0)
 
 
 def supervisor(cfg, fault_hold_ms):
-    s = cfg["supervisor"]
-    return Supervisor(s["learned"], s["window_ms"], s["ratio"], s["dwell_ms"], s["blend_ms"], s["fallback_hold_ms"],
-                      guard=s["guard"], guard_window_ms=s["guard_window_ms"], guard_hold_ms=s["guard_hold_ms"],
-                      peaks=s["peaks"], saturation_ms=s["saturation_ms"], saturation_window_ms=s["saturation_window_ms"],
-                      fault_hold_ms=fault_hold_ms)
+    return Supervisor.from_config(cfg, fault_hold_ms=fault_hold_ms)
 
 
 def main():

@@ -58,11 +58,7 @@ class SoftSaturation(S.Supervisor):
 
 
 def build(cls, cfg):
-    s = cfg["supervisor"]
-    return cls(s["learned"], s["window_ms"], s["ratio"], s["dwell_ms"], s["blend_ms"], s["fallback_hold_ms"],
-               guard=s["guard"], guard_window_ms=s["guard_window_ms"], guard_hold_ms=s["guard_hold_ms"], peaks=s["peaks"],
-               saturation_ms=s["saturation_ms"], saturation_window_ms=s["saturation_window_ms"],
-               fault_hold_ms=s["fault_hold_ms"])
+    return cls.from_config(cfg)
 
 
 def cases(cfg, xy, ts, p2v_raw):

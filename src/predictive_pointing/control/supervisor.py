@@ -138,6 +138,19 @@ class Supervisor(Controller):
         if self.decision_lag(loop) < target_lag(loop) + 1:  # pragma: no cover - by construction
             raise ConfigError(f"controller {self.name!r}: decisions would use unmeasured residuals")
 
+    @classmethod
+    def from_config(cls, cfg: dict, **overrides) -> "Supervisor":
+        """From the loaded config's ``supervisor`` section; ``overrides`` replace single settings (keyword names)."""
+        s = cfg["supervisor"]
+        kw = dict(learned=s["learned"], window_ms=float(s["window_ms"]), ratio=float(s["ratio"]),
+                  dwell_ms=float(s["dwell_ms"]), blend_ms=float(s["blend_ms"]),
+                  fallback_hold_ms=float(s["fallback_hold_ms"]), guard=float(s["guard"]),
+                  guard_window_ms=float(s["guard_window_ms"]), guard_hold_ms=float(s["guard_hold_ms"]),
+                  peaks=bool(s["peaks"]), saturation_ms=float(s["saturation_ms"]),
+                  saturation_window_ms=float(s["saturation_window_ms"]),
+                  fault_hold_ms=None if s["fault_hold_ms"] is None else float(s["fault_hold_ms"]))
+        return cls(**{**kw, **overrides})
+
     def samples(self, loop: Loop) -> tuple[int, int, int]:
         """``(window, dwell, blend)`` in samples."""
         ts_ms = loop.ts * 1e3
@@ -501,13 +514,7 @@ def _register():
 
     @register("supervised")
     def _supervised(cfg, art, loop):
-        s = cfg["supervisor"]
-        return Supervisor(s["learned"], float(s["window_ms"]), float(s["ratio"]), float(s["dwell_ms"]),
-                          float(s["blend_ms"]), float(s["fallback_hold_ms"]), guard=float(s["guard"]),
-                          guard_window_ms=float(s["guard_window_ms"]), guard_hold_ms=float(s["guard_hold_ms"]),
-                          peaks=bool(s["peaks"]), saturation_ms=float(s["saturation_ms"]),
-                          saturation_window_ms=float(s["saturation_window_ms"]),
-                          fault_hold_ms=None if s["fault_hold_ms"] is None else float(s["fault_hold_ms"]))
+        return Supervisor.from_config(cfg)
 
 
 _register()
