@@ -52,7 +52,8 @@ def test_defaults_come_from_the_schema():
     assert_schema_defaults(lqg.LQGSettings, {k: f"lqg.{k}" for k in lqg.LQGSettings.__dataclass_fields__})
     assert_schema_defaults(lqg.AdaptSettings, {k: f"lqg.adaptive.{k}" for k in lqg.AdaptSettings.__dataclass_fields__})
     assert_signature_defaults(lqg.identify_axis, {k: f"lqg.{k}" for k in
-                                                  ("max_modes", "peak_db", "nperseg", "median_hz", "background_order")})
+                                                  ("max_modes", "peak_db", "nperseg", "median_hz", "background_order")},
+                              not_config=("valid",))
     assert_signature_defaults(lqg.design_axis, {"measurement_noise": "lqg.measurement_noise",
                                                 "control_weight": "lqg.control_weight"})
 
@@ -414,3 +415,186 @@ def test_streaming_told_of_the_actuator_is_actuated(design):
             v_prev = w
         np.testing.assert_allclose(us, u_ref[r], rtol=0, atol=1e-8 * float(np.ptp(u0)))
         np.testing.assert_allclose(vs, v_ref[r], rtol=0, atol=1e-8 * float(np.ptp(u0)))
+
+
+# ---- invalid frames: predict without the measurement update ----------------------------------------
+def _naive_kalman(design, xy, valid, memory_ms=lqg.LEVEL_MEMORY_MS):
+    """Reference: the LQG written out as its Kalman filter and LQR per sample, skipping the measurement
+    update where ``z = d[k - L]`` is an invalid frame (the first sample: the steady start, as the filter's):
+    the update by the running mean of the valid frames' innovations (memory_ms 0: none, the pure predict)."""
+    z = _shift_hold(np.asarray(xy, float), design.L)
+    ok = _shift_hold(np.asarray(valid, bool), design.L)
+    u = np.empty_like(z)
+    for r, ax in enumerate(design.axes):
+        ss = lqg.axis_state_space(ax.model, TS, design.L, G, lqg.LQGSettings().measurement_noise)
+        M, _ = lqg.kalman_gain(ss)
+        K = lqg.lqr_gain_split(ss, lqg.LQGSettings().control_weight)
+        nd = ss.n_dist
+        Ad, C, Am, Bm = ss.A[:nd, :nd], ss.C_meas, ss.A[nd:, nd:], ss.B[nd:].reshape(-1)
+        Kd, Km = K[:nd], K[nd:]
+        mu = ax.model.mean
+        x0 = np.linalg.solve(np.eye(ax.Ac.shape[0]) - ax.Ac, ax.Bc * (z[r, 0] - mu))
+        xd, xm = x0[:nd], x0[nd:]  # prior estimate, mirror model
+        a, lam = lqg.level_gain(TS, memory_ms), 0.0
+        for k in range(z.shape[1]):
+            if k == 0 or ok[r, k]:
+                innov = (z[r, k] - mu) - C @ xd
+                lam = (1 - a) * lam + a * innov
+            else:
+                innov = lam  # no measurement: the prediction, plus the level of the recent innovations
+            post = xd + M * innov
+            uk = -(Kd @ post) - Km @ xm
+            u[r, k] = uk + mu
+            xd, xm = Ad @ post, Am @ xm + Bm * uk
+    return u
+
+
+def _gaps(n):
+    valid = np.ones((2, n), bool)
+    valid[:, 0] = False  # the first frame: the steady start takes it anyway
+    valid[0, 700:730] = False  # a 7 ms blackout on x only
+    valid[:, 1500:1503] = False
+    valid[:, 2400:2400 + int(0.03 / TS)] = False  # 30 ms, both axes
+    rng = np.random.default_rng(5)
+    valid[:, 3000:3500] &= rng.random((2, 500)) > 0.2  # 20 % scattered
+    return valid
+
+
+def test_invalid_frames_skip_the_measurement_update(design):
+    xy = modes(4500, 21)
+    valid = _gaps(xy.shape[1])
+    got = design.command(xy, valid)
+    ref = _naive_kalman(design, xy, valid)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-8 * float(np.ptp(ref)))
+    pure = _naive_kalman(design, xy, valid, memory_ms=0.0)  # the textbook predict step without the level
+    z, ok = _shift_hold(xy, L), _shift_hold(valid, L)
+    for r, ax in enumerate(design.axes):
+        e = lqg.bridged_measurement(ax, z[r] - ax.model.mean, ok[r], TS, memory_ms=0.0)
+        np.testing.assert_allclose(lqg._sos_steady(ax.sos, e) + ax.model.mean, pure[r], rtol=0,
+                                   atol=1e-8 * float(np.ptp(pure)))
+    assert np.max(np.abs(pure - ref)) > 0  # the level acts
+    clean = design.command(xy)
+    np.testing.assert_array_equal(design.command(xy, np.ones_like(valid)), clean)  # all valid: the fast path
+    later = valid.copy()
+    later[:, 0] = True
+    some = design.command(xy, later)
+    first = 700 + L  # x's first untrusted z
+    np.testing.assert_array_equal(some[0, :first], clean[0, :first])  # bit for bit up to the first invalid frame
+    np.testing.assert_array_equal(some[1, :1500 + L], clean[1, :1500 + L])
+    assert some[0, first] != clean[0, first]
+    assert np.max(np.abs(got - clean)) > 1e-3 * float(np.ptp(clean))  # the bridge acted
+    # the values in invalid frames never reach the command
+    bad = xy.copy()
+    bad[~valid] = 1e6
+    bad[:, 0] = xy[:, 0]  # (the steady start's frame, taken whatever its flag)
+    np.testing.assert_array_equal(design.command(bad, valid), got)
+
+
+def test_compiled_bridge_is_the_python_loop(design):
+    xy = modes(4500, 22)
+    ax = design.axes[0]
+    e = xy[0] - ax.model.mean
+    ok = _gaps(4500)[0]
+    ok[0] = True
+    outs = []
+    for fn in (lqg._bridge_kernel(), lqg._bridge_steps):
+        x = np.linalg.solve(np.eye(ax.Ac.shape[0]) - ax.Ac, ax.Bc * e[0])
+        out = e.copy()
+        fn(e, ok, x, ax.Ac, ax.Bc, ax.meas, out, lqg.level_gain(TS))
+        outs.append(out)
+    np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-12 * float(np.ptp(e)))
+
+
+def test_bridging_composes_with_the_actuator(design):
+    """Invalid frames and a stroke together: the per-sample reference with both, in simulate_controllers."""
+    from dataclasses import replace
+
+    xy = modes(4500, 23)
+    valid = _gaps(xy.shape[1])
+    u0 = design.command(xy, valid)
+    act, _ = _stroke_act(xy, 0.6 * float(np.ptp(design.command(xy), axis=1).min()), dac_bits=10)
+    u_ref, v_ref, _ = lqg.actuated(u0, design.axes, act, TS)
+    res = lqg.LQG(design).run(xy, replace(loop(), valid=valid, actuator=act), {})
+    np.testing.assert_array_equal(res.command, v_ref)
+    assert res.extra["saturated"].mean() > 0.01
+    # the streaming form with both: step(z, applied, valid)
+    z, ok = _shift_hold(xy, L), _shift_hold(valid, L)
+    lo, hi = act.bounds(2)
+    for r in (0, 1):
+        step, told, us = design.streaming(r), None, []
+        for zk, vk in zip(z[r], ok[r]):
+            uk = step(zk, told, bool(vk))
+            told = min(max(lo[r] + np.rint((min(max(uk, lo[r]), hi[r]) - lo[r]) / act.quantum) * act.quantum, lo[r]), hi[r])
+            us.append(uk)
+        np.testing.assert_allclose(us, u_ref[r], rtol=0, atol=1e-8 * float(np.ptp(u0)))
+
+
+def test_streaming_bridges_as_the_batch(design):
+    xy = modes(4500, 24)
+    valid = _gaps(xy.shape[1])
+    u = design.command(xy, valid)
+    z, ok = _shift_hold(xy, L), _shift_hold(valid, L)
+    for r in (0, 1):
+        step = design.streaming(r)
+        us = np.array([step(zk, None, bool(vk)) for zk, vk in zip(z[r], ok[r])])
+        np.testing.assert_allclose(us, u[r], rtol=0, atol=1e-9 * float(np.ptp(u[r])))
+
+
+def test_lqg_adaptive_does_not_learn_from_invalid_frames(design):
+    """Garbage in invalid frames (the refit window, the held-out second, the line check) changes nothing;
+    the same garbage in trusted frames changes the refits."""
+    from dataclasses import replace
+
+    n = 24000
+    xy = modes(n, 25)
+    valid = np.ones((2, n), bool)
+    valid[:, 5000:5400] = False  # inside the later fit windows
+    valid[:, 7900:8100] = False  # inside a held-out second and a line check
+    st = lqg.AdaptSettings(period_s=1.0, window_s=1.5, check_s=0.5, holdout_s=0.25)
+    ad = lqg.AdaptiveLQG(design, G, st, lqg.LQGSettings(nperseg=2048))
+    lp = replace(loop(), valid=valid)
+    a = ad.run(xy, lp, {})
+    assert (a.events["event"] == "refit").sum() >= 2
+    t = np.arange(n) * TS
+    bad = xy + np.where(valid, 0.0, 5.0 * np.sin(2 * np.pi * 97.0 * t))
+    b = ad.run(bad, lp, {})
+    np.testing.assert_array_equal(a.command, b.command)
+    c = ad.run(bad, loop(), {})  # the same garbage trusted
+    assert np.max(np.abs(c.command - a.command)) > 1e-3 * float(np.ptp(a.command))
+    # all valid: the path before, bit for bit
+    np.testing.assert_array_equal(ad.run(xy, replace(loop(), valid=np.ones((2, n), bool)), {}).command,
+                                  ad.run(xy, loop(), {}).command)
+
+
+def test_bridging_on_the_signal_classes_is_finite_bounded_and_no_worse_than_holding():
+    """Blackouts of 5 and 30 ms and 20 % dropped frames over 500 ms, at 8 places in every signal class's
+    test minute: finite, bounded, and over the fault and the 100 ms after (mean square over the places
+    and both axes) not worse than holding by more than 5 %. Except where the window holds the transient
+    class's 150 Hz burst (a disturbance the model does not have: measured up to 2x holding there,
+    docs/lqg_and_bound.md), checked for finite and bounded only."""
+    sc = pytest.importorskip("signal_classes")
+    from dataclasses import replace
+
+    for name in sc.CLASSES:
+        s = sc.make(name, duration_s=4.0)
+        d = lqg.design(s.train, s.ts, L, G, lqg.LQGSettings(nperseg=4096))
+        n = s.test.shape[1]
+        burst = (int(0.7 * 4.0 / s.ts), int((0.7 * 4.0 + 0.3) / s.ts)) if name == "transient" else (n, n)
+        after = int(0.1 / s.ts)
+        bound = 10.0 * np.ptp(s.test, axis=1).max()
+        for kind, ms in (("blackout", 5), ("blackout", 30), ("missing", 500)):
+            w = int(ms * 1e-3 / s.ts)
+            e_b = e_h = 0.0
+            for j, k0 in enumerate(np.linspace(2000, n - w - after - 1, 8).astype(int)):
+                valid = np.ones((2, n), bool)
+                valid[:, k0:k0 + w] = False if kind == "blackout" else np.random.default_rng(j).random((2, w)) > 0.2
+                held = np.vstack([s.test[i][np.maximum.accumulate(np.where(valid[i], np.arange(n), 0))] for i in (0, 1)])
+                lp = replace(loop(), valid=valid)
+                win = slice(k0, k0 + w + after)
+                r_b = (s.test - lqg.LQG(d).run(held, lp, {}).mirror)[:, win]
+                r_h = (s.test - lqg.LQG(d, bridge=False).run(held, lp, {}).mirror)[:, win]
+                assert np.all(np.isfinite(r_b)) and np.max(np.abs(r_b)) <= bound, (name, kind, ms, k0)
+                if k0 + w + after > burst[0] and k0 < burst[1]:
+                    continue
+                e_b, e_h = e_b + np.mean(r_b ** 2), e_h + np.mean(r_h ** 2)
+            assert np.sqrt(e_b) <= 1.05 * np.sqrt(e_h), (name, kind, ms, np.sqrt(e_b / e_h))

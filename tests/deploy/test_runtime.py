@@ -185,3 +185,35 @@ def test_time_varying_bundles_on_invalid_frames(adaptive, name):
     want = simulate_signal(cfg, res, bad, TS, name, valid=valid)
     got = ctl.run(bad, valid)
     assert np.max(np.abs(got - want)) <= 1e-9
+
+
+def test_lqg_bridge_pieces_are_the_simulations():
+    """The bench's LQG bridge: the measurement row found from the state space is the design's, its level
+    memory is the simulation's; a bundle without the row (dead time 0) refuses an invalid frame by name."""
+    import damped_modes
+
+    from predictive_pointing.control import lqg
+    from predictive_pointing.control.mirror import mirror_tf
+
+    ts = damped_modes.TS
+    d = lqg.design(damped_modes.modes(20000, 0), ts, 4, mirror_tf(200.0, 0.35, ts), lqg.LQGSettings(nperseg=4096))
+    for ax in d.axes:
+        np.testing.assert_array_equal(runtime.lqg_measurement_row(ax.Ac, ax.Bc, 4), ax.meas)
+        np.testing.assert_array_equal(runtime.lqg_measurement_row(ax.Ac, ax.Bc, 0, given=ax.meas), ax.meas)
+        assert runtime.lqg_measurement_row(ax.Ac, ax.Bc, 0) is None
+    assert runtime.LQGController.LEVEL_MEMORY_MS == lqg.LEVEL_MEMORY_MS
+
+
+def test_lqg_invalid_frames_bridge_not_hold(tiny):
+    """The bundle's lqg bridges a blackout as the simulation does, and that is not the held frame's command."""
+    cfg, res = tiny
+    xy = recorded_xy(res)
+    valid = np.ones(xy.shape, bool)
+    valid[:, 1000:1000 + int(0.03 / TS)] = False
+    want = simulate_signal(cfg, res, xy, TS, "lqg", valid=valid)
+    ctl = runtime.load_controller(res / "export" / "lqg")
+    got = ctl.run(garbage(xy, valid), valid)
+    assert np.max(np.abs(got - want)) <= 1e-9
+    held, _ = runtime.held_frames(xy, valid)
+    holding = simulate_signal(cfg, res, held, TS, "lqg")  # the LTI filter on the held frames: the old behaviour
+    assert np.max(np.abs(got - holding)) > 1e-3 * float(np.ptp(holding))

@@ -41,6 +41,18 @@ loop inside); the slew limit is not fed back (measured: it drives the LQR's mirr
 into a full-slew limit cycle), so a slew-limited command is clipped afterwards as before. With
 ``actuator.saturation_feedback: false`` every limit clips afterwards (the behaviour before).
 
+**Invalid frames** (``loop.valid``, docs/faults.md): the Kalman filter skips its measurement update
+and predicts (the modes ring on as the model says). In the simulation the invalid measurement is
+replaced by the filter's predicted one, ``C x[k|k-1]``, plus the running mean of its recent
+innovations (``LEVEL_MEMORY_MS``: the level a stationary model lacks, after a step), and the same
+LTI filter runs on that sequence (:func:`bridged_measurement`, a compiled per-sample state-space
+loop for the prediction; tested against a per-sample Kalman filter and LQR). Up to the first
+invalid frame, and wherever every frame is valid, the command is the ``sosfilt`` path's to the bit;
+the actuator path (:func:`actuated`) takes the bridged command as it takes the LTI one (the
+disturbance estimate does not depend on the commands). ``lqg_adaptive`` bridges with every design
+it runs and does not learn from invalid frames (identification on segments of valid frames only,
+vetting on the valid held-out frames, no line check over a second that holds one).
+
 The refit policy is the one of :mod:`~predictive_pointing.control.safe_refit` (hold out the newest
 targets, validate before acting, crossfade), applied in command space: its ``validate`` and
 trust region work on the Gram matrices of a linear-in-parameters model, which an LQG is not.
@@ -76,6 +88,9 @@ MIN_LINE_BINS = 3
 BG_FLOOR = 1e-6
 #: an ill-conditioned Kalman DARE is retried this many times, each with 10x the measurement noise
 DARE_RETRIES = 2
+#: invalid frames: memory of the innovations' running mean added to the bridged measurement (the level a
+#: stationary model lacks: after a step the forecast would revert to the training mean; measured, bridging.txt)
+LEVEL_MEMORY_MS = 50.0
 #: lqg_adaptive: a line the model lacks triggers a refit when it holds this fraction of the newest variance
 NEW_LINE_POWER = 0.05
 
@@ -115,11 +130,26 @@ class AxisModel:
     variance: float  # of the training signal (scales the measurement noise)
 
 
-def _welch(x: np.ndarray, ts: float, nperseg: int):
+def _welch(x: np.ndarray, ts: float, nperseg: int, valid: np.ndarray | None = None):
+    """Welch's spectrum of ``x``; with ``valid``, of the segments that hold valid frames only (each
+    maximal valid run's Welch, weighted by its segment count: the mean over exactly those segments)."""
     from scipy.signal import welch
 
     nper = int(min(nperseg, x.size))
-    return welch(x, fs=1.0 / ts, nperseg=nper, detrend="constant")
+    if valid is None or bool(np.all(valid)):
+        return welch(x, fs=1.0 / ts, nperseg=nper, detrend="constant")
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], np.asarray(valid, dtype=np.int8), [0]])))
+    total, count, f = None, 0, None
+    for a, b in zip(edges[::2], edges[1::2]):
+        if b - a < nper:
+            continue
+        f, p = welch(x[a:b], fs=1.0 / ts, nperseg=nper, detrend="constant")
+        m = (b - a - nper) // (nper - nper // 2) + 1
+        total = m * p if total is None else total + m * p
+        count += m
+    if total is None:
+        raise ConfigError(f"lqg: no run of {nper} valid frames to identify on (invalid frames are left out)")
+    return f, total / count
 
 
 def background_spectrum(p: np.ndarray, df: float, median_hz: float) -> np.ndarray:
@@ -190,19 +220,26 @@ def identify_axis(
     nperseg: int = schema_default("lqg.nperseg"),
     median_hz: float = schema_default("lqg.median_hz"),
     background_order: int = schema_default("lqg.background_order"),
+    valid: np.ndarray | None = None,
 ) -> AxisModel:
-    """Lines and AR background of one axis' signal ``x`` (see the module docstring)."""
+    """Lines and AR background of one axis' signal ``x`` (see the module docstring); ``valid``: the frames
+    to learn from (the spectrum from segments of valid frames only, the mean and variance of those)."""
     x = np.asarray(x, dtype=float)
     if x.ndim != 1 or x.size < 64:
         raise ConfigError(f"lqg: identification needs a 1-D signal of >= 64 samples, got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
+    if valid is not None:
+        valid = np.asarray(valid, dtype=bool)
+        if valid.shape != x.shape:
+            raise ConfigError(f"lqg: valid flags of shape {valid.shape} for a signal of {x.shape}")
+    use = x if valid is None else x[valid]
+    if not np.all(np.isfinite(use)):
         raise ConfigError("lqg: the identification signal has NaN / inf")
-    f, p = _welch(x, ts, nperseg)
+    f, p = _welch(x, ts, nperseg, valid)
     nper = int(min(nperseg, x.size))
     bg = background_spectrum(p, float(f[1] - f[0]), median_hz)
     modes = find_lines(f, p, bg, nper, peak_db, max_modes)
     a, var = _ar_of_spectrum(np.maximum(bg, BG_FLOOR * float(bg.max())), 1.0 / ts, int(background_order))
-    return AxisModel(modes=modes, bg_ar=a, bg_var=var, mean=float(x.mean()), variance=float(x.var()) or 1.0)
+    return AxisModel(modes=modes, bg_ar=a, bg_var=var, mean=float(use.mean()), variance=float(use.var()) or 1.0)
 
 
 # ---- model and gains ---------------------------------------------------------------------
@@ -375,6 +412,7 @@ class AxisLQG:
     sos: np.ndarray
     max_pole_radius: float
     mirror_B: np.ndarray | None = None  # input vector of the mirror model's states (the last ones of Ac)
+    meas: np.ndarray | None = None  # the predicted measurement C x[k|k-1] as a row over the controller's state
 
     @property
     def mirror_loop(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -437,13 +475,116 @@ def design_axis(model: AxisModel, ts: float, L: int, mirror,
     if not (np.isfinite(r) and r < 1.0):
         raise ConfigError(f"lqg: the designed controller is not stable (pole radius {r})")
     return AxisLQG(model=model, Ac=Ac, Bc=Bc, Cc=Cc, Dc=Dc, sos=_to_sos(Ac, Bc, Cc, Dc), max_pole_radius=r,
-                   mirror_B=ss.B[ss.n_dist:].reshape(-1).copy())
+                   mirror_B=ss.B[ss.n_dist:].reshape(-1).copy(),
+                   meas=np.concatenate([ss.C_meas, np.zeros(Ac.shape[0] - ss.n_dist)]))
 
 
 def _sos_steady(sos: np.ndarray, x: np.ndarray) -> np.ndarray:
     from scipy.signal import sosfilt, sosfilt_zi
 
     return sosfilt(sos, x, zi=sosfilt_zi(sos) * x[0])[0]
+
+
+# ---- invalid frames: the Kalman filter predicts without the measurement update -----------------------
+def _bridge_steps(e, ok, x, ac, bc, meas, out, a):
+    """The per-sample loop of :func:`bridged_measurement`, in place on ``out`` (and ``x``, the state).
+
+    ``out[k] = e[k]`` where ``ok[k]`` (and ``lam <- (1 - a) lam + a (e[k] - meas @ x)``, the
+    innovations' running mean), else ``meas @ x + lam`` (the filter's predicted measurement and the
+    level); then ``x <- ac x + bc out[k]``. Plain Python; :func:`_bridge_kernel` compiles this same function.
+    """
+    n = e.shape[0]
+    ns = x.shape[0]
+    t = np.zeros(ns)
+    lam = 0.0
+    for k in range(n):
+        pred = 0.0
+        for i in range(ns):
+            pred += meas[i] * x[i]
+        if ok[k]:
+            ek = e[k]
+            lam = (1.0 - a) * lam + a * (ek - pred)
+        else:
+            ek = pred + lam
+        out[k] = ek
+        for i in range(ns):
+            acc = bc[i] * ek
+            for j in range(ns):
+                acc += ac[i, j] * x[j]
+            t[i] = acc
+        for i in range(ns):
+            x[i] = t[i]
+
+
+_BRIDGE = None
+
+
+def _bridge_kernel():
+    """:func:`_bridge_steps` compiled with numba (cached on disk; the Python function where numba is missing)."""
+    global _BRIDGE
+    if _BRIDGE is None:
+        try:
+            import numba
+
+            _BRIDGE = numba.njit(cache=True, fastmath=False)(_bridge_steps)
+        except ImportError:  # pragma: no cover - numba is a dependency
+            _BRIDGE = _bridge_steps
+    return _BRIDGE
+
+
+def level_gain(ts: float, memory_ms: float = LEVEL_MEMORY_MS) -> float:
+    """The running mean's gain per sample, ``1 - exp(-Ts / memory)`` (0: no level, the pure predict step)."""
+    return 0.0 if memory_ms is None or memory_ms <= 0 else float(-np.expm1(-float(ts) / (float(memory_ms) * 1e-3)))
+
+
+def bridged_measurement(ax: AxisLQG, e: np.ndarray, ok: np.ndarray, ts: float,
+                        memory_ms: float = LEVEL_MEMORY_MS) -> np.ndarray:
+    """``e`` (the measurement less the mean) with every frame where ``ok`` is False replaced by the Kalman
+    filter's prediction of it, ``C x[k|k-1]``, plus ``lam``, the running mean of its innovations over
+    the valid frames (memory ``memory_ms``).
+
+    Feeding the predicted measurement makes the innovation 0, so the filter's update leaves the
+    prior as it is: the LTI controller driven by this sequence *is* the LQG that skips the
+    measurement update on an invalid frame (predict only: the modes ring on as the model says,
+    the background decays), and its mirror-model states and command follow. ``lam`` is the level
+    the stationary model lacks: after a step the innovations keep a mean, and the pure prediction
+    would decay to the training mean within a blackout (measured: worse than holding after a
+    step); with it the filter is updated by the innovation it has been seeing (stationary data:
+    ``lam`` ~ 0). ``memory_ms`` 0: the pure predict step. ``ok[0]`` is taken as True (the steady
+    start on ``e[0]``, as the LTI filter's); frames up to the first invalid one are returned
+    unchanged, so the command there is the fast path's to the bit.
+    """
+    e = np.ascontiguousarray(np.asarray(e, dtype=float))
+    ok = np.ascontiguousarray(np.asarray(ok, dtype=np.bool_)).copy()
+    if ok.shape != e.shape:
+        raise ValueError(f"lqg: valid flags of shape {ok.shape} for a signal of {e.shape}")
+    if ax.meas is None:
+        raise ValueError("AxisLQG: made without the measurement row (use design_axis)")
+    ok[0] = True
+    out = e.copy()
+    bad = np.flatnonzero(~ok)
+    if bad.size == 0:
+        return out
+    x = np.linalg.solve(np.eye(ax.Ac.shape[0]) - ax.Ac, ax.Bc * e[0])
+    _bridge_kernel()(e, ok, x, np.ascontiguousarray(ax.Ac), np.ascontiguousarray(ax.Bc),
+                     np.ascontiguousarray(ax.meas, dtype=float), out, level_gain(ts, memory_ms))
+    out[: bad[0]] = e[: bad[0]]  # the same values (the loop copies them): exact by construction
+    return out
+
+
+def measured_valid(valid, L: int, n: int) -> np.ndarray | None:
+    """``ok[i, k]``: whether the controller's measurement ``z[k] = d[k - L]`` is a trusted frame (``valid``
+    shifted by ``L`` as ``z`` is; before the start, the first frame's flag), or None where every frame is."""
+    if valid is None:
+        return None
+    valid = np.atleast_2d(np.asarray(valid, dtype=bool))
+    if valid.shape[-1] != n:
+        raise ValueError(f"lqg: valid flags of length {valid.shape[-1]} for a signal of {n} samples")
+    if bool(np.all(valid)):
+        return None
+    from .feedforward import _shift_hold
+
+    return _shift_hold(valid, int(L))
 
 
 # ---- the actuator: the controller's mirror state follows what the mirror was driven with ----------
@@ -581,14 +722,17 @@ class LQGDesign:
     L: int
     ts: float
 
-    def command(self, xy: np.ndarray) -> np.ndarray:
+    def command(self, xy: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+        """``u (2, n)``; ``valid (2, n)``: the frames to trust, the others bridged by the Kalman
+        filter's prediction (:func:`bridged_measurement`; None or all True: the LTI filter alone)."""
         from .feedforward import _shift_hold
 
         xy = np.atleast_2d(np.asarray(xy, dtype=float))
         z = _shift_hold(xy, self.L)
+        ok = measured_valid(valid, self.L, z.shape[-1])
         out = np.empty_like(z)
         for i, ax in enumerate(self.axes):
-            out[i] = _sos_steady(ax.sos, z[i] - ax.model.mean) + ax.model.mean
+            out[i] = _axis_command(ax, z[i], None if ok is None else ok[i], self.ts)
         return out
 
     def streaming(self, axis: int = 0):
@@ -598,7 +742,10 @@ class LQGDesign:
         ``applied``: what the actuator let through of the previous command (its stroke and DAC,
         not its slew limit: :func:`actuated`); the mirror-model states are corrected by it before
         this sample's command, so the stream is :func:`actuated`'s loop. None: the mirror took the
-        previous command as it was.
+        previous command as it was. ``valid=False``: ``z`` is not to be trusted; the filter predicts
+        without the measurement update (its predicted measurement and the innovations' level
+        replace ``z``: :func:`bridged_measurement`, as :meth:`command` with ``valid``). The first
+        sample is the steady start on ``z`` whatever its flag (the batch form's too).
         """
         ax = self.axes[axis]
         Ac, Bc, Cc, Dc, mu = ax.Ac, ax.Bc, ax.Cc, ax.Dc, ax.model.mean
@@ -607,13 +754,21 @@ class LQGDesign:
             bv[-ax.mirror_B.size:] = ax.mirror_B
         state = {"x": None, "u": None}
 
-        def step(z: float, applied: float | None = None) -> float:
+        meas, a = ax.meas, level_gain(self.ts)
+        state["lam"] = 0.0
+
+        def step(z: float, applied: float | None = None, valid: bool = True) -> float:
             e = z - mu
             if state["x"] is None:  # steady start on the first sample
                 state["x"] = np.linalg.solve(np.eye(Ac.shape[0]) - Ac, Bc * e)
             elif applied is not None and applied != state["u"]:
                 state["x"] = state["x"] + bv * (float(applied) - state["u"])
             x = state["x"]
+            pred = float(meas @ x)  # the predicted measurement (meas is 0 on the mirror states)
+            if valid or state["u"] is None:  # (the steady start takes its frame whatever the flag)
+                state["lam"] = (1.0 - a) * state["lam"] + a * (e - pred)
+            else:
+                e = pred + state["lam"]
             u = float(Cc @ x + Dc * e) + mu
             state["x"] = Ac @ x + Bc * e
             state["u"] = u
@@ -666,18 +821,21 @@ class LQG(Controller):
     """``lqg``: the steady-state LQG of the training minute, an LTI command straight to the mirror."""
 
     name = "lqg"
-    #: runs ``loop.actuator`` itself (:func:`actuated`); an invalid frame is the held one (the sanitised signal)
+    #: runs ``loop.actuator`` itself (:func:`actuated`); an invalid frame (``loop.valid``) is bridged: the Kalman
+    #: filter predicts without the measurement update (:func:`bridged_measurement`)
     fault_aware = True
 
-    def __init__(self, design_: LQGDesign, name: str = "lqg"):
+    def __init__(self, design_: LQGDesign, name: str = "lqg", bridge: bool = True):
         self.design = design_
         self.name = name
+        self.bridge = bool(bridge)  # False: an invalid frame is the held one (the behaviour before; measurements)
 
     def lag(self, loop):
         return int(self.design.L)
 
     def run(self, xy, loop, done=None) -> Result:
-        return _through_actuator(self.design.command(xy), self.design.axes, loop)
+        valid = getattr(loop, "valid", None) if self.bridge else None
+        return _through_actuator(self.design.command(xy, valid), self.design.axes, loop)
 
     def lti_rows(self) -> list:
         """Per axis ``(b, a)`` in powers of ``z^-1`` from ``d_hat`` to ``u`` (dead time included, offset aside),
@@ -712,8 +870,12 @@ class AdaptSettings:
         return cls(**{k: sec[k] for k in cls.__dataclass_fields__})
 
 
-def _axis_command(ax: AxisLQG, z: np.ndarray) -> np.ndarray:
-    return _sos_steady(ax.sos, z - ax.model.mean) + ax.model.mean
+def _axis_command(ax: AxisLQG, z: np.ndarray, ok: np.ndarray | None = None, ts: float | None = None) -> np.ndarray:
+    """One axis' command for ``z = d[k - L]``; ``ok``: which ``z`` to trust (the rest bridged), None: all."""
+    e = z - ax.model.mean
+    if ok is not None and not bool(np.all(ok)):
+        e = bridged_measurement(ax, e, ok, ts)
+    return _sos_steady(ax.sos, e) + ax.model.mean
 
 
 def _rms(x: np.ndarray) -> float:
@@ -731,16 +893,19 @@ class AdaptiveLQG(Controller):
     """
 
     lti = False
-    #: runs ``loop.actuator`` itself (:func:`actuated`, also in the vetting); invalid frames: held, as ``lqg``
+    #: runs ``loop.actuator`` itself (:func:`actuated`, also in the vetting); invalid frames (``loop.valid``):
+    #: every design's command bridges them as ``lqg``'s; the line check skips a second that holds one, the
+    #: identification leaves them out (:func:`_welch`), the vetting scores the valid held-out frames only
     fault_aware = True
 
     def __init__(self, base: LQGDesign, mirror, settings: AdaptSettings | None = None,
-                 lqg_settings: LQGSettings | None = None, name: str = "lqg_adaptive"):
+                 lqg_settings: LQGSettings | None = None, name: str = "lqg_adaptive", bridge: bool = True):
         self.base = base
         self.mirror_model = mirror
         self.settings = settings or AdaptSettings()
         self.lqg_settings = lqg_settings or LQGSettings()
         self.name = name
+        self.bridge = bool(bridge)  # False: invalid frames held and learned from (the behaviour before)
         self.last_events: list = []
 
     def lag(self, loop):
@@ -773,6 +938,9 @@ class AdaptiveLQG(Controller):
         fade = max(int(round(st.crossfade_ms * 1e-3 / ts)), 1)
         u = np.empty_like(xy)
         events = []
+        valid = getattr(loop, "valid", None) if self.bridge else None
+        ok = measured_valid(valid, L, n)  # which z to trust (None: all)
+        good = None if ok is None else np.atleast_2d(np.asarray(valid, dtype=bool))  # which frames of xy
         act = getattr(loop, "actuator", None)
         feedback = act is not None and act.saturation_feedback
         for i in range(xy.shape[0]):
@@ -785,7 +953,9 @@ class AdaptiveLQG(Controller):
             else:
                 def driven(c):
                     return c
-            cmd = _axis_command(cur, z[i])
+            ok_i = None if ok is None else ok[i]
+            good_i = None if good is None else good[i]
+            cmd = _axis_command(cur, z[i], ok_i, ts)
             last_fit = 0
             for t in range(check, n, check):
                 known = t - L + 1  # xy[:, :known] is available at t
@@ -793,7 +963,8 @@ class AdaptiveLQG(Controller):
                 if known < hold + 256:
                     continue
                 recent = xy[i, max(known - check, 0):known]
-                trigger = (not periodic) and recent.size >= 128 and self._lines_missing(cur, recent, ts)
+                clean = good_i is None or bool(np.all(good_i[max(known - check, 0):known]))
+                trigger = (not periodic) and clean and recent.size >= 128 and self._lines_missing(cur, recent, ts)
                 if not (periodic or trigger):
                     continue
                 last_fit = t
@@ -801,19 +972,24 @@ class AdaptiveLQG(Controller):
                 fit = xy[i, lo:known - hold]
                 if fit.size < 256:
                     continue
+                seg = slice(known - hold, known)
+                held_ok = np.ones(hold, dtype=bool) if good_i is None else good_i[seg]
+                if held_ok.sum() < 64:
+                    events.append({"axis": "xy"[i], "sample": t, "event": "refit_failed"})
+                    continue
                 try:
                     model = identify_axis(fit, ts, s.max_modes, s.peak_db, min(s.nperseg, fit.size // 2),
-                                          s.median_hz, s.background_order)
+                                          s.median_hz, s.background_order,
+                                          None if good_i is None else good_i[lo:known - hold])
                     cand = design_axis(model, ts, L, self.mirror_model, s.measurement_noise, s.control_weight)
                 except (ConfigError, ValueError, np.linalg.LinAlgError):
                     events.append({"axis": "xy"[i], "sample": t, "event": "refit_failed"})
                     continue
                 # vet on the held-out newest samples: residual d - G u of both, the same past
-                cand_cmd = _axis_command(cand, z[i])
-                seg = slice(known - hold, known)
+                cand_cmd = _axis_command(cand, z[i], ok_i, ts)
                 m_cur = mirror_filter(driven(cmd[:known])[None, :], self.mirror_model)[0, seg]
                 m_new = mirror_filter(driven(cand_cmd[:known])[None, :], self.mirror_model)[0, seg]
-                r_cur, r_new = _rms(xy[i, seg] - m_cur), _rms(xy[i, seg] - m_new)
+                r_cur, r_new = _rms((xy[i, seg] - m_cur)[held_ok]), _rms((xy[i, seg] - m_new)[held_ok])
                 if not (np.isfinite(r_new) and r_new < r_cur):
                     events.append({"axis": "xy"[i], "sample": t, "event": "refit_rejected",
                                    "reason": "periodic" if periodic else "new_line", "rms_old": r_cur, "rms_new": r_new})

@@ -572,8 +572,41 @@ class SOSFilter:
         return x
 
 
+def lqg_measurement_row(A, B, L: int, given=None) -> np.ndarray | None:
+    """The row ``c`` of the LQG controller's state whose product is the Kalman filter's predicted measurement
+    (``control.lqg.AxisLQG.meas``): the manifest's ``measurement`` where it has one; else, with a dead
+    time ``L >= 1``, the unit row of the delay line's oldest state, the column ``j`` with
+    ``A[:, j] = -B`` (the filter's gain enters through it: ``A = A0 - B c``, and nothing of ``A0`` reads
+    that state). None where neither gives it (``L = 0`` without ``measurement``)."""
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float).reshape(-1)
+    if given is not None:
+        c = np.asarray(given, dtype=float).reshape(-1)
+        if c.shape != B.shape:
+            raise CheckpointError(f"lqg: measurement row of {c.size} for a state of {B.size}")
+        return c
+    if int(L) < 1:
+        return None
+    r = np.max(np.abs(A + B[:, None]), axis=0)
+    j = int(np.argmin(r))
+    scale = float(np.max(np.abs(A))) or 1.0
+    if r[j] > 1e-12 * scale or np.sum(r <= 1e-12 * scale) != 1:
+        return None
+    c = np.zeros(B.size)
+    c[j] = 1.0
+    return c
+
+
 class LQGController(BundleController):
-    """``u[k] = mean + SOS(d[k - L] - mean)`` per axis, ``d`` held at ``d[0]`` before the start."""
+    """``u[k] = mean + SOS(e[k])`` per axis, ``e = d[k - L] - mean``, ``d`` held at ``d[0]`` before the start.
+
+    Invalid frames as the simulation (``control.lqg.bridged_measurement``): the controller's state-space
+    form (manifest ``state_space``) runs beside the SOS filter for the Kalman filter's predicted
+    measurement ``c x``; where ``d[k - L]`` is invalid ``e[k] = c x + lam`` (``lam``: the running mean
+    of the valid frames' innovations, memory ``control.lqg.LEVEL_MEMORY_MS``), so the filter skips
+    its measurement update. Valid frames: the SOS filter on the frame as before."""
+
+    #: the simulation's ``control.lqg.LEVEL_MEMORY_MS`` (the bench imports no control code; a test ties them)
+    LEVEL_MEMORY_MS = 50.0
 
     def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
         super().__init__(manifest, root)
@@ -581,21 +614,52 @@ class LQGController(BundleController):
         self.L = int(spec["dead_time_samples"])
         self.mean = [float(ax["mean"]) for ax in spec["axes"]]
         self.filters = [SOSFilter(ax["sos"]) for ax in spec["axes"]]
+        self.A, self.B, self.c = [], [], []
+        for ax in spec["axes"]:
+            ss = ax["state_space"]
+            A, B = np.asarray(ss["A"], dtype=float), np.asarray(ss["B"], dtype=float).reshape(-1)
+            self.A.append(A)
+            self.B.append(B)
+            self.c.append(lqg_measurement_row(A, B, self.L, ss.get("measurement")))
+        self.a = float(-np.expm1(-self.ts / (self.LEVEL_MEMORY_MS * 1e-3)))
         self.reset()
 
     def reset(self):
         self.hist: deque = deque(maxlen=self.L + 1)
+        self.xs = [None, None]
+        self.lam = [0.0, 0.0]
 
-    def step(self, x, y, valid=None):  # invalid frames: the held frame (the simulation's)
-        if not self.hist:
+    def _e(self, i: int, z: float, ok: bool, first: bool) -> float:
+        e = z - self.mean[i]
+        c = self.c[i]
+        if c is None:
+            if not ok:
+                raise CheckpointError(f"{self.root}: lqg bundle without a measurement row (dead time 0): "
+                                      "cannot bridge an invalid frame; re-export the bundle")
+            return e
+        if first:
+            self.xs[i] = np.linalg.solve(np.eye(self.B[i].size) - self.A[i], self.B[i] * e)
+        x = self.xs[i]
+        pred = float(c @ x)
+        if ok or first:
+            self.lam[i] = (1.0 - self.a) * self.lam[i] + self.a * (e - pred)
+        else:
+            e = pred + self.lam[i]
+        self.xs[i] = self.A[i] @ x + self.B[i] * e
+        return e
+
+    def step(self, x, y, valid=None):
+        vx, vy = ALL_VALID if valid is None else valid
+        first = not self.hist
+        if first:
             for _ in range(self.L):
-                self.hist.append((x, y))
+                self.hist.append((x, y, vx, vy))
             for f, v, mu in zip(self.filters, (x, y), self.mean):
                 f.start(v - mu)
-        self.hist.append((x, y))
-        zx, zy = self.hist[0]
-        return (self.filters[0].step(zx - self.mean[0]) + self.mean[0],
-                self.filters[1].step(zy - self.mean[1]) + self.mean[1], 0)
+        self.hist.append((x, y, vx, vy))
+        zx, zy, ox, oy = self.hist[0]
+        ex, ey = self._e(0, zx, bool(ox), first), self._e(1, zy, bool(oy), first)
+        return self.filters[0].step(ex) + self.mean[0], self.filters[1].step(ey) + self.mean[1], 0
 
 
 def _inf(v) -> float:
