@@ -722,9 +722,10 @@ class LQGDesign:
     L: int
     ts: float
 
-    def command(self, xy: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+    def command(self, xy: np.ndarray, valid: np.ndarray | None = None, level_ms: float = LEVEL_MEMORY_MS) -> np.ndarray:
         """``u (2, n)``; ``valid (2, n)``: the frames to trust, the others bridged by the Kalman
-        filter's prediction (:func:`bridged_measurement`; None or all True: the LTI filter alone)."""
+        filter's prediction (:func:`bridged_measurement`, its level's memory ``level_ms``; None or all
+        True: the LTI filter alone)."""
         from .feedforward import _shift_hold
 
         xy = np.atleast_2d(np.asarray(xy, dtype=float))
@@ -732,7 +733,7 @@ class LQGDesign:
         ok = measured_valid(valid, self.L, z.shape[-1])
         out = np.empty_like(z)
         for i, ax in enumerate(self.axes):
-            out[i] = _axis_command(ax, z[i], None if ok is None else ok[i], self.ts)
+            out[i] = _axis_command(ax, z[i], None if ok is None else ok[i], self.ts, level_ms)
         return out
 
     def streaming(self, axis: int = 0):
@@ -825,17 +826,18 @@ class LQG(Controller):
     #: filter predicts without the measurement update (:func:`bridged_measurement`)
     fault_aware = True
 
-    def __init__(self, design_: LQGDesign, name: str = "lqg", bridge: bool = True):
+    def __init__(self, design_: LQGDesign, name: str = "lqg", bridge: bool = True, level_ms: float = LEVEL_MEMORY_MS):
         self.design = design_
         self.name = name
         self.bridge = bool(bridge)  # False: an invalid frame is the held one (the behaviour before; measurements)
+        self.level_ms = float(level_ms)  # the bridge's level memory (0: the pure predict step; measurements)
 
     def lag(self, loop):
         return int(self.design.L)
 
     def run(self, xy, loop, done=None) -> Result:
         valid = getattr(loop, "valid", None) if self.bridge else None
-        return _through_actuator(self.design.command(xy, valid), self.design.axes, loop)
+        return _through_actuator(self.design.command(xy, valid, self.level_ms), self.design.axes, loop)
 
     def lti_rows(self) -> list:
         """Per axis ``(b, a)`` in powers of ``z^-1`` from ``d_hat`` to ``u`` (dead time included, offset aside),
@@ -870,11 +872,12 @@ class AdaptSettings:
         return cls(**{k: sec[k] for k in cls.__dataclass_fields__})
 
 
-def _axis_command(ax: AxisLQG, z: np.ndarray, ok: np.ndarray | None = None, ts: float | None = None) -> np.ndarray:
+def _axis_command(ax: AxisLQG, z: np.ndarray, ok: np.ndarray | None = None, ts: float | None = None,
+                  level_ms: float = LEVEL_MEMORY_MS) -> np.ndarray:
     """One axis' command for ``z = d[k - L]``; ``ok``: which ``z`` to trust (the rest bridged), None: all."""
     e = z - ax.model.mean
     if ok is not None and not bool(np.all(ok)):
-        e = bridged_measurement(ax, e, ok, ts)
+        e = bridged_measurement(ax, e, ok, ts, level_ms)
     return _sos_steady(ax.sos, e) + ax.model.mean
 
 
