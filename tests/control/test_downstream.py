@@ -505,6 +505,63 @@ def test_faulted_relaxation_equals_per_sample_loop(fir, which, readback):
         assert res.extra["saturated"].any()
 
 
+def test_a_switching_supervisor_gets_its_causal_loop_by_time_marching():
+    """The supervisor without the readback, the true mirror 10 % slower than the model, an outlier: its
+    loop through d_hat does not contract over the whole series (LoopDivergence with march=False; the
+    quick twin's supervisor at 5 % did the same); the time-marching fallback reaches the causal answer,
+    the explicit per-sample loop's to 1e-9, frame flags included."""
+    from dataclasses import replace
+
+    from signal_classes import make
+
+    from predictive_pointing.config import load_config
+    from predictive_pointing.control import faults as F
+    from predictive_pointing.control.actuator import Actuator
+    from predictive_pointing.control.supervisor import Supervisor
+
+    sc = make("twin", duration_s=2.0)
+    ts, d = sc.ts, sc.test[:, :800]
+    G = mirror_tf(200.0, 0.35, ts)
+    lp = Loop(ts, TimingModel(ts), mirror_tf(180.0, 0.35, ts), PIDGains(0.5, 0.23, 2.4e-4), mirror_model=G,
+              sensing="downstream", residual_gains=PIDGains(0.15, 0.08, 1e-4))
+    cfg = load_config(None)
+    lp = replace(lp, actuator=Actuator(stroke=float(1.5 * np.ptp(d)), slew_per_ms=None, dac_bits=0).centred(d),
+                 detector=F.Detector.from_config(cfg))
+    fmap = F.reading_map(d, [F.FaultSpec("outlier", 400 * ts, 0.0, magnitude=5.0)], ts)
+    ff = Feedforward(fit_feedforward(sc.train[:, :8000], G, lp.timing.latency_samples, taps=32, ridge=1e-6))
+    sv = cfg["supervisor"]
+    sup = Supervisor("feedforward", sv["window_ms"], sv["ratio"], sv["dwell_ms"], sv["blend_ms"], sv["fallback_hold_ms"])
+    by = {c.name: ds.as_sensed(c, lp) for c in (TraditionalPID(), ff, sup)}
+    reqs = [by["traditional"], by["feedforward"]]
+    with pytest.raises(ds.LoopDivergence, match="does not contract"):
+        ds.relax_faulted(by["supervised"], d, lp, reqs, fmap, tol=1e-12, max_iter=60, march=False)
+    res = ds.relax_faulted(by["supervised"], d, lp, reqs, fmap, tol=1e-12, max_iter=60)
+    m, v, valid = ds.simulate_per_sample_faulted(by["supervised"], d, lp, reqs, fmap, min_len=8)
+    assert res.windows > 1 and len(res.events) > 2  # it marched, and it switches
+    np.testing.assert_array_equal(res.extra["valid"] > 0, valid)
+    assert not valid.all()  # the outlier is distrusted
+    assert np.max(np.abs(res.command - v)) <= 1e-9 * np.max(np.abs(v))
+    assert np.max(np.abs(res.mirror - m)) <= 1e-9 * np.max(np.abs(m))
+
+
+@pytest.mark.parametrize("window", [1, 37])
+def test_time_marching_from_the_start_is_the_per_sample_loop(fir, window):
+    """The march as the method (``window``: the first window's width, 1: plain runs on growing
+    prefixes): the same causal answer as the per-sample loop, with the actuator, a DAC and faults."""
+    from predictive_pointing.control import faults as F
+
+    d = signal(160, seed=2)
+    lp = _faulted(loop(true=OFF), readback=False)
+    fmap = F.reading_map(d, [F.FaultSpec("stale", 0.012, 6.0, rate=0.5), F.FaultSpec("outlier", 0.03, 0.0, magnitude=4.0)],
+                         TS)
+    by = {c.name: ds.as_sensed(c, lp) for c in candidates(fir)}
+    res = ds.relax_faulted(by["shadowing"], d, lp, [by["traditional"]], fmap, tol=1e-13, window=window)
+    m, v, valid = ds.simulate_per_sample_faulted(by["shadowing"], d, lp, [by["traditional"]], fmap)
+    assert res.windows > 1 and res.work < res.iterations
+    np.testing.assert_array_equal(res.extra["valid"] > 0, valid)
+    assert np.max(np.abs(res.command - v)) <= 1e-9 * np.max(np.abs(v))
+
+
 def test_d_hat_is_exact_with_the_applied_command_when_the_mirror_saturates(fir):
     """No readback, a perfect model: the controllers know v = sat(u), so d_hat = y + G_model v = d + n
     exactly whatever the stroke does, and the loop closes in one run; with G_model u instead it would not."""

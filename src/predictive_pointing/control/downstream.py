@@ -31,7 +31,9 @@ reading ``j`` reaches the controller ``delay`` later, exactly as ``d[j]`` does u
   when the loop gain ``|(G - G_model) K| < 1``. Anderson acceleration (mixing the last
   :data:`ANDERSON_DEPTH` runs) reaches the same fixed point in fewer controller runs. With a perfect model ``d_hat = d + n``
   after one run, and with no noise the downstream result *is* the upstream one
-  (the known-answer test). Non-convergence raises :class:`LoopDivergence` (never NaNs).
+  (the known-answer test). Non-convergence raises :class:`LoopDivergence` (never NaNs). With the
+  actuator or faults (:func:`relax_faulted`) a loop the whole series does not converge falls
+  back to a time-marching relaxation (windows over growing prefixes, the reproduced prefix frozen).
   :func:`simulate_per_sample` is the slow explicit loop the relaxation is tested against;
   :func:`lti_closed_loop` the transfer-function form for LTI controllers.
 
@@ -47,6 +49,7 @@ readback's validity. The PID on the residual never uses the readback.
 
 from __future__ import annotations
 
+import logging
 import math
 import zlib
 from dataclasses import dataclass, replace
@@ -59,6 +62,8 @@ from ..errors import ConfigError, DataError
 from .closed_loop import _filter, as_transfer_function, tf_coefficients
 from .controllers import Controller, Feedforward, PredictivePID, Result, TraditionalPID, run_order
 from .pid import PIDGains, pid_coefficients
+
+_log = logging.getLogger(__name__)
 
 #: the sensing modes of ``control.sensing``
 SENSING = ("upstream", "downstream")
@@ -75,6 +80,9 @@ STALL_RUNS, STALL_RATIO = 8, 0.05
 #: and a supervisor's trips are discontinuous and slow the mixing (the quick twin's supervisor at a 5 % mirror
 #: error: 0.2 x its first residual after 8 runs, converged after 16)
 FAULTED_STALL_RUNS = 2 * STALL_RUNS
+#: the time-marching fallback of :func:`relax_faulted`: runs per window before it halves, the first window's
+#: share of what is left, and the cap on its work (in runs of the whole series, x control.relaxation.max_iter)
+MARCH_RUNS, MARCH_SHRINK, MARCH_WORK = 8, 8, 20
 #: tolerance when splitting a delay in samples into integer and fractional parts
 _EPS = 1e-9
 
@@ -363,6 +371,8 @@ class SensedResult(Result):
     iterations: int = 1  # controller runs
     converged: bool = True
     change: float = 0.0  # last max |u_i - u_{i-1}| / std(d + n)
+    work: float = 1.0  # controller work in runs of the whole series (a run on the first k samples counts k / n)
+    windows: int = 1  # relaxation windows (1: the whole series at once; more: the time-marching fallback)
 
 
 # ---- sensor noise ---------------------------------------------------------------------
@@ -730,7 +740,8 @@ def _faulted_setup(xy, loop, fmap):
 
 
 def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (), fmap=None, tol: float | None = None,
-                  max_iter: int | None = None, depth: int = ANDERSON_DEPTH, stall_runs: int | None = None):
+                  max_iter: int | None = None, depth: int = ANDERSON_DEPTH, stall_runs: int | None = None,
+                  march: bool = True, window: int | None = None):
     """The sensed loop of ANY causal controller with sensor faults and the actuator, by waveform relaxation.
 
     The iterate is ``(d_hat, valid)``: the controller runs (:func:`_faulted_step`) on ``d_hat``
@@ -743,8 +754,27 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
     itself and ``max |F(d_hat) - d_hat| <= tol x std(d + n)`` plus, with a DAC and the default
     ``tol`` (``control.relaxation.tol``), what its rounding alone can flip (:func:`_dac_tolerance`:
     the answer is then a loop solution to within one DAC step per sample); an explicit ``tol`` is
-    met as given. The same divergence reports as :func:`relax`
-    (``stall_runs`` None: :data:`FAULTED_STALL_RUNS`). ``extra['valid']`` holds the frames the controller trusted.
+    met as given. ``stall_runs`` None: :data:`FAULTED_STALL_RUNS`. ``extra['valid']`` holds the frames the
+    controller trusted.
+
+    **Time-marching** (``march``, default on): a switching controller whose decisions flip between
+    runs (the supervisor without the readback at a mirror error, under an outlier) can leave the
+    whole-series iteration without a fixed point in ``max_iter`` runs. Where it stalls or runs out, the
+    samples ``F`` already reproduces (to the same tolerance) are frozen: ``F(x)[:q]`` depends on
+    ``x[:, :q]`` only (causal, the mirror strictly proper), so they stay reproduced whatever comes
+    after. The relaxation then goes on over a window ``[p, end)`` with the controller run on the first
+    ``end`` samples only (a run costs ``end / n`` of a whole one: ``work``), freezing every reproduced
+    prefix as it goes; a window that converges doubles the next, one that does not in
+    :data:`MARCH_RUNS` runs halves it, and windows of at most ``MARCH_RUNS`` samples use the plain step
+    (exact on at least one more sample a run), so it ends, at worst in O(n) windows. The answer is
+    the loop's causal answer to ``tol``, as where the whole series converges (tested against the
+    per-sample loop to 1e-9). ``window``: start marching at once with that width (None: the whole
+    series first, which keeps every loop that converged bit-identical). Raises
+    :class:`LoopDivergence` on a non-finite command, a residual that grows beyond
+    :data:`MAX_GROWTH` x the signal (checked on each converged window), or work beyond
+    :data:`MARCH_WORK` x ``max_iter`` whole runs; ``march=False`` raises where the whole series fails,
+    as before. ``SensedResult.iterations`` counts the runs, ``work`` them in whole-series units,
+    ``windows`` the windows.
     """
     from .faults import hold_last_valid
     from .feedforward import mirror_filter
@@ -763,53 +793,101 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
     frames, dh = _reading(np.zeros_like(d), s, loop, fmap, rb, own)
     valid = _validity(frames, dh, cam, loop)
     x = hold_last_valid(dh, valid)
-    change, res, converged, history, fs, gs = float("inf"), None, False, [], [], []
-    it = 0
-    for it in range(1, max(int(max_iter), 1) + 1):
-        res = _faulted_step(controller, requirements, x, valid, view)
-        v = np.asarray(res.command, dtype=float)
-        if not np.all(np.isfinite(v)):
-            raise LoopDivergence(f"controller {controller.name!r}: non-finite command in downstream iteration {it}")
-        frames, dh = _reading(v, s, loop, fmap, rb, own)
-        valid_new = _validity(frames, dh, cam, loop)
-        g = hold_last_valid(dh, valid_new)
-        f = g - x
-        change = float(np.max(np.abs(f))) / scale
-        same = bool(np.array_equal(valid_new, valid))
-        if same and change <= tol + dac_tol:
-            converged = True
-            break
-        valid = valid_new
-        if not same:  # the detector changed its mind: restart the mixing from the plain step
-            x, fs, gs, history = g, [], [], []
-            continue
-        history.append(change)
-        if 0 < stall_runs <= len(history) and change > STALL_RATIO * history[0]:
+    n = d.shape[1]
+    # the window: runs see x[:, :end]; x[:, :p] is frozen (a fixed point to tol: F(x) reproduces it, and
+    # F(x)[:p] depends on x[:, :p] only). The first window is the whole series (the relaxation as it was);
+    # where that does not converge the march takes over (march=True: the fallback, see the docstring).
+    p, end, width, marching = 0, n, n, False
+    if window is not None and int(window) < n:
+        end = width = max(int(window), 1)
+        marching = True
+    change, res, v, runs, work, windows = float("inf"), None, None, 0, 0.0, 0
+    while True:
+        cap = max(int(max_iter), 1) if not marching else MARCH_RUNS
+        dep = depth if not marching or width > MARCH_RUNS else 0  # short windows: plain (exact on >= 1 sample a run)
+        fs, gs, history, converged, used = [], [], [], False, 0
+        while used < cap:
+            used += 1
+            runs += 1
+            work += end / n
+            xs, vs = x[:, :end].copy(), valid[:, :end].copy()
+            res = _faulted_step(controller, requirements, xs, vs, view)
+            v = np.asarray(res.command, dtype=float)
+            if not np.all(np.isfinite(v)):
+                raise LoopDivergence(f"controller {controller.name!r}: non-finite command in downstream iteration {runs}")
+            frames, dh = _reading(v, s, loop, fmap, rb, own)
+            valid_new = _validity(frames, dh, cam, loop)
+            g = hold_last_valid(dh, valid_new)
+            f = g - xs
+            bad = (np.abs(f[:, p:]) / scale > tol + dac_tol).any(axis=0) | (valid_new[:, p:] != vs[:, p:]).any(axis=0)
+            q = p + (int(np.argmax(bad)) if bad.any() else end - p)  # the first sample F does not reproduce
+            change = float(np.max(np.abs(f))) / scale
+            same = bool(np.array_equal(valid_new, vs))
+            if q == end:
+                converged = True
+                break
+            if marching and q > p:  # freeze the reproduced samples: the mixing goes on behind them
+                fs = [h.reshape(d.shape[0], -1)[:, q - p:].ravel() for h in fs]
+                gs = [h.reshape(d.shape[0], -1)[:, q - p:].ravel() for h in gs]
+                p = q
+            if used == cap:  # x stays the iterate F was evaluated at (its reproduced prefix may be frozen)
+                break
+            if not same:  # the detector changed its mind: restart the mixing from the plain step
+                valid[:, p:end] = valid_new[:, p:]
+                x[:, p:end] = g[:, p:]
+                fs, gs, history = [], [], []
+                continue
+            history.append(change)
+            if 0 < stall_runs <= len(history) and change > STALL_RATIO * history[0] and not marching:
+                if not march:
+                    raise LoopDivergence(
+                        f"controller {controller.name!r}: the downstream loop through d_hat does not contract with the "
+                        f"actuator / faults (fixed-point residual {history[0]:.2e} -> {change:.2e} x std(signal) in "
+                        f"{runs} runs)")
+                break
+            valid[:, p:end] = valid_new[:, p:]
+            x[:, p:end] = g[:, p:]
+            if dep > 0:
+                fs.append(f[:, p:].ravel())
+                gs.append(g[:, p:].ravel())
+                if len(fs) > dep + 1:
+                    fs.pop(0)
+                    gs.pop(0)
+                if len(fs) > 1:
+                    dF = np.diff(np.array(fs), axis=0).T
+                    dG = np.diff(np.array(gs), axis=0).T
+                    gamma = np.linalg.lstsq(dF, fs[-1], rcond=None)[0]
+                    x[:, p:end] = (gs[-1] - dG @ gamma).reshape(d.shape[0], end - p)
+        windows += 1
+        _log.debug("relax_faulted %s: window %d up to sample %d of %d %s in %d runs (change %.2e, reproduced up to %d, "
+                   "tol %.2e + DAC %.2e)", controller.name, windows, end, n, "converged" if converged else "not converged",
+                   used, change, q, tol, dac_tol)
+        if converged:
+            p = end
+            if end == n:
+                break
+            _check_growth(controller.name, d[:, :end], mirror_filter(v, loop.mirror))
+            width *= 2  # a window that converged: the next one twice as wide
+        else:
+            if not march:
+                raise LoopDivergence(
+                    f"controller {controller.name!r}: the downstream loop with the actuator / faults did not converge "
+                    f"in control.relaxation.max_iter={max_iter} runs (last residual {change:.2e} > tol {tol:g}, or "
+                    f"the detector's flags kept changing)")
+            p = max(p, q)  # x[:, :q] is reproduced by F (the iterate it was evaluated at): frozen
+            width = max(1, (end - p) // MARCH_SHRINK if not marching else width // 2)
+            marching = True
+        if work > MARCH_WORK * max(int(max_iter), 1):
             raise LoopDivergence(
-                f"controller {controller.name!r}: the downstream loop through d_hat does not contract with the actuator "
-                f"/ faults (fixed-point residual {history[0]:.2e} -> {change:.2e} x std(signal) in {it} runs)")
-        x = g
-        if depth > 0:
-            fs.append(f.ravel())
-            gs.append(g.ravel())
-            if len(fs) > depth + 1:
-                fs.pop(0)
-                gs.pop(0)
-            if len(fs) > 1:
-                dF = np.diff(np.array(fs), axis=0).T
-                dG = np.diff(np.array(gs), axis=0).T
-                gamma = np.linalg.lstsq(dF, fs[-1], rcond=None)[0]
-                x = (gs[-1] - dG @ gamma).reshape(s.shape)
-    if not converged:
-        raise LoopDivergence(
-            f"controller {controller.name!r}: the downstream loop with the actuator / faults did not converge in "
-            f"control.relaxation.max_iter={max_iter} runs (last residual {change:.2e} > tol {tol:g}, or the "
-            f"detector's flags kept changing)")
+                f"controller {controller.name!r}: the downstream loop with the actuator / faults did not converge: the "
+                f"time-marching relaxation reached sample {p} of {n} in {runs} runs ({work:.0f} runs of the whole "
+                f"series, the cap is {MARCH_WORK:g} x control.relaxation.max_iter={max_iter})")
+        end = min(n, p + width)
     m = mirror_filter(v, loop.mirror)
     _check_growth(controller.name, d, m)
     extra = {**res.extra, "valid": valid.astype(float)}
     return SensedResult(command=v, mirror=m, reference=res.reference, events=res.events, extra=extra,
-                        iterations=it, converged=True, change=change)
+                        iterations=runs, converged=True, change=change, work=work, windows=windows)
 
 
 def run_faulted_sensed(xy: np.ndarray, loop, controllers: Sequence, fmap=None) -> dict:
@@ -848,13 +926,16 @@ def simulate_faulted_sensed(xy: np.ndarray, loop, controllers: Sequence, fmap=No
                              settle=settle)
 
 
-def simulate_per_sample_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (), fmap=None):
+def simulate_per_sample_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (), fmap=None,
+                                min_len: int = 0):
     """Reference implementation of :func:`relax_faulted`: one controller run per sample (O(n^2); tests only).
 
     At each ``k``: the reading of frame ``k`` from the commands ``v[:k]`` (the mirror strictly
     proper; frame 0 from the steady start), the camera's faults, the detector on the frames so far,
-    then ``v[k]`` = the controller's command at ``k`` through the actuator on ``d_hat[:k+1]``.
-    Returns ``(m, v, valid)``.
+    then ``v[k]`` = the controller's command at ``k`` through the actuator on ``d_hat[:k+1]``
+    (``min_len``: on at least that many samples, ``d_hat[:k+1]`` and its flags continued by frame
+    ``k`` held: a causal controller's command at ``k`` does not see them; for controllers that
+    refuse a series of a sample or two). Returns ``(m, v, valid)``.
     """
     from .feedforward import mirror_filter
 
@@ -875,6 +956,9 @@ def simulate_per_sample_faulted(controller, xy: np.ndarray, loop, requirements: 
             frames, dh = _reading(trial, s, loop, fmap, rb, own)
         ok = _validity(frames, dh, cam, loop)
         valid[:, k] = ok[:, k]
+        if k + 1 < min_len:  # (the held continuation is after k: causal commands at k do not depend on it)
+            dh = np.concatenate([dh, np.repeat(dh[:, -1:], min_len - k - 1, axis=1)], axis=1)
+            ok = np.concatenate([ok, np.repeat(ok[:, -1:], min_len - k - 1, axis=1)], axis=1)
         v[:, k] = np.asarray(_faulted_step(controller, requirements, dh, ok, view).command)[:, k]
     return mirror_filter(v, loop.mirror), v, valid
 
