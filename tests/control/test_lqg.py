@@ -418,10 +418,12 @@ def test_streaming_told_of_the_actuator_is_actuated(design):
 
 
 # ---- invalid frames: predict without the measurement update ----------------------------------------
-def _naive_kalman(design, xy, valid, memory_ms=lqg.LEVEL_MEMORY_MS):
+def _naive_kalman(design, xy, valid, memory_ms=lqg.LEVEL_MEMORY_MS, guard=True):
     """Reference: the LQG written out as its Kalman filter and LQR per sample, skipping the measurement
     update where ``z = d[k - L]`` is an invalid frame (the first sample: the steady start, as the filter's):
-    the update by the running mean of the valid frames' innovations (memory_ms 0: none, the pure predict)."""
+    the update by the running mean of the valid frames' innovations (memory_ms 0: none, the pure predict);
+    a gap that starts while the innovations' recent mean square is above GUARD_RATIO x their long one
+    takes the last valid frame as its measurement (guard False: never)."""
     z = _shift_hold(np.asarray(xy, float), design.L)
     ok = _shift_hold(np.asarray(valid, bool), design.L)
     u = np.empty_like(z)
@@ -436,12 +438,20 @@ def _naive_kalman(design, xy, valid, memory_ms=lqg.LEVEL_MEMORY_MS):
         x0 = np.linalg.solve(np.eye(ax.Ac.shape[0]) - ax.Ac, ax.Bc * (z[r, 0] - mu))
         xd, xm = x0[:nd], x0[nd:]  # prior estimate, mirror model
         a, lam = lqg.level_gain(TS, memory_ms), 0.0
+        bs, bl = lqg.level_gain(TS, lqg.GUARD_SHORT_MS), lqg.level_gain(TS, lqg.GUARD_LONG_MS)
+        sq, m, last, hold = [], 0, None, False
         for k in range(z.shape[1]):
             if k == 0 or ok[r, k]:
                 innov = (z[r, k] - mu) - C @ xd
                 lam = (1 - a) * lam + a * innov
+                sq.append(innov ** 2)
+                last = z[r, k] - mu
             else:
-                innov = lam  # no measurement: the prediction, plus the level of the recent innovations
+                if ok[r, k - 1] or k == 1:  # the gap's first frame: the bias-corrected running mean squares
+                    q = np.array(sq[::-1])
+                    ws, wl = bs * (1 - bs) ** np.arange(q.size), bl * (1 - bl) ** np.arange(q.size)
+                    hold = guard and (ws @ q) / ws.sum() > lqg.GUARD_RATIO * (wl @ q) / wl.sum()
+                innov = (last - C @ xd) if hold else lam  # held; or the prediction plus the recent level
             post = xd + M * innov
             uk = -(Kd @ post) - Km @ xm
             u[r, k] = uk + mu
@@ -466,10 +476,10 @@ def test_invalid_frames_skip_the_measurement_update(design):
     got = design.command(xy, valid)
     ref = _naive_kalman(design, xy, valid)
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-8 * float(np.ptp(ref)))
-    pure = _naive_kalman(design, xy, valid, memory_ms=0.0)  # the textbook predict step without the level
+    pure = _naive_kalman(design, xy, valid, memory_ms=0.0, guard=False)  # the textbook predict step alone
     z, ok = _shift_hold(xy, L), _shift_hold(valid, L)
     for r, ax in enumerate(design.axes):
-        e = lqg.bridged_measurement(ax, z[r] - ax.model.mean, ok[r], TS, memory_ms=0.0)
+        e = lqg.bridged_measurement(ax, z[r] - ax.model.mean, ok[r], TS, memory_ms=0.0, guard=False)
         np.testing.assert_allclose(lqg._sos_steady(ax.sos, e) + ax.model.mean, pure[r], rtol=0,
                                    atol=1e-8 * float(np.ptp(pure)))
     assert np.max(np.abs(pure - ref)) > 0  # the level acts
@@ -500,7 +510,8 @@ def test_compiled_bridge_is_the_python_loop(design):
     for fn in (lqg._bridge_kernel(), lqg._bridge_steps):
         x = np.linalg.solve(np.eye(ax.Ac.shape[0]) - ax.Ac, ax.Bc * e[0])
         out = e.copy()
-        fn(e, ok, x, ax.Ac, ax.Bc, ax.meas, out, lqg.level_gain(TS))
+        fn(e, ok, x, ax.Ac, ax.Bc, ax.meas, out, lqg.level_gain(TS), lqg.level_gain(TS, 10.0),
+           lqg.level_gain(TS, 1000.0), 9.0)
         outs.append(out)
     np.testing.assert_allclose(outs[0], outs[1], rtol=0, atol=1e-12 * float(np.ptp(e)))
 
@@ -569,9 +580,9 @@ def test_lqg_adaptive_does_not_learn_from_invalid_frames(design):
 def test_bridging_on_the_signal_classes_is_finite_bounded_and_no_worse_than_holding():
     """Blackouts of 5 and 30 ms and 20 % dropped frames over 500 ms, at 8 places in every signal class's
     test minute: finite, bounded, and over the fault and the 100 ms after (mean square over the places
-    and both axes) not worse than holding by more than 5 %. Except where the window holds the transient
-    class's 150 Hz burst (a disturbance the model does not have: measured up to 2x holding there,
-    docs/lqg_and_bound.md), checked for finite and bounded only."""
+    and both axes) not worse than holding by more than 5 %; also where a place holds the transient
+    class's 150 Hz burst, which the model does not have (the guard holds those gaps: without it
+    up to 1.28 x holding there on x, docs/measurements/lqg/bridging_classes.txt)."""
     sc = pytest.importorskip("signal_classes")
     from dataclasses import replace
 
@@ -579,7 +590,6 @@ def test_bridging_on_the_signal_classes_is_finite_bounded_and_no_worse_than_hold
         s = sc.make(name, duration_s=4.0)
         d = lqg.design(s.train, s.ts, L, G, lqg.LQGSettings(nperseg=4096))
         n = s.test.shape[1]
-        burst = (int(0.7 * 4.0 / s.ts), int((0.7 * 4.0 + 0.3) / s.ts)) if name == "transient" else (n, n)
         after = int(0.1 / s.ts)
         bound = 10.0 * np.ptp(s.test, axis=1).max()
         for kind, ms in (("blackout", 5), ("blackout", 30), ("missing", 500)):
@@ -594,7 +604,29 @@ def test_bridging_on_the_signal_classes_is_finite_bounded_and_no_worse_than_hold
                 r_b = (s.test - lqg.LQG(d).run(held, lp, {}).mirror)[:, win]
                 r_h = (s.test - lqg.LQG(d, bridge=False).run(held, lp, {}).mirror)[:, win]
                 assert np.all(np.isfinite(r_b)) and np.max(np.abs(r_b)) <= bound, (name, kind, ms, k0)
-                if k0 + w + after > burst[0] and k0 < burst[1]:
-                    continue
                 e_b, e_h = e_b + np.mean(r_b ** 2), e_h + np.mean(r_h ** 2)
             assert np.sqrt(e_b) <= 1.05 * np.sqrt(e_h), (name, kind, ms, np.sqrt(e_b / e_h))
+
+
+def test_a_gap_inside_an_unmodelled_burst_is_held(design):
+    """The guard: a gap that starts while the innovations are far above their usual level (50 ms into a
+    150 Hz burst the model lacks: their 10 ms mean square ~15 x the 1 s one) takes the held frame, to the
+    bit the holding command up to the gap's end; the same gap in quiet data is bridged; the per-sample
+    reference agrees with both."""
+    n = 12000
+    xy = modes(n, 26)
+    t = np.arange(n) * TS
+    burst = np.where((t > 1.5) & (t < 1.8), 4.0 * np.std(xy) * np.sin(2 * np.pi * 150.0 * t), 0.0)
+    xy = xy + burst
+    valid = np.ones((2, n), bool)
+    k_burst, k_quiet, w = int(1.55 / TS), int(2.5 / TS), int(0.01 / TS)
+    valid[:, k_burst:k_burst + w] = False
+    valid[:, k_quiet:k_quiet + w] = False
+    held = np.vstack([xy[i][np.maximum.accumulate(np.where(valid[i], np.arange(n), 0))] for i in (0, 1)])
+    got = design.command(held, valid)
+    holding = design.command(held)
+    end = k_burst + w + L
+    np.testing.assert_array_equal(got[:, :end], holding[:, :end])  # held through the burst's gap
+    assert np.min(np.max(np.abs(got - holding)[:, k_quiet + L:k_quiet + w + L], axis=1)) > 0  # bridged in quiet data
+    ref = _naive_kalman(design, held, valid)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-8 * float(np.ptp(ref)))

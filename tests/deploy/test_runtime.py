@@ -201,7 +201,8 @@ def test_lqg_bridge_pieces_are_the_simulations():
         np.testing.assert_array_equal(runtime.lqg_measurement_row(ax.Ac, ax.Bc, 4), ax.meas)
         np.testing.assert_array_equal(runtime.lqg_measurement_row(ax.Ac, ax.Bc, 0, given=ax.meas), ax.meas)
         assert runtime.lqg_measurement_row(ax.Ac, ax.Bc, 0) is None
-    assert runtime.LQGController.LEVEL_MEMORY_MS == lqg.LEVEL_MEMORY_MS
+    for k in ("LEVEL_MEMORY_MS", "GUARD_SHORT_MS", "GUARD_LONG_MS", "GUARD_RATIO"):
+        assert getattr(runtime.LQGController, k) == getattr(lqg, k), k
 
 
 def test_lqg_invalid_frames_bridge_not_hold(tiny):
@@ -217,3 +218,23 @@ def test_lqg_invalid_frames_bridge_not_hold(tiny):
     held, _ = runtime.held_frames(xy, valid)
     holding = simulate_signal(cfg, res, held, TS, "lqg")  # the LTI filter on the held frames: the old behaviour
     assert np.max(np.abs(got - holding)) > 1e-3 * float(np.ptp(holding))
+
+
+def test_lqg_guard_holds_a_gap_inside_a_burst_as_the_simulation(tiny):
+    """A gap 12 ms into a 150 Hz burst the model lacks: held (the guard) by the bundle as by the simulation."""
+    cfg, res = tiny
+    xy = recorded_xy(res).copy()
+    n = xy.shape[1]
+    t = np.arange(n) * TS
+    k_b = n // 2
+    xy[:, k_b:] += 4.0 * xy.std(axis=1, keepdims=True) * np.sin(2 * np.pi * 150.0 * t[k_b:])
+    valid = np.ones(xy.shape, bool)
+    g0 = k_b + int(0.012 / TS)
+    valid[:, g0:g0 + 20] = False
+    want = simulate_signal(cfg, res, xy, TS, "lqg", valid=valid)
+    got = runtime.load_controller(res / "export" / "lqg").run(garbage(xy, valid), valid)
+    assert np.max(np.abs(got - want)) <= 1e-9
+    held, _ = runtime.held_frames(xy, valid)
+    holding = simulate_signal(cfg, res, held, TS, "lqg")
+    L = int(runtime.load_controller(res / "export" / "lqg").L)
+    assert np.max(np.abs(want - holding)[:, :g0 + 20 + L]) <= 1e-9  # the gap was held

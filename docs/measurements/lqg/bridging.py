@@ -7,8 +7,9 @@ band-limited variant: results/variant_bandlimited, config/variants/bandlimited.y
 their first 3 s; the default detector and actuator limits), with the faults blackout 5 ms, blackout
 30 ms, missing 20 % over 500 ms and stuck 20 ms (from 1 s) and the rest of the default set, and the controllers traditional PID,
 Patch-MLP PID (patchmlp), lqg holding (lqg_hold: LQG(bridge=False), the behaviour before), lqg
-bridging by the pure Kalman predict step (lqg_pure: LQG(level_ms=0)) and lqg bridging as shipped
-(lqg: the predict step plus the running mean of the recent innovations, 50 ms). RMS and P2V over the fault window, RMS over the 100 ms after, recovery time:
+bridging by the pure Kalman predict step (lqg_pure: LQG(level_ms=0, guard=False)) and lqg bridging as
+shipped (lqg: the predict step plus the running mean of the recent innovations, 50 ms, and the guard that
+holds a gap starting while the innovations' 10 ms mean square is above 9 x their 1 s one). RMS and P2V over the fault window, RMS over the 100 ms after, recovery time:
 means over segments and axes; the windup check runs the traditional PID only and is left out.
 """
 import copy
@@ -61,7 +62,7 @@ for variant in sys.argv[1:] or list(VARIANTS):
             ctrls = [c for c in build_controllers(ccfg, art, loop) if c.name in ("traditional", "patchmlp", "lqg")]
             assert len(ctrls) == 3, [c.name for c in build_controllers(ccfg, art, loop)]
             lqg = next(c for c in ctrls if c.name == "lqg")
-            ctrls += [LQG(lqg.design, name="lqg_hold", bridge=False), LQG(lqg.design, name="lqg_pure", level_ms=0.0)]
+            ctrls += [LQG(lqg.design, name="lqg_hold", bridge=False), LQG(lqg.design, name="lqg_pure", level_ms=0.0, guard=False)]
             rows = study_segment(seg.xy[:, :n], seg.ts, seg.segment_id, loop, ctrls, cfg,
                                  windup_controllers=[c for c in ctrls if c.name == "traditional"], p2v=np.ptp(seg.xy, axis=1))
             name = f"{fault['kind']} {fault['duration_ms']:g} ms"

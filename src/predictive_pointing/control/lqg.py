@@ -44,9 +44,11 @@ into a full-slew limit cycle), so a slew-limited command is clipped afterwards a
 **Invalid frames** (``loop.valid``, docs/faults.md): the Kalman filter skips its measurement update
 and predicts (the modes ring on as the model says). In the simulation the invalid measurement is
 replaced by the filter's predicted one, ``C x[k|k-1]``, plus the running mean of its recent
-innovations (``LEVEL_MEMORY_MS``: the level a stationary model lacks, after a step), and the same
-LTI filter runs on that sequence (:func:`bridged_measurement`, a compiled per-sample state-space
-loop for the prediction; tested against a per-sample Kalman filter and LQR). Up to the first
+innovations (``LEVEL_MEMORY_MS``: the level a stationary model lacks, after a step); a gap that
+starts while the innovations are far above their usual level (``GUARD_*``: the onset of a
+disturbance the model lacks) is held instead. The same LTI filter runs on that sequence
+(:func:`bridged_measurement`, a compiled per-sample state-space loop for the prediction; tested
+against a per-sample Kalman filter and LQR). Up to the first
 invalid frame, and wherever every frame is valid, the command is the ``sosfilt`` path's to the bit;
 the actuator path (:func:`actuated`) takes the bridged command as it takes the LTI one (the
 disturbance estimate does not depend on the commands). ``lqg_adaptive`` bridges with every design
@@ -91,6 +93,12 @@ DARE_RETRIES = 2
 #: invalid frames: memory of the innovations' running mean added to the bridged measurement (the level a
 #: stationary model lacks: after a step the forecast would revert to the training mean; measured, bridging.txt)
 LEVEL_MEMORY_MS = 50.0
+#: invalid frames: a gap is held, not bridged, where the innovations' mean square over the last GUARD_SHORT_MS
+#: before it exceeds GUARD_RATIO x their mean square over GUARD_LONG_MS (the data are not what the model says:
+#: an unmodelled burst; measured, bridging_classes.txt). Both running means bias-corrected from the first frame
+GUARD_SHORT_MS = 10.0
+GUARD_LONG_MS = 1000.0
+GUARD_RATIO = 9.0
 #: lqg_adaptive: a line the model lacks triggers a refit when it holds this fraction of the newest variance
 NEW_LINE_POWER = 0.05
 
@@ -486,26 +494,45 @@ def _sos_steady(sos: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 # ---- invalid frames: the Kalman filter predicts without the measurement update -----------------------
-def _bridge_steps(e, ok, x, ac, bc, meas, out, a):
+def _bridge_steps(e, ok, x, ac, bc, meas, out, a, bs, bl, ratio):
     """The per-sample loop of :func:`bridged_measurement`, in place on ``out`` (and ``x``, the state).
 
-    ``out[k] = e[k]`` where ``ok[k]`` (and ``lam <- (1 - a) lam + a (e[k] - meas @ x)``, the
-    innovations' running mean), else ``meas @ x + lam`` (the filter's predicted measurement and the
-    level); then ``x <- ac x + bc out[k]``. Plain Python; :func:`_bridge_kernel` compiles this same function.
+    ``out[k] = e[k]`` where ``ok[k]`` (and, of the innovation ``i = e[k] - meas @ x``: ``lam <- (1 - a)
+    lam + a i``, its running mean; ``ss``, ``sl``: running means of ``i^2`` with gains ``bs``, ``bl``),
+    else ``meas @ x + lam`` (the filter's predicted measurement and the level) or, where at the
+    gap's first frame ``ss > ratio sl`` (bias-corrected), the last valid ``e`` (held); then
+    ``x <- ac x + bc out[k]``. Plain Python; :func:`_bridge_kernel` compiles this same function.
     """
     n = e.shape[0]
     ns = x.shape[0]
     t = np.zeros(ns)
     lam = 0.0
+    ss = 0.0
+    sl = 0.0
+    cs = 1.0  # (1 - bs)^m, (1 - bl)^m after m valid frames: the bias corrections
+    cl = 1.0
+    last = e[0]
+    hold = False
+    gap = False
     for k in range(n):
         pred = 0.0
         for i in range(ns):
             pred += meas[i] * x[i]
         if ok[k]:
             ek = e[k]
-            lam = (1.0 - a) * lam + a * (ek - pred)
+            inn = ek - pred
+            lam = (1.0 - a) * lam + a * inn
+            ss = (1.0 - bs) * ss + bs * inn * inn
+            sl = (1.0 - bl) * sl + bl * inn * inn
+            cs *= 1.0 - bs
+            cl *= 1.0 - bl
+            last = ek
+            gap = False
         else:
-            ek = pred + lam
+            if not gap:  # the gap's first frame decides: bridge, or hold where the model is not fitting
+                hold = ss * (1.0 - cl) > ratio * sl * (1.0 - cs)
+                gap = True
+            ek = last if hold else pred + lam
         out[k] = ek
         for i in range(ns):
             acc = bc[i] * ek
@@ -538,7 +565,7 @@ def level_gain(ts: float, memory_ms: float = LEVEL_MEMORY_MS) -> float:
 
 
 def bridged_measurement(ax: AxisLQG, e: np.ndarray, ok: np.ndarray, ts: float,
-                        memory_ms: float = LEVEL_MEMORY_MS) -> np.ndarray:
+                        memory_ms: float = LEVEL_MEMORY_MS, guard: bool = True) -> np.ndarray:
     """``e`` (the measurement less the mean) with every frame where ``ok`` is False replaced by the Kalman
     filter's prediction of it, ``C x[k|k-1]``, plus ``lam``, the running mean of its innovations over
     the valid frames (memory ``memory_ms``).
@@ -550,9 +577,12 @@ def bridged_measurement(ax: AxisLQG, e: np.ndarray, ok: np.ndarray, ts: float,
     the stationary model lacks: after a step the innovations keep a mean, and the pure prediction
     would decay to the training mean within a blackout (measured: worse than holding after a
     step); with it the filter is updated by the innovation it has been seeing (stationary data:
-    ``lam`` ~ 0). ``memory_ms`` 0: the pure predict step. ``ok[0]`` is taken as True (the steady
-    start on ``e[0]``, as the LTI filter's); frames up to the first invalid one are returned
-    unchanged, so the command there is the fast path's to the bit.
+    ``lam`` ~ 0). ``memory_ms`` 0: the pure predict step. A gap that begins while the model is
+    not fitting the data (the innovations' mean square over ``GUARD_SHORT_MS`` above ``GUARD_RATIO``
+    x that over ``GUARD_LONG_MS``: a disturbance the model lacks, a burst) is held instead
+    (``guard=False``: never). ``ok[0]`` is taken as True (the steady start on ``e[0]``, as the LTI
+    filter's); frames up to the first invalid one are returned unchanged, so the command there is
+    the fast path's to the bit.
     """
     e = np.ascontiguousarray(np.asarray(e, dtype=float))
     ok = np.ascontiguousarray(np.asarray(ok, dtype=np.bool_)).copy()
@@ -567,7 +597,8 @@ def bridged_measurement(ax: AxisLQG, e: np.ndarray, ok: np.ndarray, ts: float,
         return out
     x = np.linalg.solve(np.eye(ax.Ac.shape[0]) - ax.Ac, ax.Bc * e[0])
     _bridge_kernel()(e, ok, x, np.ascontiguousarray(ax.Ac), np.ascontiguousarray(ax.Bc),
-                     np.ascontiguousarray(ax.meas, dtype=float), out, level_gain(ts, memory_ms))
+                     np.ascontiguousarray(ax.meas, dtype=float), out, level_gain(ts, memory_ms),
+                     level_gain(ts, GUARD_SHORT_MS), level_gain(ts, GUARD_LONG_MS), float(GUARD_RATIO) if guard else np.inf)
     out[: bad[0]] = e[: bad[0]]  # the same values (the loop copies them): exact by construction
     return out
 
@@ -722,7 +753,8 @@ class LQGDesign:
     L: int
     ts: float
 
-    def command(self, xy: np.ndarray, valid: np.ndarray | None = None, level_ms: float = LEVEL_MEMORY_MS) -> np.ndarray:
+    def command(self, xy: np.ndarray, valid: np.ndarray | None = None, level_ms: float = LEVEL_MEMORY_MS,
+                guard: bool = True) -> np.ndarray:
         """``u (2, n)``; ``valid (2, n)``: the frames to trust, the others bridged by the Kalman
         filter's prediction (:func:`bridged_measurement`, its level's memory ``level_ms``; None or all
         True: the LTI filter alone)."""
@@ -733,7 +765,7 @@ class LQGDesign:
         ok = measured_valid(valid, self.L, z.shape[-1])
         out = np.empty_like(z)
         for i, ax in enumerate(self.axes):
-            out[i] = _axis_command(ax, z[i], None if ok is None else ok[i], self.ts, level_ms)
+            out[i] = _axis_command(ax, z[i], None if ok is None else ok[i], self.ts, level_ms, guard)
         return out
 
     def streaming(self, axis: int = 0):
@@ -756,7 +788,8 @@ class LQGDesign:
         state = {"x": None, "u": None}
 
         meas, a = ax.meas, level_gain(self.ts)
-        state["lam"] = 0.0
+        bs, bl = level_gain(self.ts, GUARD_SHORT_MS), level_gain(self.ts, GUARD_LONG_MS)
+        state.update(lam=0.0, ss=0.0, sl=0.0, cs=1.0, cl=1.0, last=0.0, hold=False, gap=False)
 
         def step(z: float, applied: float | None = None, valid: bool = True) -> float:
             e = z - mu
@@ -767,9 +800,18 @@ class LQGDesign:
             x = state["x"]
             pred = float(meas @ x)  # the predicted measurement (meas is 0 on the mirror states)
             if valid or state["u"] is None:  # (the steady start takes its frame whatever the flag)
-                state["lam"] = (1.0 - a) * state["lam"] + a * (e - pred)
+                inn = e - pred
+                state["lam"] = (1.0 - a) * state["lam"] + a * inn
+                state["ss"] = (1.0 - bs) * state["ss"] + bs * inn * inn
+                state["sl"] = (1.0 - bl) * state["sl"] + bl * inn * inn
+                state["cs"] *= 1.0 - bs
+                state["cl"] *= 1.0 - bl
+                state["last"], state["gap"] = e, False
             else:
-                e = pred + state["lam"]
+                if not state["gap"]:  # the gap's first frame: bridge, or hold where the model is not fitting
+                    state["hold"] = state["ss"] * (1.0 - state["cl"]) > GUARD_RATIO * state["sl"] * (1.0 - state["cs"])
+                    state["gap"] = True
+                e = state["last"] if state["hold"] else pred + state["lam"]
             u = float(Cc @ x + Dc * e) + mu
             state["x"] = Ac @ x + Bc * e
             state["u"] = u
@@ -826,18 +868,20 @@ class LQG(Controller):
     #: filter predicts without the measurement update (:func:`bridged_measurement`)
     fault_aware = True
 
-    def __init__(self, design_: LQGDesign, name: str = "lqg", bridge: bool = True, level_ms: float = LEVEL_MEMORY_MS):
+    def __init__(self, design_: LQGDesign, name: str = "lqg", bridge: bool = True, level_ms: float = LEVEL_MEMORY_MS,
+                 guard: bool = True):
         self.design = design_
         self.name = name
         self.bridge = bool(bridge)  # False: an invalid frame is the held one (the behaviour before; measurements)
         self.level_ms = float(level_ms)  # the bridge's level memory (0: the pure predict step; measurements)
+        self.guard = bool(guard)  # False: never hold a gap (measurements)
 
     def lag(self, loop):
         return int(self.design.L)
 
     def run(self, xy, loop, done=None) -> Result:
         valid = getattr(loop, "valid", None) if self.bridge else None
-        return _through_actuator(self.design.command(xy, valid, self.level_ms), self.design.axes, loop)
+        return _through_actuator(self.design.command(xy, valid, self.level_ms, self.guard), self.design.axes, loop)
 
     def lti_rows(self) -> list:
         """Per axis ``(b, a)`` in powers of ``z^-1`` from ``d_hat`` to ``u`` (dead time included, offset aside),
@@ -873,11 +917,11 @@ class AdaptSettings:
 
 
 def _axis_command(ax: AxisLQG, z: np.ndarray, ok: np.ndarray | None = None, ts: float | None = None,
-                  level_ms: float = LEVEL_MEMORY_MS) -> np.ndarray:
+                  level_ms: float = LEVEL_MEMORY_MS, guard: bool = True) -> np.ndarray:
     """One axis' command for ``z = d[k - L]``; ``ok``: which ``z`` to trust (the rest bridged), None: all."""
     e = z - ax.model.mean
     if ok is not None and not bool(np.all(ok)):
-        e = bridged_measurement(ax, e, ok, ts, level_ms)
+        e = bridged_measurement(ax, e, ok, ts, level_ms, guard)
     return _sos_steady(ax.sos, e) + ax.model.mean
 
 

@@ -603,10 +603,15 @@ class LQGController(BundleController):
     form (manifest ``state_space``) runs beside the SOS filter for the Kalman filter's predicted
     measurement ``c x``; where ``d[k - L]`` is invalid ``e[k] = c x + lam`` (``lam``: the running mean
     of the valid frames' innovations, memory ``control.lqg.LEVEL_MEMORY_MS``), so the filter skips
-    its measurement update. Valid frames: the SOS filter on the frame as before."""
+    its measurement update; a gap that starts while the innovations' recent mean square is above
+    ``GUARD_RATIO`` x their long one holds the last valid frame. Valid frames: the SOS filter on the
+    frame as before."""
 
-    #: the simulation's ``control.lqg.LEVEL_MEMORY_MS`` (the bench imports no control code; a test ties them)
+    #: the simulation's ``control.lqg`` constants (the bench imports no control code; a test ties them)
     LEVEL_MEMORY_MS = 50.0
+    GUARD_SHORT_MS = 10.0
+    GUARD_LONG_MS = 1000.0
+    GUARD_RATIO = 9.0
 
     def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
         super().__init__(manifest, root)
@@ -621,13 +626,17 @@ class LQGController(BundleController):
             self.A.append(A)
             self.B.append(B)
             self.c.append(lqg_measurement_row(A, B, self.L, ss.get("measurement")))
-        self.a = float(-np.expm1(-self.ts / (self.LEVEL_MEMORY_MS * 1e-3)))
+        self.a, self.bs, self.bl = (float(-np.expm1(-self.ts / (ms * 1e-3)))
+                                    for ms in (self.LEVEL_MEMORY_MS, self.GUARD_SHORT_MS, self.GUARD_LONG_MS))
         self.reset()
 
     def reset(self):
         self.hist: deque = deque(maxlen=self.L + 1)
         self.xs = [None, None]
-        self.lam = [0.0, 0.0]
+        # per axis: level, short / long mean squares of the innovations, their bias corrections, last valid e,
+        # whether the current gap is held, whether a gap is open
+        self.g = [{"lam": 0.0, "ss": 0.0, "sl": 0.0, "cs": 1.0, "cl": 1.0, "last": 0.0, "hold": False, "gap": False}
+                  for _ in range(2)]
 
     def _e(self, i: int, z: float, ok: bool, first: bool) -> float:
         e = z - self.mean[i]
@@ -640,11 +649,21 @@ class LQGController(BundleController):
         if first:
             self.xs[i] = np.linalg.solve(np.eye(self.B[i].size) - self.A[i], self.B[i] * e)
         x = self.xs[i]
+        g = self.g[i]
         pred = float(c @ x)
         if ok or first:
-            self.lam[i] = (1.0 - self.a) * self.lam[i] + self.a * (e - pred)
+            inn = e - pred
+            g["lam"] = (1.0 - self.a) * g["lam"] + self.a * inn
+            g["ss"] = (1.0 - self.bs) * g["ss"] + self.bs * inn * inn
+            g["sl"] = (1.0 - self.bl) * g["sl"] + self.bl * inn * inn
+            g["cs"] *= 1.0 - self.bs
+            g["cl"] *= 1.0 - self.bl
+            g["last"], g["gap"] = e, False
         else:
-            e = pred + self.lam[i]
+            if not g["gap"]:
+                g["hold"] = g["ss"] * (1.0 - g["cl"]) > self.GUARD_RATIO * g["sl"] * (1.0 - g["cs"])
+                g["gap"] = True
+            e = g["last"] if g["hold"] else pred + g["lam"]
         self.xs[i] = self.A[i] @ x + self.B[i] * e
         return e
 
