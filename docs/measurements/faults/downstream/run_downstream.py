@@ -7,7 +7,9 @@
     nice -n 10 python docs/measurements/faults/downstream/run_downstream.py model -5 100 nostall  # than the
         # model (control.relaxation.max_iter 100; nostall: downstream.FAULTED_STALL_RUNS = 0, no stall check:
         # the supervisor's loop through d_hat contracts too slowly for it at this mirror error)
-    ... model -5 100 nosup   # without the supervisor (its loop does not converge there: docs/faults.md)
+    ... model -5 100 nosup   # without the supervisor (before the time-marching fallback its loop did not converge)
+    ... model -5 30 bl       # bl: the band-limited variant (config/variants/bandlimited.yaml,
+        # results/variant_bandlimited) -> bl_<mode>_f-5/
 
 control.sensing: downstream; 1 test segment x its first 3 s; a few fault kinds (dropped frames, an
 outlier, a 30 ms blackout, a beam step, a stuck sensor; with the readback also a 30 ms
@@ -29,10 +31,11 @@ from predictive_pointing.stages.faults import main
 
 mode = sys.argv[1] if len(sys.argv) > 1 else "readback"
 f_pct = float(sys.argv[2]) if len(sys.argv) > 2 else 0.0
+bl = "bl" in sys.argv[4:]
 logging.basicConfig(level=logging.INFO)
-out = Path(__file__).parent / (mode if not f_pct else f"{mode}_f{f_pct:+g}")
+out = Path(__file__).parent / (("bl_" if bl else "") + (mode if not f_pct else f"{mode}_f{f_pct:+g}"))
 out.mkdir(exist_ok=True)
-cfg = load_config("config/quick.yaml")
+cfg = load_config("config/variants/bandlimited.yaml" if bl else "config/quick.yaml")
 cfg["control"]["sensing"] = "upstream" if mode == "upstream" else "downstream"
 cfg["control"]["mirror_error"]["f_pct"] = f_pct
 if len(sys.argv) > 3:
@@ -56,7 +59,7 @@ if mode == "readback":
     inject.append({"kind": "readback_dropout", "start_s": 1.0, "duration_ms": 30.0})
 cfg["faults"]["inject"] = inject
 t0 = time.process_time()
-r = "results/quick"
+r = "results/variant_bandlimited" if bl else "results/quick"
 paths = main(cfg, f"{r}/data/index.csv", f"{r}/control", f"{r}/models", out / "faults.csv", out / "faults.png",
              out / "faults_summary.csv")
 print(f"{mode}, mirror error f_pct {f_pct:g}: {time.process_time() - t0:.0f} s CPU")
