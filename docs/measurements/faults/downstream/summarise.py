@@ -14,6 +14,10 @@ pd.set_option("display.max_columns", 40)
 pd.set_option("display.max_rows", 400)
 tabs = {r: pd.read_csv(here / r / "faults.csv") for r in runs}
 print("runs:", ", ".join(runs))
+failed = [d.name for d in sorted(here.iterdir()) if d.is_dir() and (d / "run.log").exists() and not (d / "faults.csv").exists()]
+for r in failed:  # a run that stopped (its run.log says why)
+    print(f"no table: {r}: " + next((ln.split(": ", 1)[1] for ln in (here / r / "run.log").read_text().splitlines()
+                                      if "LoopDivergence: " in ln and not ln.startswith("#")), "see its run.log")[:300])
 for r, t in tabs.items():
     num = t[["rms_fault", "rms_after", "peak_command", "max_abs_residual"]].to_numpy()
     key = ["segment_id", "fault", "axis"]
