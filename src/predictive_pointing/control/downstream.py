@@ -884,8 +884,9 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
                 f"series, the cap is {MARCH_WORK:g} x control.relaxation.max_iter={max_iter})")
         end = min(n, p + width)
     if windows > 1:
-        _log.info("relax_faulted %s: the whole series did not converge; marched in %d windows, %d runs (%.1f runs of the "
-                  "whole series)", controller.name, windows, runs, work)
+        _log.info("relax_faulted %s: %s; marched in %d windows, %d runs (%.1f runs of the whole series)", controller.name,
+                  "the whole series did not converge" if window is None or int(window) >= n else "time-marching from the start",
+                  windows, runs, work)
     m = mirror_filter(v, loop.mirror)
     _check_growth(controller.name, d, m)
     extra = {**res.extra, "valid": valid.astype(float)}

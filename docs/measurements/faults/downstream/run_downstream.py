@@ -10,6 +10,7 @@
     ... model -5 100 nosup   # without the supervisor (before the time-marching fallback its loop did not converge)
     ... model -5 30 bl       # bl: the band-limited variant (config/variants/bandlimited.yaml,
         # results/variant_bandlimited) -> bl_<mode>_f-5/
+    ... model -5 30 bl ffonly  # only the static feedforward beside the PIDs -> bl_model_f-5_ffonly/
 
 control.sensing: downstream; 1 test segment x its first 3 s; a few fault kinds (dropped frames, an
 outlier, a 30 ms blackout, a beam step, a stuck sensor; with the readback also a 30 ms
@@ -50,6 +51,10 @@ cfg["faults"]["duration_s"] = 3.0
 cfg["faults"]["controllers"] = ["feedforward", "feedforward_adaptive", "supervised"]
 if "nosup" in sys.argv[4:]:
     cfg["faults"]["controllers"] = ["feedforward", "feedforward_adaptive"]
+if "ffonly" in sys.argv[4:]:  # the static feedforward beside the PIDs (no adaptive controller, no supervisor)
+    cfg["faults"]["controllers"] = ["feedforward"]
+    out = out.with_name(out.name + "_ffonly")
+    out.mkdir(exist_ok=True)
 inject = [{"kind": "missing", "start_s": 1.0, "duration_ms": 200.0, "rate": 0.2},
           {"kind": "outlier", "start_s": 1.0, "duration_ms": 0.0, "magnitude": 5.0},
           {"kind": "blackout", "start_s": 1.0, "duration_ms": 30.0},
