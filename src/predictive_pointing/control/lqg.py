@@ -70,6 +70,7 @@ run on the whole past, so its state is warm).
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import dataclass
 
@@ -543,20 +544,19 @@ def _bridge_steps(e, ok, x, ac, bc, meas, out, a, bs, bl, ratio):
             x[i] = t[i]
 
 
-_BRIDGE = None
+@functools.lru_cache(maxsize=None)
+def _compiled(fn):
+    """``fn`` compiled with numba once (cached on disk; ``fn`` itself where numba is missing)."""
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return fn
+    return numba.njit(cache=True, fastmath=False)(fn)
 
 
 def _bridge_kernel():
-    """:func:`_bridge_steps` compiled with numba (cached on disk; the Python function where numba is missing)."""
-    global _BRIDGE
-    if _BRIDGE is None:
-        try:
-            import numba
-
-            _BRIDGE = numba.njit(cache=True, fastmath=False)(_bridge_steps)
-        except ImportError:  # pragma: no cover - numba is a dependency
-            _BRIDGE = _bridge_steps
-    return _BRIDGE
+    """:func:`_bridge_steps`, compiled."""
+    return _compiled(_bridge_steps)
 
 
 def level_gain(ts: float, memory_ms: float = LEVEL_MEMORY_MS) -> float:
@@ -674,20 +674,9 @@ def _sat_steps(u0, k0, vprev, has_prev, km, acl, bm, lo, hi, q, s, slew_fb, u, v
     return n
 
 
-_KERNEL = None
-
-
 def _kernel():
-    """:func:`_sat_steps` compiled with numba (cached on disk; the Python function where numba is missing)."""
-    global _KERNEL
-    if _KERNEL is None:
-        try:
-            import numba
-
-            _KERNEL = numba.njit(cache=True, fastmath=False)(_sat_steps)
-        except ImportError:  # pragma: no cover - numba is a dependency
-            _KERNEL = _sat_steps
-    return _KERNEL
+    """:func:`_sat_steps`, compiled."""
+    return _compiled(_sat_steps)
 
 
 def actuated(u0: np.ndarray, axes, actuator, ts: float,
