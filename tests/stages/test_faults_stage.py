@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from predictive_pointing.control.faults import COLUMNS, KINDS
+from predictive_pointing.control.faults import COLUMNS, KINDS, READBACK
 from predictive_pointing.stages import faults, tune
 from tiny_dataset import make_dataset
 
@@ -32,7 +32,9 @@ def test_table_summary_and_figure(built):
     out, t, s = built
     assert list(t.columns) == COLUMNS
     ctrls = ["traditional", "persistence", "oracle", "feedforward"]
-    assert len(t) == (len(KINDS) * len(ctrls) + len(ctrls) + 1) * 2  # faults x controllers, windup (+ no anti-windup), axes
+    camera = [k for k in KINDS if k not in READBACK]  # upstream: no readback, its dropout is skipped (warned)
+    assert set(t["fault"]) == set(camera) | {"windup"}
+    assert len(t) == (len(camera) * len(ctrls) + len(ctrls) + 1) * 2  # faults x controllers, windup (+ no anti-windup), axes
     assert set(t[t["fault"] == "windup"]["controller"]) == set(ctrls) | {"traditional_no_antiwindup"}
     num = t.select_dtypes("number")
     assert np.all(np.isfinite(num.to_numpy()))
