@@ -457,3 +457,23 @@ def test_the_pid_from_a_known_fault_to_the_evidenced_return(name):
                 assert np.sqrt(np.mean(rs**2)) < np.sqrt(np.mean(rp**2)), (name, axis)
     assert tripped >= 4  # the learned candidate had the mirror when faults came
     assert returned >= 1  # and took it back inside the step's window
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 40])
+def test_a_prefix_shorter_than_the_lags_runs_and_is_the_whole_series_prefix(loop, n):
+    """On a series shorter than its lags (a per-sample loop's first steps) the supervisor runs and commands
+    what it commands on those samples of the whole series (causal), invalid frames included."""
+    xy = modes(600, 3)
+    fir = fit_feedforward(modes(8000, 11), loop.mirror_model, loop.timing.latency_samples, taps=16)
+    valid = np.ones(xy.shape, bool)
+    valid[:, [0, 1, 30]] = False
+    sup = supervisor("feedforward", fault_hold_ms=0.0)
+    cands = [TraditionalPID(), Feedforward(fir)]
+
+    def command(k):
+        lp = replace(loop, valid=valid[:, :k])
+        done = {c.name: c.run(xy[:, :k], lp, {}) for c in cands}
+        return sup.run(xy[:, :k], lp, done).command
+
+    whole = command(xy.shape[1])
+    np.testing.assert_array_equal(command(n), whole[:, :n])

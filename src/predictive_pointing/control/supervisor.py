@@ -254,7 +254,8 @@ class Supervisor(Controller):
         if loop.valid is not None and not np.all(loop.valid):
             lag_v = target_lag(loop)
             known_bad = np.zeros(shape, dtype=bool)
-            known_bad[:, lag_v:] = ~np.asarray(loop.valid, dtype=bool)[:, : n - lag_v]
+            if lag_v < n:  # (a series shorter than the lag knows of no frame yet)
+                known_bad[:, lag_v:] = ~np.asarray(loop.valid, dtype=bool)[:, : n - lag_v]
             fault |= known_bad.any(axis=0, keepdims=True)
         return fault
 
@@ -299,7 +300,8 @@ class Supervisor(Controller):
         stats = (sliding_rms(xy, w), maximum_filter1d(xy, w, axis=-1, mode="nearest", origin=origin),
                  minimum_filter1d(xy, w, axis=-1, mode="nearest", origin=origin),
                  np.maximum.accumulate(np.abs(xy), axis=-1))
-        std, hi, lo, amax = (np.concatenate([np.zeros((xy.shape[0], lag)), a[:, : n - lag]], axis=1) for a in stats)
+        lz = min(lag, n)  # a series shorter than the lag has measured nothing yet
+        std, hi, lo, amax = (np.concatenate([np.zeros((xy.shape[0], lz)), a[:, : n - lz]], axis=1) for a in stats)
         nxt = np.empty_like(xy)  # m_l[k + 1] at k
         nxt[:, :-1] = m_l[:, 1:]
         nxt[:, -1] = m_l[:, -1]
