@@ -204,3 +204,60 @@ def test_compiled_servo_steps_are_the_python_loop(loop, anti_windup, reentry):
         assert a[-1] == b[-1]
         for x, y in zip(a[:-1], b[:-1]):
             np.testing.assert_array_equal(x, y)
+
+
+def test_per_sample_actuator_is_apply_bit_for_bit():
+    """ActuatorStep (the service's form) gives apply's numbers on the whole series: stroke, DAC, slew (steps inside
+    apply's onset tolerance too), a centre set from the first sample."""
+    from predictive_pointing.control.actuator import ActuatorStep
+
+    rng = np.random.default_rng(7)
+    for trial in range(40):
+        n = int(rng.integers(2, 600))
+        u = np.cumsum(rng.normal(0, rng.uniform(0.1, 3), size=(2, n)), axis=1) + rng.normal(0, 2, size=(2, n))
+        act = Actuator(stroke=float(rng.choice([8.0, 20.0, 100.0])), slew_per_ms=[None, 0.5, 1.0, 4.0][trial % 4],
+                       dac_bits=int(rng.choice([0, 8, 16])), centre_mode="start").centred(u)
+        s = act.slew_per_sample(1e-3)
+        if np.isfinite(s) and n > 10:  # a step just above s but inside apply's 1e-12 onset tolerance
+            u[0, 5] = u[0, 4] + s * (1 + 1e-13)
+        v, sat = act.apply(u, 1e-3)
+        step = ActuatorStep(act, 1e-3, 2)  # centre from the actuator
+        free = ActuatorStep(Actuator(stroke=act.stroke, slew_per_ms=act.slew_per_ms, dac_bits=act.dac_bits), 1e-3, 2,
+                            centre=u[:, 0])
+        for st in (step, free):
+            got = [st.step(u[:, k]) for k in range(n)]
+            np.testing.assert_array_equal(np.array([g[0] for g in got]).T, v)
+            np.testing.assert_array_equal(np.array([g[1] for g in got]).T, sat)
+        step.reset()  # reset: the same again
+        np.testing.assert_array_equal(np.array([step.step(u[:, k])[0] for k in range(n)]).T, v)
+
+
+@pytest.mark.parametrize("anti_windup", [True, False])
+def test_per_sample_servo_is_simulate_servo(loop, anti_windup):
+    """ServoStep (the service's PID servo with the actuator inside and the clamping anti-windup) equals the compiled
+    kernel bit for bit from sample 0, and simulate_servo (lfilter where nothing saturates) to rounding."""
+    from predictive_pointing.control.actuator import ServoStep, servo_steps_compiled
+
+    bg, ag = tf_coefficients(loop.mirror)
+    for trial, (slew, bits) in enumerate([(None, 0), (2.0, 0), (None, 16), (20.0, 8)]):
+        ref = wave(4000, seed=trial)
+        ref[:, 1500:2300] += 3.0  # a step the stroke cannot follow
+        act = Actuator(stroke=4.0, slew_per_ms=slew, dac_bits=bits, anti_windup=anti_windup).centred(wave(4000))
+        m, u, v, sat = simulate_servo(ref, loop, act)
+        assert sat.any()
+        lo, hi = act.bounds(2)
+        for r in range(2):
+            st = ServoStep(loop.gains.kp, loop.gains.ki, loop.gains.kd, TS, bg, ag, act.quantum,
+                           act.slew_per_sample(TS), anti_windup)
+            st.start(ref[r, 0], lo[r], hi[r])
+            got = np.array([st.step(x) for x in ref[r]]).T
+            z = np.zeros(ref.shape[1])
+            km, ku, kv, ks, _ = servo_steps_compiled(ref[r], z, z, z, 0, loop.gains, TS, bg, ag, float(lo[r]),
+                                                     float(hi[r]), act.quantum, act.slew_per_sample(TS), anti_windup,
+                                                     None)
+            np.testing.assert_array_equal(got[0], km)
+            np.testing.assert_array_equal(got[2], kv)
+            np.testing.assert_array_equal(got[3].astype(bool), ks)
+            assert np.max(np.abs(got[2] - v[r])) <= 1e-9 * np.max(np.abs(v[r]))
+            np.testing.assert_array_equal(got[3].astype(bool), sat[r])
+            assert np.all((got[2] >= lo[r]) & (got[2] <= hi[r]))

@@ -365,3 +365,150 @@ def simulate_servo(ref: np.ndarray, loop, actuator: Actuator | None, anti_windup
             # from k1 - 1 so that the slew check sees the step into k1 (k1 - 1 itself was within every limit)
             k0 = max(k1, k1 - 1 + int(act.violated(u[r:r + 1, k1 - 1:], loop.ts)[0]))
     return m, u, v, sat
+
+
+# ---- one sample at a time: what a real-time service runs (deploy/runtime.py) -----------------------
+#: the relative tolerance :meth:`Actuator.apply` allows a step before its first slew episode (its ``over`` test)
+SLEW_ONSET_TOL = 1e-12
+
+
+def limit_sample(u: float, lo: float, hi: float, q: float) -> tuple[float, bool]:
+    """One command through the stroke and the DAC: ``(w, clipped)`` with :meth:`Actuator.apply`'s arithmetic
+    (``clip``, then ``lo + round((w - lo) / q) q`` clipped again; round half to even, as ``numpy.round``)."""
+    w = lo if u < lo else (hi if u > hi else u)
+    clipped = w != u
+    if q != 0.0:
+        w = lo + float(round((w - lo) / q)) * q
+        w = lo if w < lo else (hi if w > hi else w)
+    return w, clipped
+
+
+class ActuatorStep:
+    """:meth:`Actuator.apply` one sample at a time: ``step(u) -> (v, saturated)`` per axis, bit for bit
+    the numbers ``apply`` gives on the whole series (tests/control/test_actuator.py).
+
+    ``centre (rows,)``: the stroke's centre (None: the actuator's ``centre``; neither: set by
+    :meth:`centre_on` before the first sample
+    (a service centring on its first valid frame, ``actuator.centre: start``)). The slew limit is
+    ``apply``'s: before a row's first step larger than ``s (1 + SLEW_ONSET_TOL)`` every sample
+    passes; from there the plain recursion ``v[k] = clip(w, v[k-1] - s, v[k-1] + s)``."""
+
+    def __init__(self, actuator: Actuator, ts: float, rows: int = 2, centre=None):
+        self.actuator = actuator
+        self.rows = int(rows)
+        self.q = float(actuator.quantum)
+        self.s = float(actuator.slew_per_sample(ts))
+        self.slewed = bool(np.isfinite(self.s))
+        if centre is None:
+            centre = actuator.centre
+        self.fixed = None if centre is None else np.broadcast_to(np.asarray(centre, dtype=float), (self.rows,)).copy()
+        self.reset()
+
+    def reset(self) -> None:
+        self.prev = [None] * self.rows
+        self.slewing = [False] * self.rows
+        self.lo = self.hi = None
+        if self.fixed is not None:
+            self.centre_on(self.fixed)
+
+    def centre_on(self, centre) -> None:
+        """Centre the stroke on ``centre (rows,)`` (what :meth:`Actuator.centred` sets)."""
+        from dataclasses import replace
+
+        lo, hi = replace(self.actuator, centre=np.asarray(centre, dtype=float)).bounds(self.rows)
+        self.lo, self.hi = lo.tolist(), hi.tolist()
+
+    @property
+    def centred(self) -> bool:
+        return self.lo is not None
+
+    def step(self, u) -> tuple[list, list]:
+        """What the mirror is driven with for the commands ``u (rows,)`` of this sample, and where a limit acted."""
+        v, sat = [0.0] * self.rows, [False] * self.rows
+        s, q = self.s, self.q
+        for r in range(self.rows):
+            w, limited = limit_sample(float(u[r]), self.lo[r], self.hi[r], q)
+            p = self.prev[r]
+            if self.slewed and p is not None:
+                if not self.slewing[r] and abs(w - p) > s * (1 + SLEW_ONSET_TOL):
+                    self.slewing[r] = True
+                if self.slewing[r]:
+                    if w > p + s:
+                        w, limited = p + s, True
+                    elif w < p - s:
+                        w, limited = p - s, True
+            self.prev[r] = w
+            v[r], sat[r] = w, limited
+        return v, sat
+
+
+def _servo_mirror(bg, ag) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(b[1:], a[1:], dc)`` of a strictly proper mirror padded to order 2, as :func:`servo_steps_compiled` takes it."""
+    bg = [float(x) for x in bg] + [0.0] * max(0, 3 - len(bg))
+    ag = [float(x) for x in ag] + [0.0] * max(0, 3 - len(ag))
+    if bg[0] != 0.0 or ag[0] != 1.0:
+        raise ValueError("servo_steps: expects a strictly proper mirror, a[0] = 1")
+    dc = float(np.sum(bg)) / float(np.sum(ag))
+    if len(bg) == 3 and len(ag) == 3:  # the same rounding as pid.servo_steps
+        dc = (bg[1] + bg[2]) / (1.0 + ag[1] + ag[2])
+    return np.array(bg[1:], dtype=float), np.array(ag[1:], dtype=float), dc
+
+
+class ServoStep:
+    """One axis of :func:`simulate_servo`'s per-sample loop (the compiled kernel's body, :func:`_servo_kernel`)
+    one sample at a time: the PID (gains ``kp, ki, kd``), the actuator (``lo, hi, q, s``) with the
+    clamping anti-windup, and the mirror ``(bg, ag)``. :meth:`start` puts it in the steady state of
+    the first reference (as ``simulate_servo``); :meth:`step` returns ``(m, u, v, saturated)``. The
+    same operations in the same order as the kernel; ``simulate_servo`` runs the exact ``lfilter``
+    form where nothing saturates, so the two agree there to rounding (tested)."""
+
+    def __init__(self, kp: float, ki: float, kd: float, ts: float, bg, ag, q: float, s: float, anti_windup: bool):
+        bb, aa, self.dc = _servo_mirror(bg, ag)
+        self.bb, self.aa = bb.tolist(), aa.tolist()
+        self.kp, self.ki, self.kdn = float(kp), float(ki), float(kd) / float(ts)
+        self.q, self.s, self.aw = float(q), float(s), bool(anti_windup)
+        self.lo, self.hi = -np.inf, np.inf
+
+    def start(self, r0: float, lo: float, hi: float) -> None:
+        """Steady state of the reference ``r0`` held forever, the stroke ``lo .. hi``."""
+        r0 = float(r0)
+        ss_u = r0 / self.dc
+        self.lo, self.hi = float(lo), float(hi)
+        self.vh = [ss_u] * len(self.bb)
+        self.mh = [r0] * len(self.aa)
+        self.e1 = 0.0
+        self.integ = ss_u - self.kp * 0.0 - self.kdn * (0.0 - 0.0)
+
+    def step(self, rk: float) -> tuple[float, float, float, bool]:
+        bb, aa, vh, mh = self.bb, self.aa, self.vh, self.mh
+        kp, ki, kdn, lo, hi, q, s = self.kp, self.ki, self.kdn, self.lo, self.hi, self.q, self.s
+        mk = bb[0] * vh[0]
+        for j in range(1, len(bb)):
+            mk = mk + bb[j] * vh[j]
+        for j in range(len(aa)):
+            mk = mk - aa[j] * mh[j]
+        ek = float(rk) - mk
+        pd_ = kp * ek + kdn * (ek - self.e1)
+        ic = self.integ + ki * ek
+        uk = pd_ + ic
+        v1 = vh[0]
+        w, limited = limit_sample(uk, lo, hi, q)
+        if w > v1 + s:
+            w, limited = v1 + s, True
+        elif w < v1 - s:
+            w, limited = v1 - s, True
+        if self.aw and limited and ((uk > w and ki * ek > 0) or (uk < w and ki * ek < 0)):
+            ic = self.integ
+            uk = pd_ + ic
+            w, _ = limit_sample(uk, lo, hi, q)
+            if w > v1 + s:
+                w = v1 + s
+            elif w < v1 - s:
+                w = v1 - s
+        self.integ = ic
+        vh.insert(0, w)
+        vh.pop()
+        mh.insert(0, mk)
+        mh.pop()
+        self.e1 = ek
+        return mk, uk, w, limited
