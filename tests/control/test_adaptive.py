@@ -448,6 +448,62 @@ def test_held_windows_known_answer():
     assert held_windows(SimpleNamespace(valid=np.ones((2, 40), bool)), (2, 40), 3, 4) is None
 
 
+def _readback_dropout_view(loop, n, start, stop, slower=1.05):
+    """The controllers' view of a downstream loop with a position readback that drops out over
+    ``start:stop``, the true mirror ``slower`` x slower than the model (downstream.view_loop)."""
+    from dataclasses import replace
+
+    rb = np.ones(n, bool)
+    rb[start:stop] = False
+    return replace(loop, sensing="downstream", mirror_readback=True, readback_valid=rb,
+                   mirror=mirror_tf(200.0 / slower, 0.35, TS), mirror_model=loop.mirror)
+
+
+def test_learnable_leaves_out_the_readback_dropout_at_a_mirror_error_only(loop):
+    from dataclasses import replace
+
+    from predictive_pointing.control.adaptive import learnable
+
+    view = _readback_dropout_view(loop, 100, 40, 50)
+    ok = learnable(view, 2)
+    assert ok.shape == (2, 100) and np.flatnonzero(~ok[0]).tolist() == list(range(40, 50)) and (ok[0] == ok[1]).all()
+    valid = np.ones((2, 100), bool)
+    valid[1, 10] = False  # the camera's invalid frame counts as well
+    both = learnable(replace(view, valid=valid), 2)
+    assert np.flatnonzero(~both[1]).tolist() == [10] + list(range(40, 50)) and both[0, 10]
+    assert learnable(replace(view, mirror=loop.mirror), 2) is None  # no mirror error: the model path is exact
+    assert learnable(replace(view, sensing="upstream"), 2) is None
+    assert learnable(replace(view, mirror_readback=False), 2) is None
+    assert np.array_equal(learnable(replace(view, mirror=loop.mirror, valid=valid), 2), valid)
+
+
+def test_adaptive_feedforward_does_not_learn_from_a_readback_dropout(loop, fir):
+    """Where d_hat is on the model path (the readback out, a mirror error) the correction is 0 and no refit
+    learns from it: whatever those frames hold, the correction elsewhere is the same (to what the model
+    mirror's response leaks past MIRROR_MEMORY samples, ~1e-5 of a frame: measured 1.2e-6 of the
+    correction's peak for frames of 50 std, against 4.4e3 x its peak where the frames are learnt from)."""
+    xy = modes(6000, 7)
+    n, start, stop = xy.shape[1], 3000, 3120
+    view = _readback_dropout_view(loop, n, start, stop)
+    ff = AdaptiveFeedforward(fir, settings(block=64), intercept=True)
+    got = ff.run(xy, view).command
+    du = got - fir.command(xy)
+    L, taps = int(fir.L), fir.taps
+    assert np.all(du[:, start + L : stop + L + taps - 1] == 0.0)  # the static command while its window reads them
+    assert np.abs(du[:, stop + L + taps :]).max() > 0  # it adapts again after
+    wild = xy.copy()
+    wild[:, start:stop] += 50.0 * np.std(xy) * np.random.default_rng(0).normal(size=(2, stop - start))
+    du_wild = ff.run(wild, view).command - fir.command(wild)
+    peak = np.abs(du).max()
+    assert np.abs(du_wild - du).max() < 1e-5 * peak
+    # without the mask (the readback working throughout) the same frames move the adaptation
+    from dataclasses import replace
+
+    plain = replace(view, readback_valid=None)
+    moved = (ff.run(wild, plain).command - fir.command(wild)) - (ff.run(xy, plain).command - fir.command(xy))
+    assert np.abs(moved).max() > peak
+
+
 def test_adaptive_linear_bridging_reads_validity_over_its_span(loop):
     """PredictivePID.bridged forecasts over a span starting at s0 > 0: the adaptive forecaster reads
     loop.valid over that same span (the bench form's held prefix is causal the same way)."""

@@ -505,6 +505,42 @@ def test_faulted_relaxation_equals_per_sample_loop(fir, which, readback):
         assert res.extra["saturated"].any()
 
 
+def test_the_controllers_know_every_readback_dropout():
+    """The view a controller runs on carries the readback's validity with the readback_dropout faults in it
+    (the mirror identification and the adaptive fits leave those frames out, adaptive.learnable); without
+    a readback there is none to know of."""
+    from predictive_pointing.control import faults as F
+
+    seen = []
+
+    class Probe(Controller):
+        name, lti = "probe", False
+
+        def lag(self, loop):
+            return 1
+
+        def run(self, xy, loop, done=None):
+            seen.append(None if loop.readback_valid is None else np.asarray(loop.readback_valid, bool).copy())
+            z = np.zeros_like(xy)
+            return Result(command=z, mirror=z)
+
+    d = signal(240, seed=2)
+    window = np.ones(240, bool)
+    window[10:20] = False  # control.readback's dropout window
+    fmap = F.reading_map(d, [F.FaultSpec("readback_dropout", 0.03, 6.0)], TS)
+    want = window & fmap.readback
+    assert (~fmap.readback).sum() > 0 and want.sum() < window.sum()
+    ds.relax_faulted(Probe(), d, _faulted(loop(true=OFF), True, window), fmap=fmap)
+    assert seen and all(np.array_equal(s, want) for s in seen)
+    seen.clear()
+    ds.simulate_per_sample_faulted(Probe(), d[:, :40], _faulted(loop(true=OFF), True, window[:40]),
+                                   fmap=F.reading_map(d[:, :40], [F.FaultSpec("readback_dropout", 0.003, 2.0)], TS))
+    assert seen and not seen[-1].all()
+    seen.clear()
+    ds.relax_faulted(Probe(), d, _faulted(loop(true=OFF), False), fmap=fmap)
+    assert seen and all(s is None for s in seen)
+
+
 def test_a_switching_supervisor_gets_its_causal_loop_by_time_marching():
     """The supervisor without the readback, the true mirror 10 % slower than the model, an outlier: its
     loop through d_hat does not contract over the whole series (LoopDivergence with march=False; the

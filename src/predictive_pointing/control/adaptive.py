@@ -443,24 +443,53 @@ def _lag_rows(x: np.ndarray, L: int, taps: int) -> np.ndarray:
 MIRROR_MEMORY = 128
 
 
+def learnable(loop, axes: int) -> np.ndarray | None:
+    """``(axes, n)`` bool: the frames the adaptive fits may learn from and their corrections may read,
+    or None where that is every frame.
+
+    ``loop.valid`` (the frames to trust, control/faults.py) and, downstream at a mirror error, not the
+    frames where the position readback drops out (``loop.readback_valid``): there
+    ``d_hat = y + G_model v`` holds ``-(G - G_model) v``, the controller's own command through the
+    model error, a loop through the adapted filter. The static filter keeps that loop's gain below 1;
+    a near-singular adapted one (band-limited, noise-free data) need not: measured, the adaptive
+    feedforward ran away to the stroke over a 30 ms readback dropout (RMS 7.71 vs 0.11 fault-free,
+    docs/faults.md "Downstream sensing"). So those frames count as untrusted for the adaptation only:
+    the frames themselves are used (held or bridged only where ``loop.valid`` says so)."""
+    valid = getattr(loop, "valid", None)
+    ok = None if valid is None or np.all(valid) else np.asarray(valid, dtype=bool)
+    rb = getattr(loop, "readback_valid", None)
+    if (rb is None or np.all(rb) or getattr(loop, "sensing", "upstream") != "downstream"
+            or not getattr(loop, "mirror_readback", False)):
+        return ok
+    from .downstream import mirrors_equal
+
+    if mirrors_equal(loop.mirror, loop.mirror_model):  # d_hat is exact on the model path too
+        return ok
+    rb = np.broadcast_to(np.asarray(rb, dtype=bool).reshape(1, -1), (int(axes), np.shape(rb)[-1]))
+    if ok is None:
+        return rb.copy()
+    n = min(ok.shape[1], rb.shape[1])
+    return ok[:, :n] & rb[:, :n]
+
+
 def invalid_targets(loop: Loop, shape, span: int):
     """``(axes, n)`` bool: targets whose regressor window (``span`` samples back) holds a frame the
-    controllers may not trust (``loop.valid``, control/faults.py); None where every frame is valid."""
-    valid = getattr(loop, "valid", None)
-    if valid is None or np.all(valid):
+    adaptation may not use (:func:`learnable`); None where every frame is usable."""
+    ok = learnable(loop, shape[0])
+    if ok is None:
         return None
-    return touched(~np.asarray(valid, dtype=bool)[:, : shape[1]], span)
+    return touched(~ok[:, : shape[1]], span)
 
 
 def held_windows(loop: Loop, shape, lag: int, taps: int, valid=None):
-    """``(axes, n)`` bool: output samples ``k`` whose adapted correction reads a frame the controllers
-    may not trust (``loop.valid``, or ``valid``): a regressor window ``k - lag - taps + 1 .. k - lag``.
+    """``(axes, n)`` bool: output samples ``k`` whose adapted correction reads a frame the adaptation
+    may not use (:func:`learnable`, or ``valid``): a regressor window ``k - lag - taps + 1 .. k - lag``.
     There the adaptive controllers use their static output (correction 0). Why: a fit on smooth,
     band-limited, noise-free data is nearly singular (large taps of alternating sign that cancel on
     the data's own subspace); a held frame puts the window off that subspace and the correction
     amplifies it (measured: residual 8128 x the PID's under 20 % dropped frames on the band-limited
-    twin, docs/adaptation_safety.md). None where every frame is valid (then nothing changes)."""
-    valid = getattr(loop, "valid", None) if valid is None else valid
+    twin, docs/adaptation_safety.md). None where every frame is usable (then nothing changes)."""
+    valid = learnable(loop, shape[0]) if valid is None else valid
     if valid is None or np.all(valid):
         return None
     bad = ~np.asarray(valid, dtype=bool)[:, : shape[1]]
@@ -740,7 +769,8 @@ class AdaptiveLinearForecaster:
             return Phi
 
         span = first + (MIRROR_MEMORY if self.objective == "residual" else 0)  # T-filtered windows hold a frame longer
-        valid = None if loop is None or loop.valid is None else SimpleNamespace(valid=np.asarray(loop.valid)[:, offset : offset + n])
+        ok = None if loop is None else learnable(loop, xy.shape[0])
+        valid = None if ok is None else SimpleNamespace(valid=ok[:, offset : offset + n])
         tainted = None if valid is None else invalid_targets(valid, xy.shape, span)  # (bridging forecasts prefixes)
         bad = None if tainted is None else tainted.any(axis=0)  # one row uses both axes' windows
         if exclude is not None:

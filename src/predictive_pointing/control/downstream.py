@@ -739,6 +739,19 @@ def _faulted_setup(xy, loop, fmap):
     return d, s, loop, cam, _readback_mask(loop, fmap, d.shape[1])
 
 
+def _faulted_view(loop, rb, own: bool):
+    """The controllers' view (:func:`view_loop`) of a faulted sensed loop: the readback's validity is
+    all its dropouts (``control.readback`` and the ``readback_dropout`` faults: ``rb``), so that
+    the mirror identification and the adaptive fits know where ``d_hat`` is on the model path
+    (``adaptive.learnable``); ``own``: the PID on the measured residual, which runs on the model."""
+    view = view_loop(loop)
+    if rb is not None:
+        view = replace(view, readback_valid=rb)
+    if own:
+        view = replace(view, mirror=loop.mirror_model)
+    return view
+
+
 def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (), fmap=None, tol: float | None = None,
                   max_iter: int | None = None, depth: int = ANDERSON_DEPTH, stall_runs: int | None = None,
                   march: bool = True, window: int | None = None):
@@ -784,11 +797,9 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
     max_iter = loop.relax_max_iter if max_iter is None else int(max_iter)
     stall_runs = FAULTED_STALL_RUNS if stall_runs is None else int(stall_runs)
     d, s, loop, cam, rb = _faulted_setup(xy, loop, fmap)
-    view = view_loop(loop)
-    scale = _scale(s)
     own = isinstance(controller, ResidualPID)  # it forms the residual from the frames, never the readback
-    if own:
-        view = replace(view, mirror=loop.mirror_model)
+    view = _faulted_view(loop, rb, own)
+    scale = _scale(s)
     dac_tol = _dac_tolerance(loop, None if own else rb) / scale if allow_dac else 0.0
     frames, dh = _reading(np.zeros_like(d), s, loop, fmap, rb, own)
     valid = _validity(frames, dh, cam, loop)
@@ -944,10 +955,8 @@ def simulate_per_sample_faulted(controller, xy: np.ndarray, loop, requirements: 
     from .feedforward import mirror_filter
 
     d, s, loop, cam, rb = _faulted_setup(xy, loop, fmap)
-    view = view_loop(loop)
     own = isinstance(controller, ResidualPID)
-    if own:
-        view = replace(view, mirror=loop.mirror_model)
+    view = _faulted_view(loop, rb, own)
     n = d.shape[1]
     v = np.zeros_like(d)
     valid = np.zeros(d.shape, bool)
