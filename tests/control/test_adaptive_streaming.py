@@ -245,3 +245,69 @@ def test_linear_forecaster_static_where_its_lags_read_a_held_frame(loop, linear_
     ok = np.isfinite(want)
     assert np.array_equal(ok, np.isfinite(got))
     assert np.max(np.abs(got[ok] - want[ok])) <= 1e-9 * np.abs(want[ok]).max()
+
+
+def test_saturation_feedback_equals_the_batch_fixed_point(loop, case):
+    """With an actuator whose stroke clips and saturation feedback on, the per-sample feedforward (its command through
+    ActuatorStep, each step completed by saturated()) gives the batch's command (the fixed point of
+    AdaptiveFeedforward.run with loop.actuator): the targets a limit touched are left out as it leaves them."""
+    from dataclasses import replace
+
+    from predictive_pointing.control.actuator import Actuator, ActuatorStep
+
+    c, fir = case
+    xy = c.test
+    p2v = float(np.ptp(xy, axis=1).min())
+    # a stroke that clips a few % of the samples (nearly every target left out leaves fits too ill-posed for 1e-9)
+    stroke = {"twin": 0.8, "bandlimited": 0.8, "transient": 1.2}[c.name] * p2v
+    act = Actuator(stroke=stroke, slew_per_ms=None, dac_bits=0).centred(xy)
+    aloop = replace(loop, actuator=act)
+    ctl = AdaptiveFeedforward(fir, settings(block=128), True)
+    res = ctl.run(xy, aloop, {})
+    want, sat_want = res.command, res.extra["saturated"] > 0
+    assert sat_want.mean() > 0.02  # the stroke clips
+    off = replace(aloop, actuator=replace(act, saturation_feedback=False))
+    assert np.max(np.abs(ctl.run(xy, off, {}).command - want)) > 1e-6  # the feedback changed the fits (a real test)
+    st = StreamingAdaptiveFeedforward.from_controller(ctl, loop)
+    st.feedback = True
+    st.reset()
+    a = ActuatorStep(act, TS, 2)
+    got, sat = np.empty_like(xy), np.zeros(xy.shape, bool)
+    for k in range(xy.shape[1]):
+        v, s = a.step(st.step(xy[:, k]))
+        st.saturated(s)
+        got[:, k], sat[:, k] = v, s
+    lo, hi = act.bounds(2)
+    assert np.all((got >= lo[:, None]) & (got <= hi[:, None]))
+    np.testing.assert_array_equal(sat, sat_want)
+    assert np.max(np.abs(got - want)) <= 1e-9 * np.abs(want).max()
+    with pytest.raises(RuntimeError, match="saturated"):
+        st.step(xy[:, 0])
+        st.step(xy[:, 1])
+
+
+@pytest.mark.parametrize("objective", ["residual", "forecast"])
+def test_linear_forecaster_leaves_out_saturated_targets_as_the_batch(loop, linear_case, objective):
+    """saturated() per sample (either axis) leaves out the targets up to MIRROR_MEMORY samples later, as the batch's
+    exclude = touched(saturated.any(axis=0), MIRROR_MEMORY)."""
+    from predictive_pointing.control.adaptive import MIRROR_MEMORY, touched
+
+    c, lf = linear_case["twin"]
+    n = c.test.shape[1]
+    sat = np.zeros((2, n), bool)
+    sat[0, 700:760] = True
+    sat[1, 2500:2502] = True
+    sat[:, 4100] = True
+    s = linear_settings(block=128)
+    exclude = touched(sat.any(axis=0), MIRROR_MEMORY)[0]
+    want = AdaptiveLinearForecaster(lf, s, 32, TS, objective).predict(c.test, servo=loop.servo, exclude=exclude)
+    plain = AdaptiveLinearForecaster(lf, s, 32, TS, objective).predict(c.test, servo=loop.servo)
+    st = StreamingAdaptiveLinearForecaster(lf.coef, lf.scaler.lo, lf.scaler.hi, lf.horizon, 32, s, TS, objective,
+                                           loop.servo._bm, loop.servo._am, saturation_feedback=True)
+    got = np.empty_like(c.test)
+    for k in range(n):
+        got[:, k] = st.step(c.test[:, k])
+        st.saturated(sat[:, k])
+    ok = np.isfinite(want)
+    assert np.max(np.abs(got[ok] - want[ok])) <= 1e-9 * np.abs(want[ok]).max()
+    assert np.max(np.abs(want[ok] - plain[ok])) > 1e-9 * np.abs(want[ok]).max()  # the mask mattered

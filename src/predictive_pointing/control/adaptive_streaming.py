@@ -29,6 +29,15 @@ Invalid frames (``valid`` per axis, as ``controllers.frames_seen``): the caller 
 last valid frame (what the batch is given) and the flags; a target whose regressor window saw an
 invalid frame (``adaptive.invalid_targets``' span) becomes a zero row, as in the batch.
 
+Saturation feedback (``actuator.saturation_feedback``, ``adaptive.saturation_feedback``): with
+``saturation_feedback=True`` each :meth:`~StreamingAdaptiveFeedforward.step` is completed by
+``saturated(flags)``, where the actuator's limits acted on the command of that sample (known only
+after it went through the actuator: ``control.actuator.ActuatorStep``, or the PID servo's
+``ServoStep``); every target within ``MIRROR_MEMORY`` samples after such a sample (per axis for
+the feedforward, either axis for the linear predictor, whose one row uses both) becomes a zero row.
+The batch reaches the same answer as the fixed point of whole-segment runs (``adaptive.fixed_point``):
+it is the causal one, which this computes directly.
+
 Not covered: ``mode: rls``.
 """
 
@@ -452,7 +461,10 @@ class StreamingAdaptiveFeedforward:
     """
 
     def __init__(self, h, L: int, mirror_b, mirror_a, settings: AdaptSettings, intercept: bool, update_lag: int,
-                 ts: float):
+                 ts: float, saturation_feedback: bool = False):
+        #: True: every :meth:`step` is followed by :meth:`saturated` (where the actuator's limits acted on this
+        #: sample's command), and the targets a limit touched are left out (module docstring)
+        self.feedback = bool(saturation_feedback)
         self.h = np.atleast_2d(np.asarray(h, dtype=float))
         self.axes, self.taps = self.h.shape
         self.L = int(L)
@@ -488,6 +500,8 @@ class StreamingAdaptiveFeedforward:
         self.d_hist = [_History(span) for _ in range(n_ax)]
         self.g_hist = [_History(span) for _ in range(n_ax)]
         self.taint = _Taint(self.L + self.taps + MIRROR_MEMORY, n_ax)
+        self.sat = _Taint(MIRROR_MEMORY, n_ax)  # saturation feedback: a limit acted within MIRROR_MEMORY samples
+        self.pending = None  # this sample's targets, until saturated() (feedback)
         self.bad_frames = [deque() for _ in range(n_ax)]  # per axis: invalid frames still inside the regressor window
         self.engine.reset()
 
@@ -501,6 +515,8 @@ class StreamingAdaptiveFeedforward:
         and where the correction's regressor window holds one the command is the static one,
         ``adaptive.held_windows``). ``static`` (axes,): the static command to add the correction to (the
         batch's: the static feedforward's, invalid frames bridged); None: the FIR on the held frames."""
+        if self.pending is not None:
+            raise RuntimeError("StreamingAdaptiveFeedforward: saturation feedback on: call saturated() after each step")
         self.k += 1
         k = self.k
         d = np.asarray(d, dtype=float)
@@ -514,8 +530,7 @@ class StreamingAdaptiveFeedforward:
         self.taint.mark(k, valid)
         u = np.empty(self.axes)
         learn = k >= self.first
-        if learn:
-            rows, targets = eng.row()
+        targets_k = [None] * self.axes  # per axis: (x, G_model window) of target k, or None (left out)
         psi = np.empty(self.p)
         if one:
             psi[0] = 1.0
@@ -536,21 +551,43 @@ class StreamingAdaptiveFeedforward:
             else:
                 np.subtract(win, self.c[i], out=psi[one:])
                 u[i] = base + float(eng.output(i, psi, k)[0])
-            if learn:
+            if learn and not self.taint.bad(i, k):
+                targets_k[i] = (x, self.g_hist[i].lags(L, taps).copy())
+        self.pending = (k, learn, targets_k)
+        if not self.feedback:
+            self._learn(None)
+        return u
+
+    def saturated(self, sat) -> None:
+        """Where the actuator's limits acted on this sample's command (axes,) (``Actuator.apply``'s flag): the
+        targets within ``MIRROR_MEMORY`` samples after it are left out of the refits (``adaptive``'s
+        saturation feedback, its causal fixed point); then this sample's target is added."""
+        if self.pending is None:
+            raise RuntimeError("StreamingAdaptiveFeedforward.saturated: no step to complete")
+        self._learn(sat)
+
+    def _learn(self, sat) -> None:
+        k, learn, targets_k = self.pending
+        self.pending = None
+        eng, one, h = self.engine, self.one, self.h
+        if sat is not None:
+            self.sat.mark(k, [not bool(v) for v in sat])
+        if learn:
+            rows, targets = eng.row()
+            for i in range(self.axes):
                 row = rows[i]
-                if self.taint.bad(i, k):  # left out: a zero row
+                t = targets_k[i]
+                if t is None or (sat is not None and self.sat.bad(i, k)):  # left out: a zero row
                     row[:] = 0.0
                     targets[i, 0] = 0.0
                     continue
-                gwin = self.g_hist[i].lags(L, taps)
+                x, gwin = t
                 if one:
                     row[0] = 1.0
                 np.subtract(gwin, self.c[i], out=row[one:])
-                targets[i, 0] = x - float(gwin @ h0)
-        if learn:
+                targets[i, 0] = x - float(gwin @ h[i])
             eng.add(k)
         eng.work(k)
-        return u
 
     def run(self, xy: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
         """Stream a whole series ``(axes, n)`` from a fresh state (tests); ``valid (axes, n)`` optional."""
@@ -576,7 +613,10 @@ class StreamingAdaptiveLinearForecaster:
     """
 
     def __init__(self, coef, lo, hi, horizon: int, max_order: int, settings: AdaptSettings, ts: float,
-                 objective: str, servo_b=None, servo_a=None):
+                 objective: str, servo_b=None, servo_a=None, saturation_feedback: bool = False):
+        #: True: every :meth:`step` is followed by :meth:`saturated` (whether a limit acted on the PID servo's
+        #: command of either axis at this sample); the targets it touched are left out (``residual`` only)
+        self.feedback = bool(saturation_feedback)
         coef = np.asarray(coef, dtype=float)
         self.P = (coef.shape[0] - 1) // 2
         if coef.shape != (1 + 2 * self.P, 2):
@@ -620,6 +660,8 @@ class StreamingAdaptiveLinearForecaster:
             self.t_z = [_DF2T(*self.servo) for _ in range(2)]
             self.t_zs = [_DF2T(*self.servo) for _ in range(2)]
         self.taint = _Taint(self.span_taint, 1)
+        self.sat = _Taint(MIRROR_MEMORY, 1)  # saturation feedback (either axis: one row uses both)
+        self.pending = None
         self.bad_frames: deque = deque()  # samples of invalid frames still inside an adapted window
         self.psi = np.zeros(self.dim)
         self.psi[0] = 1.0
@@ -631,6 +673,8 @@ class StreamingAdaptiveLinearForecaster:
 
     def step(self, d, valid=None) -> np.ndarray:
         """The forecast of ``d[k]`` (2,) after the frame ``d[k]`` (module docstring); ``valid`` (2,) as the feedforward's."""
+        if self.pending is not None:
+            raise RuntimeError("StreamingAdaptiveLinearForecaster: saturation feedback on: call saturated() after each step")
         self.k += 1
         k = self.k
         x0, x1 = float(d[0]), float(d[1])
@@ -664,7 +708,9 @@ class StreamingAdaptiveLinearForecaster:
         if valid is not None and not all(valid):
             self.bad_frames.append(k)
         if k < self.first:
-            eng.work(k)
+            self.pending = (k, False, None)
+            if not self.feedback:
+                self._learn(None)
             return np.array([math.nan, math.nan])
         psi = self.psi
         psi[1::2] = self.z_hist[0].lags(self.h, self.pa)
@@ -676,19 +722,42 @@ class StreamingAdaptiveLinearForecaster:
             pred = zs * self.span + self.lo
         else:
             pred = (zs + eng.output(0, psi, k)) * self.span + self.lo
-        rows, targets = eng.row()
-        row = rows[0]
         if self.taint.bad(0, k):
-            row[:] = 0.0
-            targets[0] = 0.0
+            target = None
         else:
-            row[0] = 1.0
-            row[1::2] = self.r_hist[0].lags(self.h, self.pa)
-            row[2::2] = self.r_hist[1].lags(self.h, self.pa)
-            targets[0, 0], targets[0, 1] = err
-        eng.add(k)
-        eng.work(k)
+            target = (self.r_hist[0].lags(self.h, self.pa).copy(), self.r_hist[1].lags(self.h, self.pa).copy(), err)
+        self.pending = (k, True, target)
+        if not self.feedback:
+            self._learn(None)
         return pred
+
+    def saturated(self, sat) -> None:
+        """Whether a limit acted at this sample on the command of either axis (the PID servo's, following this
+        forecast): the targets within ``MIRROR_MEMORY`` samples after it are left out (``AdaptiveLinearPID``)."""
+        if self.pending is None:
+            raise RuntimeError("StreamingAdaptiveLinearForecaster.saturated: no step to complete")
+        self._learn(bool(np.any(sat)))
+
+    def _learn(self, sat) -> None:
+        k, learn, target = self.pending
+        self.pending = None
+        eng = self.engine
+        if sat is not None:
+            self.sat.mark(k, [not sat])
+        if learn:
+            rows, targets = eng.row()
+            row = rows[0]
+            if target is None or (sat is not None and self.sat.bad(0, k)):
+                row[:] = 0.0
+                targets[0] = 0.0
+            else:
+                rx, ry, err = target
+                row[0] = 1.0
+                row[1::2] = rx
+                row[2::2] = ry
+                targets[0, 0], targets[0, 1] = err
+            eng.add(k)
+        eng.work(k)
 
     def run(self, xy: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
         """Forecasts ``(2, n)`` of a whole series from a fresh state (the batch's ``predict``)."""
