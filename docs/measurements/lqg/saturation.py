@@ -124,7 +124,8 @@ print("\ndownstream (control.sensing: downstream; the default config has no sens
       " stroke 1.5 x P2V and the default DAC:")
 import copy  # noqa: E402
 
-from predictive_pointing.control.downstream import configure_loop, simulate_faulted_sensed  # noqa: E402
+from predictive_pointing.control.downstream import configure_loop  # noqa: E402
+from predictive_pointing.control.downstream_faults import simulate_faulted_sensed  # noqa: E402
 from predictive_pointing.control.registry import load_loop, read_pid_info  # noqa: E402
 
 dcfg = copy.deepcopy(cfg)

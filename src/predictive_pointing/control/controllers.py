@@ -401,7 +401,7 @@ def simulate_controllers(xy: np.ndarray, loop: Loop, controllers: Sequence[Contr
     results: dict = {}
     if loop.faulted:  # sensor faults and / or the actuator (module docstring)
         if sensed:  # the faults and the actuator inside the sensed loop (control.downstream)
-            from .downstream import run_faulted_sensed
+            from .downstream_faults import run_faulted_sensed
 
             results = run_faulted_sensed(xy, loop, controllers)
         else:

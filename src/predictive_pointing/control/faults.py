@@ -166,7 +166,7 @@ class ReadingMap:
     camera's flag, ``readback`` (``(n,)`` bool or None) False where the mirror's position readback
     drops out (kind ``readback_dropout``). Downstream the reading is the residual
     ``y = d - G v + n``, which depends on the loop, so the faults are applied to it inside the loop
-    (:func:`~predictive_pointing.control.downstream.run_faulted_sensed`); upstream
+    (:func:`~predictive_pointing.control.downstream_faults.run_faulted_sensed`); upstream
     ``reading_map(xy).apply(truth)`` is :func:`inject`'s ``measured`` (tested).
     """
 
@@ -456,7 +456,7 @@ def study_segment(xy: np.ndarray, ts: float, segment_id: str, loop, controllers,
 
     from .actuator import Actuator
     from .controllers import frames_seen, simulate_controllers
-    from .downstream import simulate_faulted_sensed
+    from .downstream_faults import simulate_faulted_sensed
 
     fcfg = cfg["faults"]
     act = Actuator.from_config(cfg) or Actuator()

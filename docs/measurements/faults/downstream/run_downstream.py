@@ -5,7 +5,7 @@
     nice -n 10 python docs/measurements/faults/downstream/run_downstream.py upstream   # the same set upstream
     nice -n 10 python docs/measurements/faults/downstream/run_downstream.py readback -5   # the true mirror 5 % slower
     nice -n 10 python docs/measurements/faults/downstream/run_downstream.py model -5 100 nostall  # than the
-        # model (control.relaxation.max_iter 100; nostall: downstream.FAULTED_STALL_RUNS = 0, no stall check:
+        # model (control.relaxation.max_iter 100; nostall: downstream_faults.FAULTED_STALL_RUNS = 0, no stall check:
         # the supervisor's loop through d_hat contracts too slowly for it at this mirror error)
     ... model -5 100 nosup   # without the supervisor (before the time-marching fallback its loop did not converge)
     ... model -5 30 bl       # bl: the band-limited variant (config/variants/bandlimited.yaml,
@@ -42,9 +42,9 @@ cfg["control"]["mirror_error"]["f_pct"] = f_pct
 if len(sys.argv) > 3:
     cfg["control"]["relaxation"]["max_iter"] = int(sys.argv[3])
 if "nostall" in sys.argv[4:]:
-    from predictive_pointing.control import downstream
+    from predictive_pointing.control import downstream_faults
 
-    downstream.FAULTED_STALL_RUNS = 0
+    downstream_faults.FAULTED_STALL_RUNS = 0
 cfg["control"]["mirror_readback"] = mode == "readback"
 cfg["faults"]["segments"] = 1
 cfg["faults"]["duration_s"] = 3.0
