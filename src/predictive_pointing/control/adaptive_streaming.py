@@ -552,7 +552,9 @@ class StreamingAdaptiveFeedforward:
                 np.subtract(win, self.c[i], out=psi[one:])
                 u[i] = base + float(eng.output(i, psi, k)[0])
             if learn and not self.taint.bad(i, k):
-                targets_k[i] = (x, self.g_hist[i].lags(L, taps).copy())
+                # a view, as before (no copy: a contiguous copy takes another BLAS path in `gwin @ h`, other rounding);
+                # valid until the next step's push
+                targets_k[i] = (x, self.g_hist[i].lags(L, taps))
         self.pending = (k, learn, targets_k)
         if not self.feedback:
             self._learn(None)
@@ -725,7 +727,7 @@ class StreamingAdaptiveLinearForecaster:
         if self.taint.bad(0, k):
             target = None
         else:
-            target = (self.r_hist[0].lags(self.h, self.pa).copy(), self.r_hist[1].lags(self.h, self.pa).copy(), err)
+            target = (self.r_hist[0].lags(self.h, self.pa), self.r_hist[1].lags(self.h, self.pa), err)  # views
         self.pending = (k, True, target)
         if not self.feedback:
             self._learn(None)
