@@ -91,14 +91,13 @@ def test_linear_adaptive_and_the_simulated_plant(tiny, tmp_path):
     assert a["max_order"] == 3 and a["objective"] == cfg["adaptive"]["linear"]["objective"]
     assert a["update_lag"] == m["predictor"]["horizon"] == m["reference"]["forecast_age"]
     assert a["invalid_span"] == m["predictor"]["order"] - 1 + m["predictor"]["horizon"] + 128
-    assert m["servo"]["ref_to_mirror"]["b"] and m["schema_version"] == "1.1"
+    assert m["servo"]["ref_to_mirror"]["b"] and m["schema_version"] == "1.2" and "actuator" not in m
     assert m["simulation"]["actuator"]["enabled"] is False and m["simulation"]["sensing"] == "upstream"
     assert m["simulation"]["actuator"]["stroke"] == cfg["actuator"]["stroke"]
     assert _m(res, "feedforward")["fir"]["mirror_model"]["a"][0] == 1.0
 
 
-@pytest.mark.parametrize("change,match", [({"actuator": {"enabled": True}}, "actuator.enabled"),
-                                          ({"control": {"mirror_error": {"f_pct": 5.0}}}, "mirror_error"),
+@pytest.mark.parametrize("change,match", [({"control": {"mirror_error": {"f_pct": 5.0}}}, "mirror_error"),
                                           ({"control": {"sensing": "downstream"}}, "sensing")])
 def test_refuses_what_a_bundle_cannot_reproduce(tiny, tmp_path, change, match):
     from predictive_pointing.config import load_config
@@ -142,3 +141,33 @@ def test_supervisor_settings_reach_the_bundle_and_the_runtime(tiny, tmp_path):
     sup = load_controller(tmp_path / "e" / "supervised").sup
     assert (sup.sat_allowed, sup.sat_window, sup.fault_hold) == (s["saturation_allowed"], s["saturation_window"],
                                                                  s["fault_hold"])
+
+
+def test_actuator_limits_reach_the_manifest(tiny, tmp_path):
+    """actuator.enabled: the limits in the axes' units as the config states them, the centre (start: the first frame;
+    mean: fixed at the training segment's mean), lqg's mirror loop; schema 1.2; the ideal bundles carry none."""
+    from predictive_pointing.config import load_config
+    from predictive_pointing.deploy.manifest import validate_manifest
+    from predictive_pointing.errors import CheckpointError
+    from tiny_bundle import CFG
+
+    _, res = tiny
+    act = {"enabled": True, "stroke": 3.0, "slew_per_ms": None, "dac_bits": 0, "anti_windup": False}
+    for centre in ("start", "mean"):
+        cfg = load_config({**CFG, "actuator": {**act, "centre": centre}})
+        export_bundles(cfg, res, tmp_path / centre, controllers=["traditional", "lqg"], check_windows=10)
+        m = json.loads((tmp_path / centre / "traditional" / "manifest.json").read_text())
+        a = m["actuator"]
+        assert (a["stroke"], a["slew_per_ms"], a["dac_bits"], a["anti_windup"]) == (3.0, None, 0, False)
+        assert a["saturation_feedback"] is True and a["unit"] == "px" and m["schema_version"] == "1.2"
+        assert a["centre"]["mode"] == {"start": "start", "mean": "fixed"}[centre] and a["centre"]["config"] == centre
+        if centre == "mean":
+            assert len(a["centre"]["value"]) == 2 and abs(a["centre"]["value"][0] - 300.0) < 1.0  # the beam's x
+        lq = json.loads((tmp_path / centre / "lqg" / "manifest.json").read_text())
+        assert all(set(ax["mirror_loop"]) >= {"Km", "Acl", "Bm"} for ax in lq["lqg"]["axes"])
+    assert "actuator" not in _m(res, "traditional")
+    bad = dict(m, actuator={**m["actuator"], "centre": {"mode": "fixed"}})
+    with pytest.raises(CheckpointError, match="actuator.centre"):
+        validate_manifest(bad)  # a fixed centre needs its value
+    with pytest.raises(CheckpointError, match="actuator.stroke"):
+        validate_manifest(dict(m, actuator={**m["actuator"], "stroke": -1.0}))

@@ -1,5 +1,6 @@
 """Per-sample controllers from a bundle reproduce the whole-segment simulation (lfilter, interp, FIR)."""
 
+import json
 import subprocess
 import sys
 
@@ -238,3 +239,148 @@ def test_lqg_guard_holds_a_gap_inside_a_burst_as_the_simulation(tiny):
     holding = simulate_signal(cfg, res, held, TS, "lqg")
     L = int(runtime.load_controller(res / "export" / "lqg").L)
     assert np.max(np.abs(want - holding)[:, :g0 + 20 + L]) <= 1e-9  # the gap was held
+
+
+# ---------------------------------------------------------------- the mirror's limits (manifest "actuator")
+#: a stroke that clips the tiny signal (x: ~2.6 P2V, y: ~3.2 with its drift), a slew limit, a 12-bit DAC
+ACT = {"enabled": True, "stroke": 2.0, "slew_per_ms": 2.0, "dac_bits": 12, "centre": "start"}
+ACTUATED = ["traditional", "persistence", "linear", "patchmlp", "patchmlp_control", "feedforward", "feedforward_neural",
+            "lqg", "feedforward_adaptive", "linear_adaptive"]
+FLOAT32 = {"patchmlp", "patchmlp_control", "feedforward_neural"}  # the Patch-MLPs: 1e-5 of the command
+
+
+def _actuated_cfg(**act):
+    from predictive_pointing.config import load_config
+    from tiny_bundle import CFG
+
+    return load_config({**CFG, "controllers": CFG["controllers"] + ["feedforward_adaptive", "linear_adaptive"],
+                        "adaptive": {"feedforward": {"block": 128}, "linear": {"block": 128}},
+                        "actuator": {**ACT, **act}})
+
+
+@pytest.fixture(scope="session")
+def actuated(tiny, tmp_path_factory):
+    """Bundles of every supported kind with the actuator (centre: start), and of lqg / feedforward_adaptive without
+    the saturation feedback, and of the traditional PID and the feedforward with centre: mean (a fixed centre)."""
+    from predictive_pointing.deploy.export import export_bundles
+
+    _, res = tiny
+    out = {}
+    for key, act, names in [("start", {}, ACTUATED),
+                            ("no_feedback", {"saturation_feedback": False}, ["lqg", "feedforward_adaptive"]),
+                            ("mean", {"centre": "mean"}, ["traditional", "feedforward"])]:
+        cfg = _actuated_cfg(**act)
+        folder = tmp_path_factory.mktemp(f"actuated_{key}")
+        export_bundles(cfg, res, folder, controllers=names, check_windows=50)
+        out[key] = (cfg, folder)
+    return res, out
+
+
+def _check_actuated(res, cfg, folder, name, xy, valid=None):
+    """The bundle's commands: within the stroke, saturated where the batch's are, equal to the batch's."""
+    from predictive_pointing.deploy.replay import bundle_centre
+
+    ctl = runtime.load_controller(folder / name)
+    centre = bundle_centre(folder / name)
+    want = simulate_signal(cfg, res, garbage(xy, valid) if valid is not None else xy, TS, name, valid=valid,
+                           actuator_centre=centre, result=True)
+    got = ctl.run(garbage(xy, valid) if valid is not None else xy, valid)
+    c = np.asarray(centre if centre is not None else runtime.held_frames(xy, valid)[0][:, 0])
+    lo, hi = c - ACT["stroke"] / 2, c + ACT["stroke"] / 2
+    assert np.all((got >= lo[:, None]) & (got <= hi[:, None]))  # what the mirror is driven with: inside the stroke
+    sat = want.extra["saturated"] > 0
+    assert sat.mean() > 0.01  # the stroke clips (a real test)
+    q = ACT["stroke"] / 2**ACT["dac_bits"]
+    steps = (got - lo[:, None]) / q
+    s = ACT["slew_per_ms"] * 1e3 * TS
+    free = np.abs(np.diff(got, axis=1, prepend=got[:, :1])) < s * (1 - 1e-9)  # not slew-limited: on the DAC grid
+    assert np.max(np.abs(steps - np.round(steps))[free]) < 1e-6
+    scale = np.abs(want.command).max(axis=1, keepdims=True)
+    tol = 1e-5 if name in FLOAT32 else 1e-9
+    assert np.max(np.abs(got - want.command) / scale) <= tol, name
+    if name not in FLOAT32:
+        np.testing.assert_array_equal(ctl.saturated, sat)  # the saturated samples, as the batch's
+    return ctl, got, want
+
+
+@pytest.mark.parametrize("name", ACTUATED)
+def test_actuated_bundles_equal_the_simulation(actuated, name):
+    """Every supported kind with the actuator in the bundle: the commands and saturated samples of
+    simulate_controllers with loop.actuator (the PIDs' clamping anti-windup, the adaptive fits' saturation feedback,
+    lqg's mirror state told of the stroke and DAC); the limits changed the commands."""
+    res, out = actuated
+    cfg, folder = out["start"]
+    xy = recorded_xy(res)
+    ctl, got, want = _check_actuated(res, cfg, folder, name, xy)
+    ideal = simulate_signal({**cfg, "actuator": {**cfg["actuator"], "enabled": False}}, res, xy, TS, name)
+    assert np.max(np.abs(got - ideal)) > 1e-3  # the limits acted
+    m = json.loads((folder / name / "manifest.json").read_text())
+    assert m["actuator"]["stroke"] == ACT["stroke"] and m["actuator"]["centre"]["mode"] == "start"
+    assert m["simulation"]["actuator"]["enabled"] is True
+
+
+@pytest.mark.parametrize("name", ["traditional", "linear", "feedforward", "lqg", "feedforward_adaptive",
+                                  "linear_adaptive"])
+def test_actuated_bundles_on_invalid_frames(actuated, name):
+    """Invalid frames (held, bridged) and the actuator together: still the faulted simulation's commands."""
+    res, out = actuated
+    cfg, folder = out["start"]
+    xy = recorded_xy(res)
+    _check_actuated(res, cfg, folder, name, xy, invalid_mask(xy.shape[1]))
+
+
+@pytest.mark.parametrize("key,name", [("no_feedback", "lqg"), ("no_feedback", "feedforward_adaptive"),
+                                      ("mean", "traditional"), ("mean", "feedforward")])
+def test_actuated_bundle_variants(actuated, key, name):
+    """saturation_feedback false (the command clipped afterwards, as the batch); centre: mean -> the manifest's fixed
+    centre (the training segment's mean), equal to the batch given that centre."""
+    res, out = actuated
+    cfg, folder = out[key]
+    xy = recorded_xy(res)
+    _check_actuated(res, cfg, folder, name, xy)
+    m = json.loads((folder / name / "manifest.json").read_text())
+    if key == "mean":
+        from predictive_pointing.data.segments import read_index, read_segment
+
+        idx = read_index(res / "data" / "index.csv")
+        row = idx[idx["role"] == "train"].iloc[0]
+        assert m["actuator"]["centre"]["mode"] == "fixed"
+        np.testing.assert_allclose(m["actuator"]["centre"]["value"], read_segment(row["path"], row).xy.mean(axis=1))
+
+
+def test_actuated_reply_flags_saturation(actuated):
+    """The per-sample step reports the saturated flag in its status (frame.SATURATED), where a limit acted."""
+    from predictive_pointing.deploy import frame
+
+    res, out = actuated
+    _, folder = out["start"]
+    xy = recorded_xy(res)
+    ctl = runtime.load_controller(folder / "traditional")
+    ctl.reset()
+    flags = np.array([ctl.step(x, y)[2] & frame.SATURATED for x, y in xy.T]) > 0
+    ctl.run(xy)
+    np.testing.assert_array_equal(flags, ctl.saturated.any(axis=0))
+    assert flags.any() and not flags.all()
+
+
+def test_supervisor_with_an_actuator_is_refused(tiny, tmp_path):
+    """The supervisor's saturation trips have no per-sample form: export refuses it by name (and lists it as skipped
+    from a whole-config export); a manifest that carries an actuator anyway is refused at load."""
+    from predictive_pointing.config import load_config
+    from predictive_pointing.deploy.export import export_bundles
+    from predictive_pointing.errors import ConfigError
+    from tiny_bundle import CFG
+
+    _, res = tiny
+    cfg = load_config({**CFG, "controllers": ["feedforward_adaptive", "supervised"], "actuator": ACT})
+    with pytest.raises(ConfigError, match="supervised.*saturation trips"):
+        export_bundles(cfg, res, tmp_path / "e", controllers=["supervised"], check_windows=10)
+    out = export_bundles(cfg, res, tmp_path / "all", check_windows=10)
+    assert "saturation trips" in out["skipped"]["supervised"] and "feedforward_adaptive" in out["bundles"]
+    ideal = load_config({**CFG, "controllers": ["feedforward_adaptive", "supervised"]})
+    export_bundles(ideal, res, tmp_path / "i", controllers=["supervised"], check_windows=10)
+    m = json.loads((tmp_path / "i" / "supervised" / "manifest.json").read_text())
+    m["actuator"] = json.loads((tmp_path / "all" / "feedforward_adaptive" / "manifest.json").read_text())["actuator"]
+    (tmp_path / "i" / "supervised" / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(ConfigError, match="kind 'supervised' with an actuator"):
+        runtime.load_controller(tmp_path / "i" / "supervised")

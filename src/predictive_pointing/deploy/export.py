@@ -91,11 +91,14 @@ def common_parts(cfg: dict, results_dir: Path, units: str) -> tuple[dict, object
     for p in sorted((results_dir / "models").glob("*.pt")) + sorted((results_dir / "models").glob("*.npz")):
         sources.setdefault(f"models/{p.name}", file_entry(p, "source")["sha256"])
     training = {}
+    training_xy = None
     try:
-        from ..data.segments import read_index
+        from ..data.segments import read_index, read_segment
 
         row = read_index(results_dir / "data" / "index.csv").query("role == 'train'").iloc[0]
         seg_path = Path(str(row["path"]))
+        if (cfg.get("actuator") or {}).get("enabled", False) and seg_path.is_file():
+            training_xy = read_segment(seg_path, row).xy
         training = {"segment_id": str(row["segment_id"]), "path": str(seg_path), "start_time": str(row["start_time"]),
                     "source": str(row.get("source", "")), "provenance": str(row.get("provenance", "")),
                     "sha256": file_entry(seg_path, "source")["sha256"] if seg_path.is_file() else None}
@@ -146,6 +149,9 @@ def common_parts(cfg: dict, results_dir: Path, units: str) -> tuple[dict, object
             "training_segment": training,
         },
     }
+    act = actuator_spec(cfg, units, training_xy)
+    if act is not None:  # absent: an ideal mirror (bundles without the actuator stay as before 1.2)
+        common["actuator"] = act
     return common, loop
 
 
@@ -153,30 +159,73 @@ def simulation_settings(cfg: dict) -> dict:
     """The simulated plant around the controller, recorded for the bench; refuses what a bundle cannot reproduce.
 
     Refused (``ConfigError``): ``control.sensing: downstream`` (the loop closes through the sensor
-    after the mirror), ``actuator.enabled`` (stroke, slew and DAC limits and the PID's anti-windup
-    act inside the simulated loop, centred on the segment's mean: the real driver applies its own)
-    and a ``control.mirror_error`` (the servo filter would embed the simulated true mirror).
+    after the mirror) and a ``control.mirror_error`` (the servo filter would embed the simulated
+    true mirror). ``actuator.enabled``: the limits travel in the manifest's ``actuator``
+    (:func:`actuator_spec`) and the runtime applies them.
     """
     c = cfg["control"]
     if c.get("sensing", "upstream") != "upstream":
         raise ConfigError("control.sensing: export covers the paper's upstream sensing only (the bundle's "
                           "controllers see d itself); set control.sensing: upstream")
     act = dict(cfg.get("actuator", {}) or {})
-    if act.get("enabled", False):
-        raise ConfigError("actuator.enabled: export covers an ideal mirror; the simulated limits (stroke, slew, DAC, "
-                          "anti-windup, centred on the segment's mean) are not in the bundle, so it would not reproduce "
-                          "the simulation: export with actuator.enabled false and let the mirror driver apply its limits")
     err = c.get("mirror_error", {}) or {}
     if float(err.get("f_pct", 0.0)) != 0.0 or float(err.get("zeta_pct", 0.0)) != 0.0:
         raise ConfigError("control.mirror_error: export takes the controllers as designed (mirror = model); the error "
                           "is a property of the simulated plant: set control.mirror_error f_pct and zeta_pct to 0")
+    enabled = bool(act.get("enabled", False))
     out = {"sensing": "upstream", "mirror_error": {"f_pct": 0.0, "zeta_pct": 0.0},
            "noise_level": float((c.get("noise", {}) or {}).get("level", 0.0)),
-           "actuator": {"enabled": False, "form": "an ideal mirror (no stroke, slew or DAC limit in the simulation)"}}
-    for key in ("stroke", "slew_per_ms", "dac_bits", "anti_windup", "centre"):
+           "actuator": {"enabled": enabled,
+                        "form": "the simulation's limits, applied by the bundle ('actuator', docs/bench.md)" if enabled
+                        else "an ideal mirror (no stroke, slew or DAC limit in the simulation)"}}
+    for key in ("stroke", "slew_per_ms", "dac_bits", "anti_windup", "centre", "saturation_feedback"):
         if key in act:
             out["actuator"][key] = act[key]
     return out
+
+
+#: controllers a bundle cannot run with the actuator as the simulation does, and why (refused at export)
+NOT_ACTUATED = {
+    "supervised": "the supervisor's saturation trips (control/supervisor.py fault_trips: the candidates' "
+                  "saturated flags, the learned command's realised residual) and its state transfer at a switch have "
+                  "no per-sample form in control/supervisor_streaming.py; the bundle would not switch as the "
+                  "simulation does. Export it with actuator.enabled false, or export its candidates alone",
+}
+
+
+def actuator_spec(cfg: dict, units: str, training_xy=None) -> dict | None:
+    """The manifest's ``actuator`` (schema 1.2): the config's limits in the axes' units, or None (ideal mirror).
+
+    The centre: ``actuator.centre: start`` -> ``mode start``: the runtime centres the stroke on the
+    first frame of the series (the service's first valid frame; the simulation's ``seen[:, 0]``,
+    the same number). ``mean`` (the segment's mean, which a causal service does not know) ->
+    ``mode fixed`` at the training segment's mean (``training_xy``), the alignment recorded with
+    the bundle; the simulation of another segment centres on that segment's own mean, so there
+    the two agree only where the simulation is given this centre (``Actuator.centre``)."""
+    from ..control.actuator import Actuator
+
+    act = Actuator.from_config(cfg)
+    if act is None:
+        return None
+    mode = act.centre_mode
+    if mode == "start":
+        centre = {"mode": "start", "config": "start",
+                  "form": "centre = the series' first frame per axis (the service: its first valid frame)"}
+    else:
+        if training_xy is None:
+            raise ConfigError("actuator.centre: mean needs the training segment (data/index.csv, role train) to state "
+                              "the bundle's centre; set actuator.centre: start (the first frame)")
+        c = np.nanmean(np.atleast_2d(np.asarray(training_xy, dtype=float)), axis=1)
+        centre = {"mode": "fixed", "value": [float(v) for v in c], "config": "mean",
+                  "form": "centre = the training segment's mean beam position (the alignment recorded at export); "
+                          "the simulation centres each segment on its own mean"}
+    return {"stroke": act.stroke, "slew_per_ms": act.slew_per_ms, "dac_bits": int(act.dac_bits),
+            "anti_windup": bool(act.anti_windup), "saturation_feedback": bool(act.saturation_feedback),
+            "centre": centre, "unit": units,
+            "form": "per axis v[k] = slew(Q(clip(u[k], centre - stroke/2, centre + stroke/2))): Q the DAC grid "
+                    "lo + i stroke/2^dac_bits (round half to even), slew |v[k] - v[k-1]| <= slew_per_ms 1e3 Ts "
+                    "(control/actuator.py Actuator.apply); the PID servos run it inside their loop with the clamping "
+                    "anti-windup (simulate_servo); saturated: a stroke or slew limit changed the command"}
 
 
 def predictor_warmup(cfg: dict, forecasters: dict) -> int:
@@ -234,6 +283,13 @@ def export_bundles(cfg: dict, results_dir: str | Path, out_dir: str | Path, cont
     bundles, skipped, checks = {}, {}, {}
     for name in wanted:
         folder = out_dir / name
+        if "actuator" in common and name in NOT_ACTUATED:
+            why = f"{name} with actuator.enabled: {NOT_ACTUATED[name]}"
+            if controllers:  # asked for by name: refused
+                raise ConfigError(f"export --controllers {name}: {why}")
+            log.warning("export: skipped %s", why)
+            skipped[name] = why
+            continue
         m = {**common, "controller": name, "files": {}}
         if name == "traditional":
             m.update(kind="pid", reference=_reference(loop, "delayed"),
@@ -446,10 +502,19 @@ def _lqg_spec(cfg: dict, results_dir: Path, loop) -> dict:
                                      "C": _mat(np.reshape(ax.Cc, (1, -1))), "D": _mat(ax.Dc),
                                      "form": "x[k+1] = A x[k] + B e[k], u[k] - mean = C x[k] + D e[k], e = d[k-L] - mean"},
                      "max_pole_radius": float(ax.max_pole_radius),
+                     **({"mirror_loop": _mirror_loop(ax)} if (cfg.get("actuator") or {}).get("enabled", False) else {}),
                      "modes": [{"f_hz": float(mo.f_hz), "zeta": float(mo.zeta)} for mo in ax.model.modes]})
     return {"axes": axes, "dead_time_samples": int(d.L),
             "form": "per axis: u[k] = mean + sosfilt(sos, d[k - L] - mean), d[0] before the first sample, "
                     "every section started in the steady state of the first input (sosfilt_zi)"}
+
+
+def _mirror_loop(ax) -> dict:
+    """``lqg.AxisLQG.mirror_loop`` for the bundle: the runtime's form of ``control.lqg.actuated``."""
+    km, acl, bm = ax.mirror_loop
+    return {"Km": [float(v) for v in np.ravel(km)], "Acl": _mat(acl), "Bm": [float(v) for v in np.ravel(bm)],
+            "form": "with the actuator (saturation_feedback): u[k] = u_lti[k] - Km . e, v[k] = the actuator's output, "
+                    "e <- Acl e + Bm (w[k] - u[k]), w[k] = v[k] before the slew limit (control/lqg.py actuated)"}
 
 
 def _predictor_spec(name, f, folder: Path, manifest: dict, index, check_segment, check_windows, checks,

@@ -26,7 +26,9 @@ Reply, one mirror command, :data:`REPLY` ``"<QddIId"`` (40 bytes):
                    valid sample was used), bit 2 :data:`WARMUP` (the predictor has no
                    forecast yet: traditional reference), bit 3 :data:`STALE` (seq
                    not newer than the last one: answered with the last command,
-                   no state changed)
+                   no state changed), bit 4 :data:`SATURATED` (a bundle with
+                   an ``actuator``: a stroke or slew limit changed this command
+                   on either axis; ``ux, uy`` are what the mirror is driven with)
 28       uint32    ``skipped``: sequence numbers skipped before this frame
 32       float64   ``latency_s``: service time from receipt to this reply
 =======  ========  ==========================================================
@@ -49,6 +51,7 @@ GAP = 1
 HELD = 2
 WARMUP = 4
 STALE = 8
+SATURATED = 16
 
 
 def pack_request(seq: int, t_s: float, x: float, y: float, valid: bool = True, reset: bool = False) -> bytes:

@@ -17,7 +17,7 @@ from ..errors import CheckpointError
 
 #: manifest format identifier and version (a reader accepts 1.x)
 FORMAT = "predictive-pointing/controller-bundle"
-SCHEMA_VERSION = "1.1"
+SCHEMA_VERSION = "1.2"  # 1.2: the optional top-level "actuator" (the mirror's limits, docs/bench.md)
 MANIFEST = "manifest.json"
 SCHEMA_PATH = Path(__file__).resolve().parent / "manifest.schema.json"
 

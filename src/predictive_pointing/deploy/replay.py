@@ -21,8 +21,9 @@ from ..errors import ConfigError, DataError
 from . import frame
 
 
-def simulated_commands(cfg: dict, results_dir: str | Path, segment: str, controller: str):
-    """``(xy, ts, command (2, n))`` of ``controller`` on ``segment`` by the package's simulation."""
+def simulated_commands(cfg: dict, results_dir: str | Path, segment: str, controller: str, actuator_centre=None):
+    """``(xy, ts, command (2, n))`` of ``controller`` on ``segment`` by the package's simulation; ``actuator_centre``:
+    see :func:`simulate_signal` (a bundle's fixed centre, :func:`bundle_centre`)."""
     from ..data.segments import read_index, read_segment
 
     results_dir = Path(results_dir)
@@ -31,14 +32,21 @@ def simulated_commands(cfg: dict, results_dir: str | Path, segment: str, control
     if rows.empty:
         raise DataError(f"{results_dir}/data/index.csv: no segment {segment!r}")
     seg = read_segment(rows.iloc[0]["path"], rows.iloc[0])
-    return seg.xy, seg.ts, simulate_signal(cfg, results_dir, seg.xy, seg.ts, controller, seg.segment_id)
+    return seg.xy, seg.ts, simulate_signal(cfg, results_dir, seg.xy, seg.ts, controller, seg.segment_id,
+                                           actuator_centre=actuator_centre)
 
 
 def simulate_signal(cfg: dict, results_dir: str | Path, xy: np.ndarray, ts: float, controller: str,
-                    segment_id: str | None = None, valid: np.ndarray | None = None) -> np.ndarray:
+                    segment_id: str | None = None, valid: np.ndarray | None = None, actuator_centre=None,
+                    result: bool = False):
     """The command ``(2, n)`` of ``controller`` on any signal ``xy`` by ``simulate_controllers`` with the
     results folder's tuned loop and models (forecasters live, float64 where they are); ``valid (2, n)``:
-    the camera's flag (``Loop.valid``: the simulation's faulted path, invalid frames held)."""
+    the camera's flag (``Loop.valid``: the simulation's faulted path, invalid frames held).
+
+    With ``actuator.enabled`` the loop carries the config's actuator, centred as the simulation centres
+    it (``actuator.centre``) unless ``actuator_centre (2,)`` states the centre (a bundle's ``fixed``
+    one, :func:`bundle_centre`). ``result``: the whole ``controllers.Result`` (its
+    ``extra['saturated']``) instead of the command."""
     from dataclasses import replace
 
     from ..control.controllers import simulate_controllers
@@ -53,6 +61,8 @@ def simulate_signal(cfg: dict, results_dir: str | Path, xy: np.ndarray, ts: floa
     loop = configure_loop(loop, cfg, read_pid_info(control_dir / "pid.json"), segment_id or "replay", xy.shape[1])
     if valid is not None:
         loop = replace(loop, valid=np.asarray(valid, dtype=bool))
+    if actuator_centre is not None and loop.actuator is not None:
+        loop = replace(loop, actuator=replace(loop.actuator, centre=np.asarray(actuator_centre, dtype=float)))
     names = list(dict.fromkeys(list(cfg["predictors"]) + ["oracle"]))
     forecasters = {n: load_forecaster(n, cfg, results_dir / "models", device="cpu", segment_id=segment_id)
                    for n in names}
@@ -68,7 +78,17 @@ def simulate_signal(cfg: dict, results_dir: str | Path, xy: np.ndarray, ts: floa
     sim = simulate_controllers(xy, loop, ctls)
     if controller not in sim.results:
         raise ConfigError(f"replay --controller {controller!r}: not simulated (have {', '.join(sim.results)})")
-    return sim.results[controller].command
+    return sim.results[controller] if result else sim.results[controller].command
+
+
+def bundle_centre(bundle: str | Path):
+    """The stroke's centre a bundle states (``actuator.centre.mode: fixed``), or None (none, or ``start``: the
+    simulation's own centring then gives the bundle's)."""
+    from .manifest import read_bundle
+
+    m, _ = read_bundle(bundle, check_files=False)
+    c = (m.get("actuator") or {}).get("centre") or {}
+    return c.get("value") if c.get("mode") == "fixed" else None
 
 
 def _pct(a, q):

@@ -292,6 +292,81 @@ class GapBridge:
 ALL_VALID = (True, True)
 
 
+# ---------------------------------------------------------------- the mirror's limits (manifest "actuator")
+#: kinds whose simulation with the actuator a bundle cannot reproduce, and why (export refuses them too)
+NOT_ACTUATED = {
+    "supervised": "the supervisor's saturation trips and its state transfer at a switch (control/supervisor.py) have "
+                  "no per-sample form (control/supervisor_streaming.py): the bundle would not switch as the simulation "
+                  "does; re-export with actuator.enabled false or export the candidates alone",
+}
+
+
+class MirrorLimits:
+    """The manifest's ``actuator`` one sample at a time: ``control.actuator``'s own arithmetic
+    (:class:`~predictive_pointing.control.actuator.ActuatorStep`, ``Actuator.apply`` per sample, bit for bit;
+    :class:`~predictive_pointing.control.actuator.ServoStep` for the PID servos). The centre: the manifest's
+    ``fixed`` value, or (``start``) the first frame of the series, set by :meth:`centre` (docs/bench.md)."""
+
+    def __init__(self, spec: dict, ts: float):
+        from ..control.actuator import Actuator, ActuatorStep
+
+        self.act = Actuator(stroke=spec["stroke"], slew_per_ms=spec["slew_per_ms"], dac_bits=int(spec["dac_bits"]),
+                            anti_windup=bool(spec["anti_windup"]),
+                            saturation_feedback=bool(spec["saturation_feedback"]))
+        c = spec["centre"]
+        self.fixed = [float(v) for v in c["value"]] if c["mode"] == "fixed" else None
+        self.ts = float(ts)
+        self.feedback = bool(self.act.saturation_feedback)
+        self.stepper = ActuatorStep(self.act, self.ts, 2, centre=self.fixed)
+        self.q, self.s = float(self.act.quantum), float(self.act.slew_per_sample(self.ts))
+
+    def reset(self) -> None:
+        self.stepper.reset()
+
+    def centre(self, x: float, y: float) -> None:
+        """Centre the stroke on the series' first frame (``start``); a fixed centre stays."""
+        if not self.stepper.centred:
+            self.stepper.centre_on((float(x), float(y)))
+
+    @property
+    def bounds(self) -> tuple[list, list]:
+        return self.stepper.lo, self.stepper.hi
+
+    def apply(self, ux: float, uy: float) -> tuple[list, list]:
+        """``(v, saturated)`` per axis for this sample's commands (``Actuator.apply``)."""
+        return self.stepper.step((ux, uy))
+
+    def servos(self, manifest: dict) -> list:
+        """Per axis the PID-mirror loop with the actuator inside (``simulate_servo``'s per-sample body)."""
+        from ..control.actuator import ServoStep
+
+        pid, mm = manifest["pid"], manifest["mirror_model"]["difference_equation"]
+        return [ServoStep(float(pid["kp"]), float(pid["ki"]), float(pid["kd"]), self.ts, mm["b"], mm["a"], self.q,
+                          self.s, bool(self.act.anti_windup)) for _ in range(2)]
+
+
+def mirror_limits(manifest: dict, root=None) -> MirrorLimits | None:
+    """The bundle's :class:`MirrorLimits`, or None (no ``actuator``, or one without a stroke or slew limit: an
+    ideal mirror, as the simulation's inactive actuator). Refuses (``ConfigError``) the kinds of
+    :data:`NOT_ACTUATED` and a ``rest`` initial state (the simulation starts the actuated servo steady)."""
+    spec = manifest.get("actuator")
+    if spec is None:
+        return None
+    kind = manifest["kind"]
+    where = f"{root}: " if root is not None else ""
+    if kind in NOT_ACTUATED:
+        raise ConfigError(f"{where}kind {kind!r} with an actuator: {NOT_ACTUATED[kind]}")
+    if manifest.get("initial_state", "steady") != "steady":
+        raise ConfigError(f"{where}initial_state {manifest['initial_state']!r} with an actuator: the simulation starts "
+                          "the actuated loop in the steady state of the first reference; expected 'steady'")
+    lim = MirrorLimits(spec, float(manifest["sample_period_s"]))
+    return lim if lim.act.active else None
+
+
+def _status(sat) -> int:
+    return frame.SATURATED if (sat[0] or sat[1]) else 0
+
+
 # ---------------------------------------------------------------- controllers
 class BundleController:
     """The per-sample form of one bundle: ``reset()``, ``step(x, y, valid) -> (ux, uy, status)``, ``background()``.
@@ -307,6 +382,14 @@ class BundleController:
         self.kind = manifest["kind"]
         self.ts = float(manifest["sample_period_s"])
         self.initial = manifest["initial_state"]
+        #: the mirror's limits where the kind applies them itself (the PID servos, lqg's mirror state), else None
+        self.limits = mirror_limits(manifest, root) if self.own_limits(manifest) else None
+        self.sat = (False, False)  # where a limit acted on the last command, per axis
+
+    @staticmethod
+    def own_limits(manifest: dict) -> bool:
+        """True where this kind runs the actuator inside its own loop (else :class:`Limited` applies it)."""
+        return False
 
     def reset(self) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -324,11 +407,14 @@ class BundleController:
         held, ok = held_frames(xy, valid)
         self.reset()
         out = np.empty_like(xy)
+        #: per sample where a limit of the mirror acted (the manifest's actuator), per axis, of the last run
+        self.saturated = np.zeros(xy.shape, dtype=bool)
         every = bool(ok.all())
         for k, (x, y) in enumerate(zip(held[0].tolist(), held[1].tolist())):
-            ux, uy, _ = self.step(x, y, None if every else (bool(ok[0, k]), bool(ok[1, k])))
+            ux, uy, st = self.step(x, y, None if every else (bool(ok[0, k]), bool(ok[1, k])))
             self.background()
             out[0, k], out[1, k] = ux, uy
+            self.saturated[0, k], self.saturated[1, k] = self.sat
         return out
 
 
@@ -354,10 +440,18 @@ class ServoController(BundleController):
             self.age = int(ref["forecast_age"])
             self.h = int(spec["horizon"])
             self.bridge = GapBridge(self.h)
+        self.servos = None if self.limits is None else self.limits.servos(manifest)
         self.reset()
+
+    @staticmethod
+    def own_limits(manifest: dict) -> bool:
+        return True
 
     def reset(self):
         self.k = -1
+        self.sat = (False, False)
+        if self.limits is not None:
+            self.limits.reset()
         self.delayed.reset()
         if self.predictor is not None:
             self.predictor.reset()
@@ -396,10 +490,24 @@ class ServoController(BundleController):
                     status = frame.WARMUP
             else:
                 status = frame.WARMUP
+        if self.servos is not None:
+            return self._servo_step(x, y, rx, ry, status)
         if self.k == 0:
             self.filters[0].start(rx, self.initial)
             self.filters[1].start(ry, self.initial)
         return self.filters[0].step(rx), self.filters[1].step(ry), status
+
+    def _servo_step(self, x, y, rx, ry, status):
+        """The PID-mirror loop with the actuator inside (``actuator.simulate_servo``): what the mirror is driven with."""
+        if self.k == 0:  # the stroke centred on the first frame (start) or the manifest's; the loop steady on ref[0]
+            self.limits.centre(x, y)
+            lo, hi = self.limits.bounds
+            self.servos[0].start(rx, lo[0], hi[0])
+            self.servos[1].start(ry, lo[1], hi[1])
+        _, _, vx, sx = self.servos[0].step(rx)
+        _, _, vy, sy = self.servos[1].step(ry)
+        self.sat = (sx, sy)
+        return vx, vy, status | _status(self.sat)
 
     def background(self):
         if self.predictor is not None:
@@ -628,9 +736,33 @@ class LQGController(BundleController):
             self.c.append(lqg_measurement_row(A, B, self.L, ss.get("measurement")))
         self.a, self.bs, self.bl = (float(-np.expm1(-self.ts / (ms * 1e-3)))
                                     for ms in (self.LEVEL_MEMORY_MS, self.GUARD_SHORT_MS, self.GUARD_LONG_MS))
+        self.mloop = None
+        if self.limits is not None:  # lqg.actuated: the mirror state told of the stroke and the DAC
+            self.mloop = []
+            for i, ax in enumerate(spec["axes"]):
+                ml = ax.get("mirror_loop")
+                if ml is None:
+                    raise CheckpointError(f"{root}: lqg.axes[{i}]: no mirror_loop (Km, Acl, Bm); with an actuator and "
+                                          "saturation_feedback the runtime needs it: re-export the bundle")
+                km, acl, bm = ([float(v) for v in ml["Km"]], [[float(v) for v in r] for r in ml["Acl"]],
+                               [float(v) for v in ml["Bm"]])
+                if not (len(km) == len(bm) == len(acl) and all(len(r) == len(km) for r in acl)):
+                    raise CheckpointError(f"{root}: lqg.axes[{i}].mirror_loop: Km, Acl, Bm of inconsistent sizes")
+                self.mloop.append((km, acl, bm))
         self.reset()
 
+    @staticmethod
+    def own_limits(manifest: dict) -> bool:
+        """With ``saturation_feedback`` (``control.lqg._through_actuator``): the mirror state follows the actuator."""
+        spec = manifest.get("actuator")
+        return spec is not None and bool(spec["saturation_feedback"])
+
     def reset(self):
+        self.sat = (False, False)
+        if self.limits is not None:
+            self.limits.reset()
+            self.e = [[0.0] * len(ml[0]) for ml in self.mloop]
+            self.vprev = [None, None]
         self.hist: deque = deque(maxlen=self.L + 1)
         self.xs = [None, None]
         # per axis: level, short / long mean squares of the innovations, their bias corrections, last valid e,
@@ -678,7 +810,48 @@ class LQGController(BundleController):
         self.hist.append((x, y, vx, vy))
         zx, zy, ox, oy = self.hist[0]
         ex, ey = self._e(0, zx, bool(ox), first), self._e(1, zy, bool(oy), first)
-        return self.filters[0].step(ex) + self.mean[0], self.filters[1].step(ey) + self.mean[1], 0
+        ux, uy = self.filters[0].step(ex) + self.mean[0], self.filters[1].step(ey) + self.mean[1]
+        if self.limits is None:
+            return ux, uy, 0
+        if first:
+            self.limits.centre(x, y)
+        vx, sx = self._actuated(0, ux)
+        vy, sy = self._actuated(1, uy)
+        self.sat = (sx, sy)
+        return vx, vy, _status(self.sat)
+
+    def _actuated(self, i: int, u0: float) -> tuple[float, bool]:
+        """One sample of ``control.lqg.actuated``'s loop (``_sat_steps``, the same operations in the same order):
+        ``u = u0 - Km e``, the actuator's stroke and DAC (``actuator.limit_sample``), the slew limit, and the
+        mirror-state difference ``e <- Acl e + Bm (w - u)``, ``w`` before the slew limit (told of stroke and DAC)."""
+        from ..control.actuator import limit_sample
+
+        km, acl, bm = self.mloop[i]
+        e = self.e[i]
+        lim = self.limits
+        c = 0.0
+        for j in range(len(km)):
+            c += km[j] * e[j]
+        uk = u0 - c
+        w, limited = limit_sample(uk, lim.bounds[0][i], lim.bounds[1][i], lim.q)
+        told = w
+        p = self.vprev[i]
+        if p is not None:
+            if w > p + lim.s:
+                w, limited = p + lim.s, True
+            elif w < p - lim.s:
+                w, limited = p - lim.s, True
+        dv = told - uk
+        t = [0.0] * len(km)
+        for a in range(len(km)):
+            acc = bm[a] * dv
+            row = acl[a]
+            for j in range(len(km)):
+                acc += row[j] * e[j]
+            t[a] = acc
+        self.e[i] = t
+        self.vprev[i] = w
+        return w, limited
 
 
 def _inf(v) -> float:
@@ -704,7 +877,13 @@ def adaptive_feedforward(manifest: dict):
     mm = a["mirror_model"]
     return StreamingAdaptiveFeedforward(np.asarray(fir["taps"], dtype=float), int(fir["dead_time_samples"]), mm["b"],
                                         mm["a"], _settings(a), bool(a["intercept"]), int(a["update_lag"]),
-                                        float(manifest["sample_period_s"]))
+                                        float(manifest["sample_period_s"]), saturation_feedback=_feedback(manifest))
+
+
+def _feedback(manifest: dict) -> bool:
+    """``adaptive.saturation_feedback``: an actuator with a limit and ``saturation_feedback`` on."""
+    lim = mirror_limits(manifest)
+    return lim is not None and lim.feedback
 
 
 def adaptive_linear(manifest: dict):
@@ -716,7 +895,9 @@ def adaptive_linear(manifest: dict):
     return StreamingAdaptiveLinearForecaster(np.asarray(spec["coef"], dtype=float), spec["scaler"]["lo"],
                                              spec["scaler"]["hi"], int(spec["horizon"]), int(a["max_order"]),
                                              _settings(a), float(manifest["sample_period_s"]), str(a["objective"]),
-                                             t["b"], t["a"])
+                                             t["b"], t["a"],
+                                             # AdaptiveLinearPID: the residual objective only (models the PID loop)
+                                             saturation_feedback=_feedback(manifest) and a["objective"] == "residual")
 
 
 class AdaptiveLinearPIDController(BundleController):
@@ -738,7 +919,12 @@ class AdaptiveLinearPIDController(BundleController):
         self.forecaster.engine.deferred = True  # refit steps in background(), after the reply
         self.switch = int(ref["switch_sample"])
         self.bridge = GapBridge(int(manifest["predictor"]["horizon"]))
+        self.servos = None if self.limits is None else self.limits.servos(manifest)
         self.reset()
+
+    @staticmethod
+    def own_limits(manifest: dict) -> bool:
+        return True
 
     @property
     def log(self) -> list[dict]:
@@ -746,6 +932,9 @@ class AdaptiveLinearPIDController(BundleController):
 
     def reset(self):
         self.k = -1
+        self.sat = (False, False)
+        if self.limits is not None:
+            self.limits.reset()
         self.delayed.reset()
         self.forecaster.reset()
         self.shadow = None
@@ -760,6 +949,7 @@ class AdaptiveLinearPIDController(BundleController):
         bx, by = x, y
         if self.shadow is None and not (v[0] and v[1]):
             self.shadow = copy.deepcopy(self.forecaster)
+            self.shadow.feedback = False  # the batch bridges without the saturation mask (AdaptiveLinearPID.bridged)
         if self.shadow is not None:
             fh = self.shadow.step((x, y), v)
             bx, by = self.bridge.value(0, x, float(fh[0]), v[0]), self.bridge.value(1, y, float(fh[1]), v[1])
@@ -772,6 +962,11 @@ class AdaptiveLinearPIDController(BundleController):
                 ry = fy
             if math.isfinite(fx) and math.isfinite(fy):
                 status = 0
+        if self.servos is not None:
+            out = ServoController._servo_step(self, x, y, rx, ry, status)
+            if self.forecaster.feedback:
+                self.forecaster.saturated(self.sat)
+            return out
         if self.k == 0:
             self.filters[0].start(rx, self.initial)
             self.filters[1].start(ry, self.initial)
@@ -798,6 +993,11 @@ class AdaptiveFeedforwardController(BundleController):
     def step(self, x, y, valid=None):
         u = self.ff.step((x, y), valid)
         return float(u[0]), float(u[1]), 0
+
+    def limit_acted(self, sat) -> None:
+        """Where the actuator's limits acted on the last command (:class:`Limited`): the saturation feedback."""
+        if self.ff.ff.feedback:
+            self.ff.ff.saturated(sat)
 
     def background(self):
         self.ff.background()
@@ -891,10 +1091,53 @@ BUILDERS: dict[str, Callable[..., BundleController]] = {
 }
 
 
+class Limited(BundleController):
+    """An open-loop kind's command through the mirror's limits (``controllers.run_faulted``: the command passes
+    through ``Actuator.apply`` afterwards): the feedforwards, the neural feedforward, the adaptive feedforward
+    (its ``limit_acted`` hook: the saturation feedback), lqg without ``saturation_feedback``. Everything else
+    (``L``, ``ff``, ``log``, ...) is the wrapped controller's."""
+
+    def __init__(self, inner: BundleController, limits: MirrorLimits):
+        self.__dict__["inner"] = inner
+        self.manifest, self.root, self.name, self.kind = inner.manifest, inner.root, inner.name, inner.kind
+        self.ts, self.initial = inner.ts, inner.initial
+        self.limits = limits
+        self.hook = getattr(inner, "limit_acted", None) if limits.feedback else None
+        self.reset()
+
+    def __getattr__(self, name):
+        return getattr(self.__dict__["inner"], name)
+
+    def reset(self):
+        self.inner.reset()
+        self.limits.reset()
+        self.first = True
+        self.sat = (False, False)
+
+    def step(self, x, y, valid=None):
+        if self.first:
+            self.limits.centre(x, y)
+            self.first = False
+        ux, uy, st = self.inner.step(x, y, valid)
+        v, sat = self.limits.apply(ux, uy)
+        if self.hook is not None:
+            self.hook(sat)
+        self.sat = (sat[0], sat[1])
+        return v[0], v[1], st | _status(sat)
+
+    def background(self):
+        self.inner.background()
+
+
 def load_controller(bundle: str | Path, engine: str = "streaming") -> BundleController:
-    """The per-sample controller of ``bundle`` (a folder with ``manifest.json``)."""
+    """The per-sample controller of ``bundle`` (a folder with ``manifest.json``); with the manifest's ``actuator``
+    every command goes through the mirror's limits (:class:`MirrorLimits`; refused kinds: :data:`NOT_ACTUATED`)."""
     manifest, root = read_bundle(bundle)
     kind = manifest["kind"]
     if kind not in BUILDERS:
         raise CheckpointError(f"{root}: manifest kind {kind!r} has no runtime (expected one of {', '.join(BUILDERS)})")
-    return BUILDERS[kind](manifest, root, engine)
+    limits = mirror_limits(manifest, root)  # refuses what it cannot run
+    ctl = BUILDERS[kind](manifest, root, engine)
+    if limits is None or ctl.own_limits(manifest):
+        return ctl
+    return Limited(ctl, limits)
