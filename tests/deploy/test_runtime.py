@@ -268,7 +268,10 @@ def actuated(tiny, tmp_path_factory):
     out = {}
     for key, act, names in [("start", {}, ACTUATED),
                             ("no_feedback", {"saturation_feedback": False}, ["lqg", "feedforward_adaptive"]),
-                            ("mean", {"centre": "mean"}, ["traditional", "feedforward"])]:
+                            ("mean", {"centre": "mean"}, ["traditional", "feedforward"]),
+                            # no DAC, no slew: the batch's exact lfilter stretches between saturations (re-entry)
+                            ("stroke_only", {"dac_bits": 0, "slew_per_ms": None},
+                             ["traditional", "linear", "lqg", "feedforward_adaptive", "linear_adaptive"])]:
         cfg = _actuated_cfg(**act)
         folder = tmp_path_factory.mktemp(f"actuated_{key}")
         export_bundles(cfg, res, folder, controllers=names, check_windows=50)
@@ -290,11 +293,12 @@ def _check_actuated(res, cfg, folder, name, xy, valid=None):
     assert np.all((got >= lo[:, None]) & (got <= hi[:, None]))  # what the mirror is driven with: inside the stroke
     sat = want.extra["saturated"] > 0
     assert sat.mean() > 0.01  # the stroke clips (a real test)
-    q = ACT["stroke"] / 2**ACT["dac_bits"]
-    steps = (got - lo[:, None]) / q
-    s = ACT["slew_per_ms"] * 1e3 * TS
-    free = np.abs(np.diff(got, axis=1, prepend=got[:, :1])) < s * (1 - 1e-9)  # not slew-limited: on the DAC grid
-    assert np.max(np.abs(steps - np.round(steps))[free]) < 1e-6
+    a = cfg["actuator"]
+    if a["dac_bits"]:
+        steps = (got - lo[:, None]) / (a["stroke"] / 2 ** a["dac_bits"])
+        s = np.inf if a["slew_per_ms"] is None else a["slew_per_ms"] * 1e3 * TS
+        free = np.abs(np.diff(got, axis=1, prepend=got[:, :1])) < s * (1 - 1e-9)  # not slew-limited: on the DAC grid
+        assert np.max(np.abs(steps - np.round(steps))[free]) < 1e-6
     scale = np.abs(want.command).max(axis=1, keepdims=True)
     tol = 1e-5 if name in FLOAT32 else 1e-9
     assert np.max(np.abs(got - want.command) / scale) <= tol, name
@@ -330,10 +334,13 @@ def test_actuated_bundles_on_invalid_frames(actuated, name):
 
 
 @pytest.mark.parametrize("key,name", [("no_feedback", "lqg"), ("no_feedback", "feedforward_adaptive"),
-                                      ("mean", "traditional"), ("mean", "feedforward")])
+                                      ("mean", "traditional"), ("mean", "feedforward"),
+                                      ("stroke_only", "traditional"), ("stroke_only", "linear"), ("stroke_only", "lqg"),
+                                      ("stroke_only", "feedforward_adaptive"), ("stroke_only", "linear_adaptive")])
 def test_actuated_bundle_variants(actuated, key, name):
     """saturation_feedback false (the command clipped afterwards, as the batch); centre: mean -> the manifest's fixed
-    centre (the training segment's mean), equal to the batch given that centre."""
+    centre (the training segment's mean), equal to the batch given that centre; the stroke alone (the batch's exact
+    lfilter between saturations, its re-entry; the bundle runs the per-sample loop throughout: equal to rounding)."""
     res, out = actuated
     cfg, folder = out[key]
     xy = recorded_xy(res)

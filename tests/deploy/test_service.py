@@ -158,3 +158,32 @@ def test_bundle_serves_from_a_non_editable_install(tiny, tmp_path):
     for c in ("linear", "linear_adaptive"):
         diff, lost, status, frames = got[c]
         assert diff <= 1e-9 and lost == 0 and status == 0 and frames == xy.shape[1], (c, got[c])
+
+
+def test_actuated_bundle_serves_what_the_mirror_is_driven_with(tiny, tmp_path):
+    """A PID bundle with the actuator through the service: the replies are the runtime's (the stroke, the anti-windup),
+    centred on the series' first frame, with SATURATED in the status where a limit acted; a gap is held as before."""
+    from predictive_pointing.config import load_config
+    from predictive_pointing.deploy.export import export_bundles
+    from tiny_bundle import CFG
+
+    _, res = tiny
+    cfg = load_config({**CFG, "actuator": {"enabled": True, "stroke": 2.0, "slew_per_ms": 2.0, "dac_bits": 12,
+                                           "centre": "start"}})
+    export_bundles(cfg, res, tmp_path / "e", controllers=["traditional"], check_windows=10)
+    bundle = tmp_path / "e" / "traditional"
+    xy = recorded_xy(res)[:, :600]
+    p, ep = start(bundle)
+    try:
+        rep = replay(ep, xy, TS, pace="asap", skip=(300, 301))
+    finally:
+        assert stop(p) == 0
+    valid = np.ones(xy.shape, dtype=bool)
+    valid[:, 300:302] = False
+    ctl = load_controller(bundle)
+    want = ctl.run(xy, valid)
+    sent = np.isfinite(rep["commands"][0])
+    np.testing.assert_array_equal(rep["commands"][:, sent], want[:, sent])
+    flagged = (np.asarray(rep["status"]) & frame.SATURATED) > 0
+    np.testing.assert_array_equal(flagged[sent], ctl.saturated.any(axis=0)[sent])
+    assert flagged.any() and np.all(np.abs(want - xy[:, :1]) <= 1.0 + 1e-12)  # inside the stroke around frame 0
