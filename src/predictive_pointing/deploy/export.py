@@ -22,6 +22,7 @@ import numpy as np
 from ..errors import ConfigError, DataError
 from ..io import write_json, write_npz
 from .manifest import FORMAT, MANIFEST, SCHEMA_VERSION, file_entry, validate_manifest
+from .runtime import NOT_ACTUATED  # kinds refused with the actuator, and why (one home: the runtime refuses them too)
 
 log = logging.getLogger(__name__)
 
@@ -182,15 +183,6 @@ def simulation_settings(cfg: dict) -> dict:
         if key in act:
             out["actuator"][key] = act[key]
     return out
-
-
-#: controllers a bundle cannot run with the actuator as the simulation does, and why (refused at export)
-NOT_ACTUATED = {
-    "supervised": "the supervisor's saturation trips (control/supervisor.py fault_trips: the candidates' "
-                  "saturated flags, the learned command's realised residual) and its state transfer at a switch have "
-                  "no per-sample form in control/supervisor_streaming.py; the bundle would not switch as the "
-                  "simulation does. Export it with actuator.enabled false, or export its candidates alone",
-}
 
 
 def actuator_spec(cfg: dict, units: str, training_xy=None) -> dict | None:

@@ -16,6 +16,12 @@ whole-segment simulation (``control.controllers.simulate_controllers``) sample b
 * the feedforward is ``u[k] = sum_j h[j] d[k - L - j]`` with ``d`` held at ``d[0]`` before
   the start.
 
+With the manifest's ``actuator`` (schema 1.2) every command goes through the mirror's limits with
+``control/actuator.py``'s own arithmetic (:class:`MirrorLimits`): inside the PID-mirror loop with the
+clamping anti-windup for the PID kinds, afterwards for the open-loop ones (:class:`Limited`), with
+the adaptive fits' saturation feedback and lqg's mirror state told of the stroke and DAC, as the
+simulation (``controllers.run_faulted``); the supervisor is refused (:data:`NOT_ACTUATED`).
+
 A controller kind is one entry of :data:`BUILDERS` (manifest ``kind`` -> builder); a
 time-varying controller (adaptive fits, the supervisor) adds one whose ``step`` calls the
 package's own per-sample classes, so the service keeps exactly their state.
@@ -1106,7 +1112,10 @@ class Limited(BundleController):
         self.reset()
 
     def __getattr__(self, name):
-        return getattr(self.__dict__["inner"], name)
+        inner = self.__dict__.get("inner")
+        if inner is None:
+            raise AttributeError(name)
+        return getattr(inner, name)
 
     def reset(self):
         self.inner.reset()

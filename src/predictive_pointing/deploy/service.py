@@ -12,6 +12,10 @@ cleanly within one poll period (100 ms): the socket is closed and the log writte
 Invalid frames (flag bit 0 clear, or a NaN / infinite axis): per axis, the last valid value is
 held and the controller told which axes are invalid (``runtime.BundleController.step``), so each
 kind treats them as the simulation's faulted path does (``controllers.run_faulted``).
+
+A bundle with an ``actuator`` (the mirror's limits) replies with what the mirror is driven with and
+sets :data:`~.frame.SATURATED` in the status where a limit acted (``runtime.MirrorLimits``); the
+stroke's ``start`` centre is the frame that starts the series (always a valid one).
 """
 
 from __future__ import annotations
