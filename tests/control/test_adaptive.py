@@ -477,6 +477,24 @@ def test_learnable_leaves_out_the_readback_dropout_at_a_mirror_error_only(loop):
     assert np.array_equal(learnable(replace(view, mirror=loop.mirror, valid=valid), 2), valid)
 
 
+def test_learning_signal_holds_the_model_path_frames(loop):
+    """What the refits read: each model-path frame replaced by the last frame before it (xy[:, 0] before the
+    first), so that no refit depends on those frames at all; the signal itself where there are none."""
+    from dataclasses import replace
+
+    from predictive_pointing.control.adaptive import learning_signal
+
+    xy = np.arange(20.0).reshape(2, 10)
+    view = _readback_dropout_view(loop, 10, 3, 6)
+    got = learning_signal(xy, view)
+    assert got[0].tolist() == [0, 1, 2, 2, 2, 2, 6, 7, 8, 9] and got[1].tolist() == [10, 11, 12, 12, 12, 12, 16, 17, 18, 19]
+    first = _readback_dropout_view(loop, 10, 0, 2)
+    assert learning_signal(xy, first)[0].tolist() == [0, 0, 2, 3, 4, 5, 6, 7, 8, 9]  # frames 0, 1: the first is kept
+    assert learning_signal(xy[:, 4:], view, offset=4)[0].tolist() == [4, 4, 6, 7, 8, 9]  # a span: its first frame starts it
+    assert learning_signal(xy, replace(view, mirror=loop.mirror)) is xy
+    assert learning_signal(xy, loop) is xy
+
+
 def test_adaptive_feedforward_does_not_learn_from_a_readback_dropout(loop, fir):
     """Where d_hat is on the model path (the readback out, a mirror error) the correction is 0 and no refit
     learns from it: whatever those frames hold, the correction elsewhere is the same (to what the model

@@ -129,3 +129,26 @@ def test_safe_refits_keep_the_contract(cfg, name):
     xy = s.test[:, :6000]
     for k in (3000, 5200):
         assert causality_violation(c, xy, loop, k, done=done) == 0.0
+
+
+@pytest.mark.parametrize("name", CLASSES)
+def test_a_readback_dropout_at_a_mirror_error_keeps_the_invariants(cfg, name):
+    """Downstream, the readback on, the true mirror 5 % slower, a 30 ms readback dropout (the model path,
+    whose -(G - G_model) u the adapted filter would read: a runaway on the band-limited class before
+    adaptive.learnable): no residual sample beyond the raw peak-to-valley, finite commands."""
+    from predictive_pointing.control import downstream as ds
+
+    s = make(name, duration_s=3.0)
+    loop, ctrls = build(cfg, s)
+    n = s.test.shape[1]
+    lp = dataclasses.replace(loop, sensing="downstream", mirror=mirror_tf(190.0, 0.35, s.ts), mirror_model=loop.mirror,
+                             readback_valid=ds.readback_valid(n, s.ts, 1.0, 0.03),
+                             residual_gains=PIDGains(0.15, 0.08, 1e-4))  # (the upstream gains are unstable with the delay inside)
+    pick = [c for c in ctrls if c.name in ("traditional", "feedforward", "feedforward_adaptive", "supervised")]
+    done = ds.run_sensed(s.test, lp, pick)
+    raw = p2v(s.test[:, VALID:])
+    for c, res in done.items():
+        assert np.all(np.isfinite(res.command)), (name, c)
+        r = res.residual(s.test)[:, VALID:]
+        far = np.abs(r - np.median(r, axis=1, keepdims=True)).max(axis=1)
+        assert np.all(far <= raw), (name, c, far / raw)

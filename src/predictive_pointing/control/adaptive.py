@@ -443,33 +443,59 @@ def _lag_rows(x: np.ndarray, L: int, taps: int) -> np.ndarray:
 MIRROR_MEMORY = 128
 
 
-def learnable(loop, axes: int) -> np.ndarray | None:
-    """``(axes, n)`` bool: the frames the adaptive fits may learn from and their corrections may read,
-    or None where that is every frame.
+def model_path_frames(loop, axes: int) -> np.ndarray | None:
+    """``(axes, n)`` bool: downstream at a mirror error, the frames where the position readback drops out
+    (``loop.readback_valid`` False), or None where there are none.
 
-    ``loop.valid`` (the frames to trust, control/faults.py) and, downstream at a mirror error, not the
-    frames where the position readback drops out (``loop.readback_valid``): there
-    ``d_hat = y + G_model v`` holds ``-(G - G_model) v``, the controller's own command through the
+    There ``d_hat = y + G_model v`` holds ``-(G - G_model) v``, the controller's own command through the
     model error, a loop through the adapted filter. The static filter keeps that loop's gain below 1;
     a near-singular adapted one (band-limited, noise-free data) need not: measured, the adaptive
     feedforward ran away to the stroke over a 30 ms readback dropout (RMS 7.71 vs 0.11 fault-free,
-    docs/faults.md "Downstream sensing"). So those frames count as untrusted for the adaptation only:
-    the frames themselves are used (held or bridged only where ``loop.valid`` says so)."""
-    valid = getattr(loop, "valid", None)
-    ok = None if valid is None or np.all(valid) else np.asarray(valid, dtype=bool)
+    docs/faults.md "Downstream sensing"). So the adaptation neither learns from nor reads them
+    (:func:`learnable`); the frames themselves are used (held or bridged only where ``loop.valid`` says so)."""
     rb = getattr(loop, "readback_valid", None)
     if (rb is None or np.all(rb) or getattr(loop, "sensing", "upstream") != "downstream"
             or not getattr(loop, "mirror_readback", False)):
-        return ok
+        return None
     from .downstream import mirrors_equal
 
     if mirrors_equal(loop.mirror, loop.mirror_model):  # d_hat is exact on the model path too
+        return None
+    return ~np.broadcast_to(np.asarray(rb, dtype=bool).reshape(1, -1), (int(axes), np.shape(rb)[-1]))
+
+
+def learnable(loop, axes: int) -> np.ndarray | None:
+    """``(axes, n)`` bool: the frames the adaptive fits may learn from and their corrections may read,
+    or None where that is every frame: ``loop.valid`` (the frames to trust, control/faults.py) and not
+    :func:`model_path_frames`."""
+    valid = getattr(loop, "valid", None)
+    ok = None if valid is None or np.all(valid) else np.asarray(valid, dtype=bool)
+    mp = model_path_frames(loop, axes)
+    if mp is None:
         return ok
-    rb = np.broadcast_to(np.asarray(rb, dtype=bool).reshape(1, -1), (int(axes), np.shape(rb)[-1]))
     if ok is None:
-        return rb.copy()
-    n = min(ok.shape[1], rb.shape[1])
-    return ok[:, :n] & rb[:, :n]
+        return ~mp
+    n = min(ok.shape[1], mp.shape[1])
+    return ok[:, :n] & ~mp[:, :n]
+
+
+def learning_signal(xy: np.ndarray, loop, offset: int = 0) -> np.ndarray:
+    """``xy`` as the refits read it: each model-path frame (:func:`model_path_frames`) replaced by the
+    last frame before it (``xy[:, 0]`` before the first). The refits' regressors pass the signal
+    through the model mirror, whose response never quite ends (``MIRROR_MEMORY`` bounds the rows left
+    out, not the filter), so without this a refit would still depend on those frames by ~1e-5 of
+    them, which a near-singular fit amplifies (measured: the relaxation stalled at 2e-3 x std on
+    the band-limited class); with it, not at all. ``xy`` itself where there are none. ``offset``: ``xy``
+    is the loop's samples ``offset .. offset + n - 1`` (a bridging span)."""
+    mp = model_path_frames(loop, xy.shape[0])
+    n = xy.shape[1]
+    if mp is None or not mp[:, offset : offset + n].any():
+        return xy
+    from .faults import hold_last_valid
+
+    ok = ~mp[:, offset : offset + n]
+    ok[:, 0] = True
+    return hold_last_valid(xy, ok)
 
 
 def invalid_targets(loop: Loop, shape, span: int):
@@ -599,6 +625,7 @@ class AdaptiveFeedforward(Controller):
         u_static = self.fir.command(seen)
         tainted = invalid_targets(loop, xy.shape, int(self.fir.L) + self.fir.taps + MIRROR_MEMORY)
         blind = held_windows(loop, xy.shape, int(self.fir.L), self.fir.taps)
+        learn = learning_signal(xy, loop)
         act = getattr(loop, "actuator", None)
         feedback = saturation_feedback(loop)
         u = u_static.copy()
@@ -608,7 +635,7 @@ class AdaptiveFeedforward(Controller):
         for i in range(xy.shape[0]):
             bad = None if tainted is None else tainted[i]
             axis = "xy"[i] if i < 2 else str(i)
-            adapt = self._axis(xy[i], u_static[i], i, loop, None if blind is None else blind[i])
+            adapt = self._axis(xy[i], u_static[i], i, loop, None if blind is None else blind[i], learn[i])
             if act is None:
                 u[i], ad = adapt(bad)
             else:
@@ -641,22 +668,25 @@ class AdaptiveFeedforward(Controller):
             extra["saturated"] = sat.astype(float)
         return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events_frame(events), extra=extra)
 
-    def _axis(self, d: np.ndarray, u_static: np.ndarray, i: int, loop: Loop, blind: np.ndarray | None = None):
+    def _axis(self, d: np.ndarray, u_static: np.ndarray, i: int, loop: Loop, blind: np.ndarray | None = None,
+              learn: np.ndarray | None = None):
         """Axis ``i``'s adaptation as a function ``adapt(bad, cache=None) -> (command, Adaptation)``:
         the command before any actuator; ``bad`` (n,) bool: targets left out of the refits (invalid
         frames, saturation), or None; ``cache``: see :class:`GramCache`; ``blind`` (n,) bool: output
         samples whose regressor window holds an invalid (held) frame: the static command there
-        (:func:`held_windows`)."""
+        (:func:`held_windows`); ``learn`` (n,): the signal the refits read (:func:`learning_signal`;
+        None: ``d``)."""
         from .feedforward import mirror_filter
 
         n = d.shape[0]
         c = float(d[0])
         L, taps = int(self.fir.L), self.fir.taps
         h0 = self.fir.h[i]
-        gd = mirror_filter(d[None, :], loop.mirror_model)[0]
+        dl = d if learn is None else learn
+        gd = mirror_filter(dl[None, :], loop.mirror_model)[0]
         phi_gd = _lag_rows(gd, L, taps)
         psi_d = _lag_rows(d, L, taps)
-        err = d - phi_gd @ h0  # residual the offline filter leaves (model mirror)
+        err = dl - phi_gd @ h0  # residual the offline filter leaves (model mirror)
         one = 1 if self.intercept else 0
 
         def rows(j0, j1, bad=None):
@@ -747,14 +777,20 @@ class AdaptiveLinearForecaster:
             return static
         z = base.scaler.transform(xy)
         zs = base.scaler.transform(np.where(np.isfinite(static), static, xy))
+        xl = xy if loop is None else learning_signal(xy, loop, offset)  # what the refits read (the model path held)
+        if xl is xy:
+            zl, zsl = z, zs
+        else:
+            sl = base.predict(xl)
+            zl, zsl = base.scaler.transform(xl), base.scaler.transform(np.where(np.isfinite(sl), sl, xl))
         if self.objective == "residual":
             if servo is None:
                 raise ConfigError("adaptive.linear.objective residual: the forecaster needs the PID loop it feeds")
-            err = (z - servo.simulate_mirror(zs)).T  # residual the static reference leaves (scaled)
-            zr = servo.simulate_mirror(z)  # T-filtered channels: regressors of the residual
+            err = (zl - servo.simulate_mirror(zsl)).T  # residual the static reference leaves (scaled)
+            zr = servo.simulate_mirror(zl)  # T-filtered channels: regressors of the residual
         else:
-            err = (z - zs).T  # static forecast error (scaled)
-            zr = z
+            err = (zl - zsl).T  # static forecast error (scaled)
+            zr = zl
         dim = 1 + 2 * pa
         views = {id(a): lag_windows(a, pa, h) for a in (z, zr)}
 

@@ -75,8 +75,11 @@ MAX_GROWTH = 1e3
 #: runs mixed by the Anderson-accelerated relaxation (0: plain waveform relaxation)
 ANDERSON_DEPTH = 3
 #: a relaxation whose fixed-point residual has not fallen below STALL_RATIO x its first value after
-#: STALL_RUNS runs is reported as not contracting (a loop gain near or above 1), not run to max_iter
-STALL_RUNS, STALL_RATIO = 8, 0.05
+#: STALL_RUNS runs is reported as not contracting (a loop gain near or above 1), not run to max_iter. 16, not 8:
+#: a 30 ms readback dropout at a 5 % mirror error on the band-limited class contracts by ~0.7 a run (the static
+#: and the adaptive feedforward converged in 18-21 runs; after 8 the adaptive one was at 0.0515 of its first
+#: residual: reported as stalled at 8). The check only raises, so no converged loop changes.
+STALL_RUNS, STALL_RATIO = 16, 0.05
 #: tolerance when splitting a delay in samples into integer and fractional parts
 _EPS = 1e-9
 

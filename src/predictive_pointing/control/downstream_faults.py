@@ -41,7 +41,7 @@ _log = logging.getLogger(__name__)
 #: the same check in the loop with the actuator / faults (:func:`relax_faulted`): the DAC's rounding, the clamping
 #: and a supervisor's trips are discontinuous and slow the mixing (the quick twin's supervisor at a 5 % mirror
 #: error: 0.2 x its first residual after 8 runs, converged after 16)
-FAULTED_STALL_RUNS = 2 * STALL_RUNS
+FAULTED_STALL_RUNS = STALL_RUNS  # 16 (it was 2 x 8 before STALL_RUNS became 16)
 #: the time-marching fallback of :func:`relax_faulted`: runs per window before it halves, the first window's
 #: share of what is left, and the cap on its work (in runs of the whole series, x control.relaxation.max_iter)
 MARCH_RUNS, MARCH_SHRINK, MARCH_WORK = 8, 8, 20
