@@ -265,8 +265,9 @@ bound:                     # the minimum-variance h-step bound per test minute a
   tolerance: 0.02          # a controller's RMS below bound x (1 - tolerance) is flagged (the order's truncation)
 
 actuator:                  # the mirror's limits (control/actuator.py, docs/faults.md); off: an ideal mirror, as in the paper
-  enabled: false           # true: every controller of the simulate stage passes its command through the limits below (upstream, no sensor
-                           #   noise only; the realism grid stays ideal; export refuses it); the faults study always uses them
+  enabled: false           # true: every controller of the simulate stage passes its command through the limits below (upstream or
+                           #   downstream; the realism grid stays ideal); export writes them into the bundles, the supervisor
+                           #   excepted (docs/bench.md; centre: mean becomes the training segment's mean there); the faults study always uses them
   stroke: 100.0            # full range, peak to peak, in the signal's units (the twin: um; its minutes span ~20 um P2V)
   slew_per_ms: 1000.0      # fastest command change, units per ms (the beam: ~3 um/ms; the FF commands ~50, the adaptive FF ~460)
   dac_bits: 16             # driver resolution over the stroke (0: continuous); 16 bits of 100 um: 1.5 nm steps

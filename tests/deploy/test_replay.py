@@ -56,3 +56,28 @@ def test_replay_invalid_frames(tiny, name):
     assert rep["exit_status"] == 0 and rep["replies_out_of_order"] == 0
     assert rep["service"]["held"] == 5 + 30 + 3
     assert rep["max_abs_diff"] <= 1e-9
+
+
+def test_the_replay_stage_takes_the_bundles_actuator_centre(monkeypatch, tmp_path):
+    """With --bundle, the expected commands use the stroke centre the bundle states (a fixed one, from
+    actuator.centre: mean at export); without, the simulation's own (None)."""
+    import json
+
+    from predictive_pointing.deploy import replay as rp
+    from predictive_pointing.stages import replay as stage
+
+    seen = []
+
+    def fake_sim(cfg, results, segment, controller, actuator_centre=None):
+        seen.append(actuator_centre)
+        return np.zeros((2, 4)), TS, np.zeros((2, 4))
+
+    monkeypatch.setattr(rp, "simulated_commands", fake_sim)
+    monkeypatch.setattr(rp, "replay", lambda *a, **k: {"commands": None, "status": None})
+    monkeypatch.setattr(rp, "bundle_centre", lambda b: [1.5, -2.0] if b == "fixed_bundle" else None)
+    stage.main({}, tmp_path, "seg001", "traditional", "tcp://127.0.0.1:1", bundle="fixed_bundle")
+    stage.main({}, tmp_path, "seg001", "traditional", "tcp://127.0.0.1:1")
+    assert seen == [[1.5, -2.0], None]
+    out = tmp_path / "r.json"
+    stage.main({}, tmp_path, "seg001", "traditional", "tcp://127.0.0.1:1", out=out)
+    assert json.loads(out.read_text())["controller"] == "traditional"

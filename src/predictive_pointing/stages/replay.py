@@ -22,6 +22,9 @@ def add_parser(sub) -> None:
     p.add_argument("--controller", required=True, help="the controller the service runs")
     p.add_argument("--endpoint", default="tcp://127.0.0.1:5555", help="the service's endpoint")
     p.add_argument("--pace", choices=["ts", "asap"], default="ts", help="one frame per Ts, or as fast as it answers")
+    p.add_argument("--bundle", default=None,
+                   help="the bundle the service runs: with actuator limits, the expected commands use the stroke "
+                        "centre it states (actuator.centre: mean is fixed at the training mean at export)")
     p.add_argument("--out", default=None, help="write the report here (.json)")
     p.set_defaults(func=run)
 
@@ -31,17 +34,27 @@ def run(args) -> int:
 
     cfg = load_config(args.config)
     results = Path(args.results or f"results/{results_name(cfg)}")
-    report = main(cfg, results, args.segment, args.controller, args.endpoint, args.pace, args.out)
+    report = main(cfg, results, args.segment, args.controller, args.endpoint, args.pace, args.out, args.bundle)
     print(json.dumps(report, indent=2))
     return 0
 
 
-def main(cfg, results, segment, controller, endpoint, pace="ts", out=None) -> dict:
-    from ..deploy.replay import replay, simulated_commands
+def main(cfg, results, segment, controller, endpoint, pace="ts", out=None, bundle=None) -> dict:
+    """The report; ``bundle``: the served bundle, whose fixed actuator centre (if it states one) the expected
+    commands use: the simulation centres each segment on its own mean, which a causal service cannot know."""
+    import logging
+
+    from ..deploy.replay import bundle_centre, replay, simulated_commands
     from ..io import write_json
 
     cfg = load_config(cfg)
-    xy, ts, expected = simulated_commands(cfg, results, segment, controller)
+    centre = None if bundle is None else bundle_centre(bundle)
+    act = cfg.get("actuator") or {}
+    if centre is None and bundle is None and act.get("enabled") and act.get("centre") == "mean":
+        logging.getLogger(__name__).warning(
+            "replay: actuator.centre is mean: the expected commands centre the stroke on this segment's mean, a bundle "
+            "on the training mean; pass --bundle to compare with the bundle's centre")
+    xy, ts, expected = simulated_commands(cfg, results, segment, controller, actuator_centre=centre)
     report = replay(endpoint, xy, ts, expected, pace)
     report.pop("commands")
     report.pop("status")
