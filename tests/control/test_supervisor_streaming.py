@@ -173,3 +173,125 @@ def test_harmful_saturation_as_the_batch(loop, transient):
     want = _same_events(res, st)
     trips = [e for e in want if e[2] == "guard trip" and e[0] >= 7000]
     assert trips and all(e[0] < 7020 for e in trips)
+
+
+# ---- the mirror's limits after the blend (Supervisor.run with loop.actuator) ----------------------------------
+def test_the_actuated_transfer_is_the_batch_transfer():
+    """The blend through the actuator and the transfer at each trip, one sample at a time (ActuatedTransfer), equal
+    Actuator.apply of the whole blend followed by supervisor.transfer, bit for bit, with trips close enough that
+    their corrections and clipped continuations overlap (a later trip's continuation ends on an earlier one's
+    commands): the stroke, a 12-bit DAC and slew limits from none to one that clips most corrections."""
+    from predictive_pointing.control.actuator import Actuator
+    from predictive_pointing.control.adaptive_streaming import df2t_filter
+    from predictive_pointing.control.closed_loop import tf_coefficients
+    from predictive_pointing.control.supervisor import transfer
+    from predictive_pointing.control.supervisor_streaming import ActuatedTransfer
+
+    rng = np.random.default_rng(5)
+    n, k = 2000, np.arange(2000)
+    most = 0
+    for trial, (slew, bits) in enumerate([(None, 0), (1.0, 12), (3.0, 0), (10.0, 12), (None, 12), (1.0, 0)]):
+        act = Actuator(stroke=2.0, slew_per_ms=slew, dac_bits=bits).centred(np.full((2, 1), 0.1 * trial))
+        lp = Loop(ts=TS, timing=TimingModel(TS), mirror=mirror_tf(200.0, 0.35, TS), gains=PIDGains(0.5, 0.23, 2.4e-4),
+                  actuator=act)
+        u_p = np.cumsum(rng.normal(0, 0.015, (2, n)), axis=1)
+        u_l = np.where(np.sin(2 * np.pi * rng.uniform(50, 400) * k * TS) > 0, 1.3, -1.3) + rng.normal(0, 0.2, (2, n))
+        a = (rng.uniform(size=(2, n)) > 0.3).astype(float)
+        blended = (1 - a) * u_p + a * u_l
+        trip_at = [sorted(set(rng.integers(5, n, 6).tolist()
+                              + [int(x) + d for x in rng.integers(5, n - 200, 2) for d in (0, 1, 3, 7, 40)]))
+                   for _ in range(2)]
+        v0, s0 = act.apply(blended, TS)
+        want, want_sat = transfer(v0, u_p, blended, trip_at, lp, s0)
+        _, am = tf_coefficients(lp.mirror_model)
+        wb, wa, _ = df2t_filter(np.r_[1.0, np.zeros(am.size - 1)], am)
+        got, sat = np.empty((2, n)), np.empty((2, n), bool)
+        for r in range(2):
+            lo, hi = act.axis(r).bounds(1)
+            t = ActuatedTransfer(lo[0], hi[0], act.quantum, act.slew_per_sample(TS), wb, wa, am.size - 1)
+            trips = set(trip_at[r])
+            for j in range(n):
+                if j in trips:
+                    t.trip(j)
+                got[r, j], sat[r, j] = t.step(j, float(blended[r, j]), float(u_p[r, j]))
+                most = max(most, len(t.layers))
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(sat, want_sat)
+        assert np.count_nonzero(want != v0) > len(trip_at[0]) + len(trip_at[1])  # the transfers changed the commands
+    assert most >= 3  # transfers of several trips at once
+
+
+@pytest.fixture(scope="module")
+def windup(loop):
+    """The windup scenario of docs/faults.md on the transient class: a stroke of 1.5 x the segment's P2V, a step of
+    2 x P2V held 200 ms (from 1 s); the adaptive feedforward as the learned candidate."""
+    c = sc.make("transient", duration_s=2.0)
+    fir = fit_feedforward(c.train, loop.mirror_model, loop.timing.latency_samples, taps=32)
+    keys = ["enabled", "mode", "memory_ms", "block", "blend", "prior_samples", "anchor", "max_condition", "holdout",
+            "trust", "crossfade"]
+    s = AdaptSettings.from_config({k: schema_default(f"adaptive.feedforward.{k}") for k in keys})
+    xy = c.test.copy()
+    p2v = np.ptp(c.test, axis=1)
+    k0, hold = int(round(1.0 / TS)), int(round(0.2 / TS))
+    xy[:, k0:k0 + hold] += 2.0 * p2v[:, None]
+    return xy, float(1.5 * p2v.max()), c.test, fir, s
+
+
+@pytest.mark.parametrize("faults", [False, True])
+@pytest.mark.parametrize("limits", [{"slew_per_ms": None, "dac_bits": 0}, {"slew_per_ms": 20.0, "dac_bits": 12}])
+def test_actuated_supervisor_as_the_batch(loop, windup, limits, faults):
+    """With loop.actuator (the windup scenario; the stroke, or the stroke with a slew limit and a 12-bit DAC), with and
+    without invalid frames: the per-sample supervisor's commands, saturated flags and events equal the batch's
+    (simulate_controllers), bit for bit; saturation trips by both rules (persistent saturation where the PID's
+    is not, and harmful saturation where the PID's is too), transfers whose corrections the actuator clipped and
+    that went on past the mirror's order."""
+    from dataclasses import replace
+
+    from predictive_pointing.control.actuator import Actuator
+    from predictive_pointing.control.adaptive import target_lag
+    from predictive_pointing.control.controllers import simulate_controllers
+    from predictive_pointing.control.faults import inject
+    from predictive_pointing.control.feedforward import mirror_filter
+
+    xy, stroke, clean, fir, s = windup
+    act = Actuator(stroke=stroke, **limits).centred(clean)  # a fixed centre (the bench's manifest one)
+    lp, frames, valid = replace(loop, actuator=act), xy, None
+    if faults:
+        fr = inject(xy, [{"kind": "blackout", "start_s": 0.6, "duration_ms": 20.0},
+                         {"kind": "missing", "start_s": 1.5, "duration_ms": 200.0, "rate": 0.1, "seed": 3}], TS)
+        frames, valid = fr.measured.copy(), fr.valid.copy()
+        frames[:, 900] = np.nan  # a NaN frame the camera did not flag
+        lp = replace(lp, measured=frames, valid=valid)
+    sup = Supervisor("feedforward_adaptive", 50.0, 1.2, 100.0, 10.0, 0.0, guard=10.0, guard_hold_ms=100.0)
+    sim = simulate_controllers(xy, lp, [TraditionalPID(), AdaptiveFeedforward(fir, s, True), sup]).results
+    res, pid, ff = sim["supervised"], sim["traditional"], sim["feedforward_adaptive"]
+    sat_p, sat_l = pid.extra["saturated"] > 0, ff.extra["saturated"] > 0
+    st = StreamingSupervisor.from_supervisor(sup, lp)
+    got, sat = [], []
+    for k in range(xy.shape[1]):
+        got.append(st.step(frames[:, k], pid.command[:, k], ff.command[:, k], True if valid is None else valid[:, k],
+                           sat_p[:, k], sat_l[:, k]))
+        sat.append(st.sat)
+    got, sat = np.array(got).T, np.array(sat).T
+    np.testing.assert_array_equal(got, res.command)
+    np.testing.assert_array_equal(sat, res.extra["saturated"] > 0)
+    want = _same_events(res, st)
+    # what tripped: the saturation rules (both), and the transfers through the limits
+    r_p = xy - mirror_filter(pid.command, lp.mirror_model)  # (the held frames where invalid: see below)
+    if faults:
+        from predictive_pointing.control.controllers import frames_seen
+
+        seen, _ = frames_seen(xy, lp)
+        r_p = seen - mirror_filter(pid.command, lp.mirror_model)
+        r_l = seen - mirror_filter(ff.command, lp.mirror_model)
+    else:
+        r_l = xy - mirror_filter(ff.command, lp.mirror_model)
+    harm = sup.harm(r_p, r_l, sup.saturation_samples(lp)[1], target_lag(lp))
+    a = res.extra["active"]
+    v0, _ = act.apply((1 - a) * pid.command + a * ff.command, TS)
+    trips = [(k, "xy".index(ax)) for k, ax, kind, _ in want if kind == "guard trip"]
+    assert any(sat_l[r, k] and not sat_p[r, k] and not harm[r, k] for k, r in trips)  # persistent saturation
+    assert any(sat_l[r, k] and sat_p[r, k] and harm[r, k] for k, r in trips)  # harmful saturation (the PID's too)
+    assert any(res.extra["saturated"][r, k] > 0 for k, r in trips)  # the actuator clipped a transfer's correction
+    order = st.order
+    assert any(np.any(res.command[r, k + order:k + 40] != v0[r, k + order:k + 40]) for k, r in trips)  # and it went on

@@ -245,7 +245,7 @@ def test_lqg_guard_holds_a_gap_inside_a_burst_as_the_simulation(tiny):
 #: a stroke that clips the tiny signal (x: ~2.6 P2V, y: ~3.2 with its drift), a slew limit, a 12-bit DAC
 ACT = {"enabled": True, "stroke": 2.0, "slew_per_ms": 2.0, "dac_bits": 12, "centre": "start"}
 ACTUATED = ["traditional", "persistence", "linear", "patchmlp", "patchmlp_control", "feedforward", "feedforward_neural",
-            "lqg", "feedforward_adaptive", "linear_adaptive"]
+            "lqg", "feedforward_adaptive", "linear_adaptive", "supervised"]
 FLOAT32 = {"patchmlp", "patchmlp_control", "feedforward_neural"}  # the Patch-MLPs: 1e-5 of the command
 
 
@@ -253,7 +253,8 @@ def _actuated_cfg(**act):
     from predictive_pointing.config import load_config
     from tiny_bundle import CFG
 
-    return load_config({**CFG, "controllers": CFG["controllers"] + ["feedforward_adaptive", "linear_adaptive"],
+    return load_config({**CFG, "controllers": CFG["controllers"] + ["feedforward_adaptive", "linear_adaptive",
+                                                                     "supervised"],
                         "adaptive": {"feedforward": {"block": 128}, "linear": {"block": 128}},
                         "actuator": {**ACT, **act}})
 
@@ -267,11 +268,13 @@ def actuated(tiny, tmp_path_factory):
     _, res = tiny
     out = {}
     for key, act, names in [("start", {}, ACTUATED),
-                            ("no_feedback", {"saturation_feedback": False}, ["lqg", "feedforward_adaptive"]),
-                            ("mean", {"centre": "mean"}, ["traditional", "feedforward"]),
+                            ("no_feedback", {"saturation_feedback": False}, ["lqg", "feedforward_adaptive",
+                                                                             "supervised"]),
+                            ("mean", {"centre": "mean"}, ["traditional", "feedforward", "supervised"]),
                             # no DAC, no slew: the batch's exact lfilter stretches between saturations (re-entry)
                             ("stroke_only", {"dac_bits": 0, "slew_per_ms": None},
-                             ["traditional", "linear", "lqg", "feedforward_adaptive", "linear_adaptive"])]:
+                             ["traditional", "linear", "lqg", "feedforward_adaptive", "linear_adaptive",
+                              "supervised"])]:
         cfg = _actuated_cfg(**act)
         folder = tmp_path_factory.mktemp(f"actuated_{key}")
         export_bundles(cfg, res, folder, controllers=names, check_windows=50)
@@ -292,7 +295,8 @@ def _check_actuated(res, cfg, folder, name, xy, valid=None):
     lo, hi = c - ACT["stroke"] / 2, c + ACT["stroke"] / 2
     assert np.all((got >= lo[:, None]) & (got <= hi[:, None]))  # what the mirror is driven with: inside the stroke
     sat = want.extra["saturated"] > 0
-    assert sat.mean() > 0.01  # the stroke clips (a real test)
+    # the stroke clips (a real test); the supervisor hands a saturating candidate over (_same_supervision)
+    assert sat.mean() > 0.01 or name == "supervised"
     a = cfg["actuator"]
     if a["dac_bits"]:
         steps = (got - lo[:, None]) / (a["stroke"] / 2 ** a["dac_bits"])
@@ -321,22 +325,44 @@ def test_actuated_bundles_equal_the_simulation(actuated, name):
     m = json.loads((folder / name / "manifest.json").read_text())
     assert m["actuator"]["stroke"] == ACT["stroke"] and m["actuator"]["centre"]["mode"] == "start"
     assert m["simulation"]["actuator"]["enabled"] is True
+    if name == "supervised":
+        _same_supervision(ctl, want, cfg, res, xy)
+
+
+def _same_supervision(ctl, want, cfg, res, xy, valid=None, centre=None, tripped=True):
+    """The actuated supervisor bundle switched and tripped where the batch did; ``tripped``: and a trip came where the
+    learned candidate's command saturated (a saturation trip: the candidates saturate, the supervisor hands over)."""
+    key = lambda e: (e[1], e[0])  # noqa: E731 - the batch lists events axis by axis
+    batch = sorted(zip(want.events["sample"], want.events["axis"], want.events["event"], want.events["to"]), key=key)
+    have = sorted(((e["sample"], e["axis"], e["event"], e["to"]) for e in ctl.sup.events), key=key)
+    assert have == batch
+    sat_l = simulate_signal(cfg, res, garbage(xy, valid) if valid is not None else xy, TS, "feedforward_adaptive",
+                            valid=valid, actuator_centre=centre, result=True).extra["saturated"] > 0
+    assert sat_l.mean() > 0.1  # the learned candidate saturates often (a real test)
+    if not tripped:
+        return
+    assert any(sat_l["xy".index(ax), k] for k, ax, kind, _ in batch if kind == "guard trip")
 
 
 @pytest.mark.parametrize("name", ["traditional", "linear", "feedforward", "lqg", "feedforward_adaptive",
-                                  "linear_adaptive"])
+                                  "linear_adaptive", "supervised"])
 def test_actuated_bundles_on_invalid_frames(actuated, name):
     """Invalid frames (held, bridged) and the actuator together: still the faulted simulation's commands."""
     res, out = actuated
     cfg, folder = out["start"]
     xy = recorded_xy(res)
-    _check_actuated(res, cfg, folder, name, xy, invalid_mask(xy.shape[1]))
+    valid = invalid_mask(xy.shape[1])
+    ctl, _, want = _check_actuated(res, cfg, folder, name, xy, valid)
+    if name == "supervised":
+        _same_supervision(ctl, want, cfg, res, xy, valid)
 
 
 @pytest.mark.parametrize("key,name", [("no_feedback", "lqg"), ("no_feedback", "feedforward_adaptive"),
-                                      ("mean", "traditional"), ("mean", "feedforward"),
+                                      ("no_feedback", "supervised"),
+                                      ("mean", "traditional"), ("mean", "feedforward"), ("mean", "supervised"),
                                       ("stroke_only", "traditional"), ("stroke_only", "linear"), ("stroke_only", "lqg"),
-                                      ("stroke_only", "feedforward_adaptive"), ("stroke_only", "linear_adaptive")])
+                                      ("stroke_only", "feedforward_adaptive"), ("stroke_only", "linear_adaptive"),
+                                      ("stroke_only", "supervised")])
 def test_actuated_bundle_variants(actuated, key, name):
     """saturation_feedback false (the command clipped afterwards, as the batch); centre: mean -> the manifest's fixed
     centre (the training segment's mean), equal to the batch given that centre; the stroke alone (the batch's exact
@@ -344,7 +370,11 @@ def test_actuated_bundle_variants(actuated, key, name):
     res, out = actuated
     cfg, folder = out[key]
     xy = recorded_xy(res)
-    _check_actuated(res, cfg, folder, name, xy)
+    ctl, _, want = _check_actuated(res, cfg, folder, name, xy)
+    if name == "supervised":
+        from predictive_pointing.deploy.replay import bundle_centre
+
+        _same_supervision(ctl, want, cfg, res, xy, centre=bundle_centre(folder / name), tripped=key == "mean")
     m = json.loads((folder / name / "manifest.json").read_text())
     if key == "mean":
         from predictive_pointing.data.segments import read_index, read_segment
@@ -370,24 +400,28 @@ def test_actuated_reply_flags_saturation(actuated):
     assert flags.any() and not flags.all()
 
 
-def test_supervisor_with_an_actuator_is_refused(tiny, tmp_path):
-    """The supervisor's saturation trips have no per-sample form: export refuses it by name (and lists it as skipped
-    from a whole-config export); a manifest that carries an actuator anyway is refused at load."""
+def test_supervisor_with_an_actuator_is_exported_and_a_refused_kind_is_refused(tiny, tmp_path, monkeypatch):
+    """The supervisor with the actuator is exported (its per-sample form has the saturation trips, the blend through
+    the actuator and the clipped transfer: the parity tests above) and loads; a kind listed in NOT_ACTUATED is
+    refused by export by name (and listed as skipped from a whole-config export), and a manifest that carries an
+    actuator anyway is refused at load."""
     from predictive_pointing.config import load_config
-    from predictive_pointing.deploy.export import export_bundles
+    from predictive_pointing.deploy import export
     from predictive_pointing.errors import ConfigError
     from tiny_bundle import CFG
 
     _, res = tiny
+    assert "supervised" not in runtime.NOT_ACTUATED and export.NOT_ACTUATED is runtime.NOT_ACTUATED
     cfg = load_config({**CFG, "controllers": ["feedforward_adaptive", "supervised"], "actuator": ACT})
-    with pytest.raises(ConfigError, match="supervised.*saturation trips"):
-        export_bundles(cfg, res, tmp_path / "e", controllers=["supervised"], check_windows=10)
-    out = export_bundles(cfg, res, tmp_path / "all", check_windows=10)
-    assert "saturation trips" in out["skipped"]["supervised"] and "feedforward_adaptive" in out["bundles"]
-    ideal = load_config({**CFG, "controllers": ["feedforward_adaptive", "supervised"]})
-    export_bundles(ideal, res, tmp_path / "i", controllers=["supervised"], check_windows=10)
-    m = json.loads((tmp_path / "i" / "supervised" / "manifest.json").read_text())
-    m["actuator"] = json.loads((tmp_path / "all" / "feedforward_adaptive" / "manifest.json").read_text())["actuator"]
-    (tmp_path / "i" / "supervised" / "manifest.json").write_text(json.dumps(m))
+    out = export.export_bundles(cfg, res, tmp_path / "all", check_windows=10)
+    assert "supervised" in out["bundles"] and "supervised" not in out["skipped"]
+    ctl = runtime.load_controller(tmp_path / "all" / "supervised")
+    assert ctl.ff_limits is not None and ctl.sup.actuator is not None
+    why = "no per-sample form of its limits (a test)"
+    monkeypatch.setitem(runtime.NOT_ACTUATED, "supervised", why)
+    with pytest.raises(ConfigError, match="supervised.*a test"):
+        export.export_bundles(cfg, res, tmp_path / "e", controllers=["supervised"], check_windows=10)
+    out = export.export_bundles(cfg, res, tmp_path / "skip", check_windows=10)
+    assert why in out["skipped"]["supervised"] and "feedforward_adaptive" in out["bundles"]
     with pytest.raises(ConfigError, match="kind 'supervised' with an actuator"):
-        runtime.load_controller(tmp_path / "i" / "supervised")
+        runtime.load_controller(tmp_path / "all" / "supervised")

@@ -30,10 +30,20 @@ Cost: one method per sample with the per-axis arithmetic inline (the mirror filt
 sums, the trailing max/min), Python floats only, no numpy call on a scalar; the same operations in
 the same order as the helper classes, so the output is bit-identical to them and to the batch.
 
+The actuator (``actuator``, an ``Actuator``; ``Supervisor.run`` with ``loop.actuator``): the candidates'
+commands given are what it let through, with their flags (``sat_l``, ``sat_p``) for the saturation
+trips above; the blend goes through it and so do the transfer's corrections, per axis an
+:class:`ActuatedTransfer`: ``Actuator.apply`` on the blend (``ActuatorStep``'s arithmetic), and from
+each trip a layer with the deadbeat correction through the limits (``supervisor._Limits``), extended
+while they clip it, then the blend limited from the layer's last command until that meets the
+command below it, as ``supervisor.transfer`` does over the trips in order (which is causal: a trip
+changes only its own and later samples). Bit for bit the batch's commands and ``extra["saturated"]``
+(:attr:`sat` after each step; tested with overlapping trips and on the windup scenario). The stroke's
+centre: ``centre`` (default the actuator's), else :meth:`centre_on` before the first sample.
+
 Differences, outside normal operation: at the very last sample of a segment the batch compares
 ``m[n - 1]`` (it has no ``m[n]``), where this compares ``m[n]``; before the first valid frame the
-batch holds that (later) frame, this holds the first frame it got. Not covered: an actuator after
-the blend (the transfer's commands are not limited here).
+batch holds that (later) frame, this holds the first frame it got.
 """
 
 from __future__ import annotations
@@ -111,6 +121,99 @@ class _MaxMin:
         return hi[0][1], lo[0][1]
 
 
+class ActuatedTransfer:
+    """One axis of the supervisor's command through the actuator, with the state transfer at each trip:
+    ``Supervisor.run``'s ``loop.actuator.apply(blend)`` followed by ``supervisor.transfer``, one sample at a time.
+
+    * the blend through the limits: :class:`~predictive_pointing.control.actuator.ActuatorStep`'s arithmetic
+      (``Actuator.apply`` per sample, bit for bit: the stroke, the DAC, the slew limit from the first step
+      above ``s (1 + SLEW_ONSET_TOL)``), on the blend alone (``apply`` runs on the whole blend before the
+      transfer changes any sample);
+    * :meth:`trip` at ``kt`` (before :meth:`step` of that sample) starts a *layer*: the deadbeat correction
+      ``u_p[k] - z0`` (``z`` the state of ``(1 / A)(u - u_p)`` of the commands given, as
+      ``lfilter(.., u[:kt] - u_p[:kt])``), each correction through ``supervisor._Limits``' arithmetic (the
+      slew from the previous command), for ``order`` samples, extended to ``order`` past a clipped one
+      (at most ``memory`` samples from the trip); then the blend through the limits from the layer's last
+      command until that equals the command below it (the blend's own, or an earlier layer's): ``transfer``'s
+      loop over the trips in order, where a later trip's continuation compares with what the earlier trips
+      left in the array. The layers run oldest first, each on the value the ones below give.
+
+    ``wb, wa``: ``1 / A`` (``df2t_filter``); ``order``: the model mirror's order (0: no transfer)."""
+
+    __slots__ = ("lo", "hi", "q", "s", "slewed", "wb", "wa", "order", "memory", "base", "slewing", "prev", "z",
+                 "layers")
+
+    def __init__(self, lo: float, hi: float, q: float, s: float, wb, wa, order: int, memory: int | None = None):
+        from .adaptive import MIRROR_MEMORY
+
+        self.lo, self.hi, self.q, self.s = float(lo), float(hi), float(q), float(s)
+        self.slewed = math.isfinite(self.s)
+        self.wb, self.wa, self.order = list(wb), list(wa), int(order)
+        self.memory = MIRROR_MEMORY if memory is None else int(memory)
+        self.reset()
+
+    def reset(self) -> None:
+        self.base = None  # the blend's last limited value (Actuator.apply's recursion)
+        self.slewing = False  # apply's slew recursion has started (its first step above s (1 + tol))
+        self.prev = None  # the last command given
+        self.z = [0.0] * (len(self.wb) - 1)  # (1 / A)(u - u_p) of the commands given
+        self.layers: list = []  # [kt, stop, z, prev, fixing] per trip still acting, oldest first
+
+    def limit(self, want: float, prev) -> tuple[float, bool]:
+        """``supervisor._Limits``: the stroke, the DAC, the slew from ``prev`` (plain recursion)."""
+        from .actuator import limit_sample
+
+        v, hit = limit_sample(want, self.lo, self.hi, self.q)
+        if prev is not None and self.slewed:
+            s = self.s
+            if v > prev + s:
+                v, hit = prev + s, True
+            elif v < prev - s:
+                v, hit = prev - s, True
+        return v, hit
+
+    def trip(self, k: int) -> None:
+        """A guard trip at ``k``: the transfer starts on this sample."""
+        if self.order > 0:
+            self.layers.append([k, k + self.order, list(self.z), self.prev, True])
+
+    def step(self, k: int, blend: float, up: float) -> tuple[float, bool]:
+        """``(command, saturated)`` at ``k`` for the blend ``blend`` and the PID's command ``up``."""
+        from .actuator import SLEW_ONSET_TOL, limit_sample
+
+        w, hit = limit_sample(blend, self.lo, self.hi, self.q)
+        p = self.base
+        if self.slewed and p is not None:
+            s = self.s
+            if not self.slewing and abs(w - p) > s * (1 + SLEW_ONSET_TOL):
+                self.slewing = True
+            if self.slewing:
+                if w > p + s:
+                    w, hit = p + s, True
+                elif w < p - s:
+                    w, hit = p - s, True
+        self.base = v = w
+        if self.layers:
+            keep = []
+            for lay in self.layers:
+                if lay[4] and k < lay[1]:  # the deadbeat correction
+                    x, h = self.limit(up - lay[2][0], lay[3])
+                    if h:  # matched only after ``order`` corrected samples in a row within the limits
+                        lay[1] = min(max(lay[1], k + 1 + self.order), lay[0] + self.memory)
+                    df2t_step(self.wb, self.wa, lay[2], x - up)
+                else:  # the blend through the limits from the layer's last command
+                    lay[4] = False
+                    x, h = self.limit(blend, lay[3])
+                    if x == v:  # the command below from here on: the layer ends
+                        continue
+                lay[3], v, hit = x, x, h
+                keep.append(lay)
+            self.layers = keep
+        df2t_step(self.wb, self.wa, self.z, v - up)
+        self.prev = v
+        return v, hit
+
+
 class _Axis:
     """The supervisor's state on one axis (plain attributes: ``StreamingSupervisor.step`` works on them inline)."""
 
@@ -157,7 +260,7 @@ class StreamingSupervisor:
     def __init__(self, learned: str, window: int, dwell: int, blend: int, hold: int, guard_hold: int, ratio: float,
                  peaks: bool, guard: float, guard_window: int, lag: int, guard_lag: int, mirror_b, mirror_a,
                  ts: float, axes: int = 2, saturation_allowed: int | None = None,
-                 saturation_window: int | None = None, fault_hold=_SCHEMA):
+                 saturation_window: int | None = None, fault_hold=_SCHEMA, actuator=None, centre=None):
         self.learned = str(learned)
         self.window, self.dwell, self.blend, self.hold = int(window), int(dwell), int(blend), int(hold)
         self.guard_hold, self.ratio, self.root = int(guard_hold), float(ratio), float(np.sqrt(float(ratio)))
@@ -193,6 +296,12 @@ class StreamingSupervisor:
         self.n3 = len(self.fb) == 3 and len(self.wb) == 3  # a second-order model mirror: its filters inline in step
         self.coef = ((*self.fb, *self.fa[1:], *self.wb, *self.wa[1:]) if self.n3 else (0.0,) * 10)
         self.guard_on = math.isfinite(self.guard)
+        # the mirror's limits after the blend (Supervisor.run with loop.actuator; None or inactive: an ideal mirror)
+        self.actuator = actuator if actuator is not None and actuator.active else None
+        if centre is None and self.actuator is not None:
+            centre = self.actuator.centre
+        self.centre = None if centre is None else [float(c) for c in np.broadcast_to(np.asarray(centre, dtype=float),
+                                                                                     (self.axes,))]
         self.reset()
 
     @classmethod
@@ -204,14 +313,35 @@ class StreamingSupervisor:
         window, dwell, blend = sup.samples(loop)
         b, a = tf_coefficients(loop.mirror_model)
         allowed, sat_w = sup.saturation_samples(loop)
+        act = loop.actuator  # its centre as the batch has it (None: 0, Actuator.bounds)
+        centre = None if act is None else (np.zeros(axes) if act.centre is None else act.centre)
         return cls(sup.learned, window, dwell, blend, sup.hold_samples(loop),
                    int(round(sup.guard_hold_ms / (loop.ts * 1e3))), sup.ratio, sup.peaks, sup.guard,
                    max(int(round(sup.guard_window_ms / (loop.ts * 1e3))), 2), sup.decision_lag(loop),
-                   target_lag(loop), b, a, loop.ts, axes, allowed, sat_w, sup.fault_hold_samples(loop))
+                   target_lag(loop), b, a, loop.ts, axes, allowed, sat_w, sup.fault_hold_samples(loop),
+                   actuator=act, centre=centre)
+
+    def centre_on(self, centre) -> None:
+        """Centre the actuator's stroke on ``centre (axes,)`` (``Actuator.centred``; a bench centring on its first
+        frame, ``actuator.centre: start``); before the first sample, or after :meth:`reset`."""
+        if self.actuator is None:
+            return
+        from dataclasses import replace
+
+        lo, hi = replace(self.actuator, centre=np.asarray(centre, dtype=float)).bounds(self.axes)
+        q, s = float(self.actuator.quantum), float(self.actuator.slew_per_sample(self.ts))
+        self.limited = [ActuatedTransfer(float(lo[i]), float(hi[i]), q, s, self.wb, self.wa, self.order)
+                        for i in range(self.axes)]
 
     def reset(self) -> None:
         self.k = -1
         self.ax = [_Axis(self) for _ in range(self.axes)]
+        #: per axis the actuator after the blend and the transfer (None: an ideal mirror, or not centred yet)
+        self.limited = None
+        if self.actuator is not None and self.centre is not None:
+            self.centre_on(self.centre)
+        #: per axis: a limit of the actuator acted on the last command
+        self.sat = (False,) * self.axes
         self.events: list[dict] = []
         self.bad: deque = deque([False] * self.guard_lag, maxlen=self.guard_lag + 1)  # frames k - guard_lag .. k invalid
 
@@ -224,6 +354,12 @@ class StreamingSupervisor:
         self.k = k = self.k + 1
         axes = self.axes
         out = np.empty(axes)
+        limited = self.limited
+        if self.actuator is not None:
+            if limited is None:
+                raise ValueError("StreamingSupervisor: the actuator's stroke has no centre; call centre_on(...) before "
+                                 "the first sample (or give centre)")
+            sat_out = [False] * axes
         peaks, ratio, root, lag, window = self.peaks, self.ratio, self.root, self.lag, self.window
         j = k + 1 - lag
         ok = j >= window - 1
@@ -409,6 +545,9 @@ class StreamingSupervisor:
             st.count += 1
             st.a = a
             u = (1.0 - a) * up + a * ul
+            if limited is not None:  # the blend through the actuator, the transfer's commands too
+                out[i], sat_out[i] = limited[i].step(k, u, up)
+                continue
             zw = st.zw
             if st.transfer > 0:  # the deadbeat hand-over of the mirror's state (supervisor.transfer)
                 u = up - zw[0]
@@ -421,13 +560,18 @@ class StreamingSupervisor:
             else:
                 df2t_step(wb, wa, zw, e)
             out[i] = u
+        if limited is not None:
+            self.sat = tuple(sat_out)
         return out
 
     def _event(self, st: _Axis, i: int, k: int, to: str, kind: str, p_p: float, p_l: float, dep: float) -> None:
         st.level, st.count = st.a, 0  # a new crossfade segment starts at k from the level reached
         st.target, st.flat = (0.0 if to == SHADOW else 1.0), kind == TRIP
         if kind == TRIP:
-            st.transfer = self.order
+            if self.limited is not None:
+                self.limited[i].trip(k)
+            else:
+                st.transfer = self.order
         self.events.append({"sample": k, "time_s": k * self.ts, "event": kind, "axis": "xy"[i] if i < 2 else i,
                             "from": self.learned if to == SHADOW else SHADOW, "to": to, "power_traditional": p_p,
                             "power_learned": p_l, "departure": dep if kind == TRIP else math.nan})

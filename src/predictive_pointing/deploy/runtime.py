@@ -20,7 +20,9 @@ With the manifest's ``actuator`` (schema 1.2) every command goes through the mir
 ``control/actuator.py``'s own arithmetic (:class:`MirrorLimits`): inside the PID-mirror loop with the
 clamping anti-windup for the PID kinds, afterwards for the open-loop ones (:class:`Limited`), with
 the adaptive fits' saturation feedback and lqg's mirror state told of the stroke and DAC, as the
-simulation (``controllers.run_faulted``); the supervisor is refused (:data:`NOT_ACTUATED`).
+simulation (``controllers.run_faulted``); the supervisor's candidates as those kinds, its blend through
+the actuator and its state transfer at a trip as ``Supervisor.run`` (:class:`SupervisedController`).
+:data:`NOT_ACTUATED` names the kinds refused with an actuator (none now).
 
 A controller kind is one entry of :data:`BUILDERS` (manifest ``kind`` -> builder); a
 time-varying controller (adaptive fits, the supervisor) adds one whose ``step`` calls the
@@ -299,12 +301,10 @@ ALL_VALID = (True, True)
 
 
 # ---------------------------------------------------------------- the mirror's limits (manifest "actuator")
-#: kinds whose simulation with the actuator a bundle cannot reproduce, and why (export refuses them too)
-NOT_ACTUATED = {
-    "supervised": "the supervisor's saturation trips and its state transfer at a switch (control/supervisor.py) have "
-                  "no per-sample form (control/supervisor_streaming.py): the bundle would not switch as the simulation "
-                  "does; re-export with actuator.enabled false or export the candidates alone",
-}
+#: kinds whose simulation with the actuator a bundle cannot reproduce, and why (export refuses them too); none now:
+#: the supervisor's saturation trips, its blend through the actuator and its state transfer run per sample
+#: (control/supervisor_streaming.py, :class:`SupervisedController`)
+NOT_ACTUATED: dict[str, str] = {}
 
 
 class MirrorLimits:
@@ -1044,7 +1044,13 @@ class AdaptiveFeedforwardStep:
 
 class SupervisedController(BundleController):
     """``supervised``: the traditional PID (``ServoController`` on the manifest's delayed reference) and the
-    adaptive feedforward side by side, blended per axis by the package's per-sample supervisor."""
+    adaptive feedforward side by side, blended per axis by the package's per-sample supervisor.
+
+    With the manifest's ``actuator`` (``Supervisor.run`` with ``loop.actuator``): the PID runs it inside its loop
+    (``ServoController``), the adaptive feedforward's command passes it afterwards with the saturation feedback
+    (as :class:`Limited`), both report where it acted (the supervisor's saturation trips), and the supervisor
+    puts its blend, and the state transfer's commands at a trip, through it (``StreamingSupervisor``'s
+    ``ActuatedTransfer``); every stroke centred alike (the manifest's fixed centre or the first frame)."""
 
     def __init__(self, manifest: dict, root: Path, engine: str = "streaming"):
         from ..control.supervisor_streaming import StreamingSupervisor
@@ -1052,6 +1058,8 @@ class SupervisedController(BundleController):
         super().__init__(manifest, root)
         self.pid = ServoController(manifest, root, engine)
         self.ff = AdaptiveFeedforwardStep(manifest, root)
+        # the learned candidate's own limits (controllers.run_faulted: its command through Actuator.apply)
+        self.ff_limits = None if self.limits is None else MirrorLimits(manifest["actuator"], self.ts)
         s = manifest["adaptive"]["supervisor"]
         mm = s["mirror_model"]
         self.sup = StreamingSupervisor(s["learned"], s["window"], s["dwell"], s["blend"], s["hold"], s["guard_hold"],
@@ -1060,24 +1068,50 @@ class SupervisedController(BundleController):
                                        # absent in bundles before these keys: the schema's defaults, as then
                                        saturation_allowed=s.get("saturation_allowed"),
                                        saturation_window=s.get("saturation_window"),
-                                       **({"fault_hold": s["fault_hold"]} if "fault_hold" in s else {}))
+                                       **({"fault_hold": s["fault_hold"]} if "fault_hold" in s else {}),
+                                       actuator=None if self.limits is None else self.limits.act,
+                                       centre=None if self.limits is None else self.limits.fixed)
         import inspect
 
         self.sup_valid = "valid" in inspect.signature(self.sup.step).parameters
+        self.reset()
+
+    @staticmethod
+    def own_limits(manifest: dict) -> bool:
+        return True  # the candidates' and the blend's (class docstring)
 
     def reset(self):
         self.pid.reset()
         self.ff.reset()
         self.sup.reset()
+        self.sat = (False, False)
+        self.first = True
+        if self.ff_limits is not None:
+            self.ff_limits.reset()
 
     def step(self, x, y, valid=None):
         upx, upy, _ = self.pid.step(x, y, valid)
         ul = self.ff.step((x, y), valid)
+        sat_p = sat_l = None
+        if self.ff_limits is not None:
+            if self.first:  # the strokes centred on the first frame (start) or the manifest's fixed centre
+                self.ff_limits.centre(x, y)
+                if self.limits.fixed is None:
+                    self.sup.centre_on((x, y))
+                self.first = False
+            ul, sat_l = self.ff_limits.apply(float(ul[0]), float(ul[1]))
+            if self.ff_limits.feedback and self.ff.ff.feedback:  # AdaptiveFeedforwardController.limit_acted
+                self.ff.ff.saturated(sat_l)
+            sat_p = self.pid.sat
         if self.sup_valid:
-            u = self.sup.step((x, y), (upx, upy), ul, valid=ALL_VALID if valid is None else valid)
+            u = self.sup.step((x, y), (upx, upy), ul, valid=ALL_VALID if valid is None else valid, sat_p=sat_p,
+                              sat_l=sat_l)
         else:  # a supervisor without invalid-frame handling: the held frame
             u = self.sup.step((x, y), (upx, upy), ul)
-        return float(u[0]), float(u[1]), 0
+        if self.ff_limits is None:
+            return float(u[0]), float(u[1]), 0
+        self.sat = tuple(self.sup.sat)
+        return float(u[0]), float(u[1]), _status(self.sat)
 
     def background(self):
         self.pid.background()
