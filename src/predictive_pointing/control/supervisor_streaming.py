@@ -53,6 +53,7 @@ from collections import deque
 
 import numpy as np
 
+from .actuator import SLEW_ONSET_TOL, limit_sample
 from .adaptive_streaming import df2t_filter, df2t_step
 
 from .supervisor import SHADOW, SWITCH, TRIP
@@ -161,8 +162,6 @@ class ActuatedTransfer:
 
     def limit(self, want: float, prev) -> tuple[float, bool]:
         """``supervisor._Limits``: the stroke, the DAC, the slew from ``prev`` (plain recursion)."""
-        from .actuator import limit_sample
-
         v, hit = limit_sample(want, self.lo, self.hi, self.q)
         if prev is not None and self.slewed:
             s = self.s
@@ -179,8 +178,6 @@ class ActuatedTransfer:
 
     def step(self, k: int, blend: float, up: float) -> tuple[float, bool]:
         """``(command, saturated)`` at ``k`` for the blend ``blend`` and the PID's command ``up``."""
-        from .actuator import SLEW_ONSET_TOL, limit_sample
-
         w, hit = limit_sample(blend, self.lo, self.hi, self.q)
         p = self.base
         if self.slewed and p is not None:
