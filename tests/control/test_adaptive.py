@@ -522,6 +522,33 @@ def test_adaptive_feedforward_does_not_learn_from_a_readback_dropout(loop, fir):
     assert np.abs(moved).max() > peak
 
 
+def test_robust_stability_vet_refuses_taps_that_destabilise_the_d_hat_loop(loop, fir):
+    """d_hat_loop is lti_closed_loop's characteristic polynomial; the vet passes the static taps and a small
+    change, refuses large alternating taps (the near-singular fit's kind) that put a pole outside."""
+    from types import SimpleNamespace
+
+    from predictive_pointing.control.adaptive import ROBUST_RADIUS, d_hat_loop, robust_stability_vet, uncertain_mirrors
+    from predictive_pointing.control.downstream import _max_radius, lti_closed_loop
+
+    L, h0 = int(fir.L), fir.h[0]
+    mirrors = uncertain_mirrors(200.0, 0.35, 10.0, TS)
+    assert len(mirrors) == 6
+    g = mirrors[1]  # f 5 % low
+    _, a = lti_closed_loop(np.concatenate([np.zeros(L), h0]), np.ones(1),
+                           SimpleNamespace(mirror_readback=False, mirror=g, mirror_model=loop.mirror))
+    np.testing.assert_allclose(d_hat_loop(L, g, loop.mirror)(h0), a, rtol=0, atol=1e-12)
+    vet = robust_stability_vet(h0, L, 1, loop.mirror, mirrors)
+    theta = np.zeros((fir.taps + 1, 1))
+    assert vet(theta)
+    theta[0] = 1e3  # the intercept: a constant, no dynamics
+    theta[1:, 0] = 1e-3 * h0
+    assert vet(theta)
+    wild = np.zeros((fir.taps + 1, 1))
+    wild[1:, 0] = 300.0 * np.cos(np.pi * np.arange(fir.taps))  # alternating, norm ~1e3 (band-limited fits: ~5e3)
+    assert not vet(wild)
+    assert _max_radius(d_hat_loop(L, g, loop.mirror)(h0 + wild[1:, 0])) > ROBUST_RADIUS
+
+
 def test_adaptive_linear_bridging_reads_validity_over_its_span(loop):
     """PredictivePID.bridged forecasts over a span starting at s0 > 0: the adaptive forecaster reads
     loop.valid over that same span (the bench form's held prefix is causal the same way)."""

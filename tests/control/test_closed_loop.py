@@ -161,3 +161,26 @@ def test_discrete_tf_block_algebra_is_python_controls():
     for got, want in ((Cd * Gd, Cc * G), (Cc * Gd, Cc * G), (Gd * dz, G * dz), (2.0 * Gd, 2.0 * G),
                       (Gd - G, G - G), (1 - Gd, 1 - G), (Gd + Cd, G + Cc), (-Gd, -G)):
         assert isinstance(got, ct.TransferFunction) and _bits(got) == _bits(want)
+
+
+def test_roots_outside_counts_the_roots_beyond_the_radius():
+    """Known answers, and np.roots on polynomials whose roots are not within 1e-2 of the circle."""
+    from predictive_pointing.control.closed_loop import roots_outside
+
+    assert roots_outside([1.0, -0.5]) == 0 and roots_outside([1.0, -0.5], 0.4) == 1
+    p = np.convolve([1.0, -1.05], [1.0, -0.3])  # roots 1.05 and 0.3 (in z)
+    assert roots_outside(p) == 1 and roots_outside(p, 1.1) == 0 and roots_outside(p, 0.2) == 2
+    assert roots_outside([2.0]) == 0 and roots_outside([1.0, 0.0, 0.0]) == 0  # (trailing zeros: roots at 0)
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(200):
+        m = int(rng.integers(2, 40))
+        r, ph = rng.uniform(0.5, 1.3, m), rng.uniform(0.0, np.pi, m)
+        z = np.concatenate([r[: m // 2] * np.exp(1j * ph[: m // 2]), r[: m // 2] * np.exp(-1j * ph[: m // 2]), r[-1:]])
+        c = np.real(np.poly(z))
+        rad = np.abs(np.roots(c))
+        if np.min(np.abs(rad - 0.999)) < 1e-2:
+            continue
+        checked += 1
+        assert roots_outside(c, 0.999) == int(np.sum(rad >= 0.999))
+    assert checked > 150

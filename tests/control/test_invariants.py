@@ -152,3 +152,28 @@ def test_a_readback_dropout_at_a_mirror_error_keeps_the_invariants(cfg, name):
         r = res.residual(s.test)[:, VALID:]
         far = np.abs(r - np.median(r, axis=1, keepdims=True)).max(axis=1)
         assert np.all(far <= raw), (name, c, far / raw)
+
+
+@pytest.mark.parametrize("name", CLASSES)
+def test_downstream_without_a_readback_at_a_mirror_error_keeps_the_adaptive_feedforward_stable(cfg, name):
+    """Downstream, no readback (d_hat on the model path everywhere), the true mirror 5 % slower: the adaptive
+    feedforward's refits are vetted for the stability of the loop through d_hat (adaptive.robust_stability_vet;
+    before, on the band-limited class every block's filter made it unstable and the loop diverged): the loop
+    converges, no residual sample beyond the raw peak-to-valley; refits are vetoed on the band-limited class
+    and none on the twin (and its other-units copy)."""
+    from predictive_pointing.control import downstream as ds
+
+    s = make(name, duration_s=3.0)
+    loop, ctrls = build(cfg, s)
+    lp = dataclasses.replace(loop, sensing="downstream", mirror_readback=False, mirror=mirror_tf(190.0, 0.35, s.ts),
+                             mirror_model=loop.mirror, residual_gains=PIDGains(0.15, 0.08, 1e-4))
+    ff = next(c for c in ctrls if c.name == "feedforward_adaptive")
+    res = ds.relax(ff, s.test, None, lp, max_iter=100)
+    r = res.residual(s.test)[:, VALID:]
+    far = np.abs(r - np.median(r, axis=1, keepdims=True)).max(axis=1)
+    assert np.all(far <= p2v(s.test[:, VALID:])), (name, far)
+    vetoed = res.events["vetoed"].dropna().sum()
+    if name == "bandlimited":
+        assert vetoed > 0
+    if name in ("twin", "units"):
+        assert vetoed == 0, (name, vetoed)

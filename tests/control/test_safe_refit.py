@@ -67,6 +67,28 @@ def test_validate_accepts_a_better_refit_and_rejects_a_worse_one():
     np.testing.assert_array_equal(scale, 1.0)
 
 
+def test_a_vet_keeps_the_solution_in_use_and_says_so():
+    """validate with a vet: a refit the held-out error would take but the vet refuses is not taken
+    (vetoed); a vet that passes everything changes nothing."""
+    rng = np.random.default_rng(1)
+    p, V = 4, 64
+    truth = rng.normal(size=(p, 1))
+    Phi = rng.normal(size=(V, p))
+    D, d, yy = _held(Phi, Phi @ truth)
+    Dv, dv, yyv = np.stack([D, D, D]), np.stack([d, d, d]), np.array([yy, yy, yy])
+    cands = np.stack([0.5 * truth, truth, truth + 5.0])  # better, better, worse
+    plain = validate(cands, np.zeros((p, 1)), Dv, dv, yyv, V, math.inf)
+    same = validate(cands, np.zeros((p, 1)), Dv, dv, yyv, V, math.inf, vet=lambda th: True)
+    for a, b in zip(plain, same):
+        np.testing.assert_array_equal(a, b)
+    vetoed = np.zeros(3, bool)
+    thetas, acc, _, _ = validate(cands, np.zeros((p, 1)), Dv, dv, yyv, V, math.inf,
+                                 vet=lambda th: float(np.linalg.norm(th)) < 0.75 * float(np.linalg.norm(truth)), vetoed=vetoed)
+    assert acc.tolist() == [True, False, False] and vetoed.tolist() == [False, True, False]  # the worse one: not vetoed, rejected
+    np.testing.assert_allclose(thetas[1], 0.5 * truth)
+    np.testing.assert_allclose(thetas[2], 0.5 * truth)
+
+
 def test_trust_region_bounds_the_predicted_change():
     rng = np.random.default_rng(2)
     p, V = 3, 50

@@ -177,6 +177,7 @@ def forgetting_ls(
     lag: int,
     first: int = 0,
     cache: "GramCache | None" = None,
+    vet: Callable[[np.ndarray], bool] | None = None,
 ) -> Adaptation:
     """Adapt ``theta`` causally over targets ``first..n-1`` and apply it to the output rows.
 
@@ -187,6 +188,9 @@ def forgetting_ls(
     ``settings.safety`` (:mod:`~predictive_pointing.control.safe_refit`); rls mode only its
     conditioning ridge, at the batch start. See the module docstring. ``cache``: reuse the block
     Gram matrices of chunks of targets whose rows did not change since a previous call (same numbers).
+    ``vet``: a callable ``theta (p, m) -> bool`` a block refit must pass besides the safety steps (the
+    feedforward's robust stability downstream, :func:`robust_stability_vet`); a refused one keeps the
+    solution in use (``log.vetoed``).
     """
     theta0 = np.asarray(theta0, dtype=float)
     p, m = theta0.shape
@@ -221,8 +225,22 @@ def forgetting_ls(
     g = settings.blend
     log = RefitLog.plain(nb)
     log.condition, log.ridge = cond, ridge / np.maximum(trace_p, 1e-300)
+    if vet is not None:
+        log.vetoed = np.zeros(nb, dtype=bool)
     if V:
-        thetas, log.accepted, log.scale, log.error_ratio = validate(theta_ls, theta0, *held, safety.trust, g)
+        thetas, log.accepted, log.scale, log.error_ratio = validate(theta_ls, theta0, *held, safety.trust, g, vet,
+                                                                    log.vetoed)
+    elif vet is not None:  # no held-out validation: each refit (blended) only if the vet passes it
+        thetas = np.empty_like(theta_ls)
+        theta = theta0.copy()
+        for b in range(nb):
+            trial = (1.0 - g) * theta + g * theta_ls[b]
+            if vet(trial):
+                theta = trial
+            else:
+                log.vetoed[b] = True
+                log.accepted[b] = False
+            thetas[b] = theta
     elif g == 1.0:
         thetas = theta_ls
     else:  # theta_b = (1 - g) theta_{b-1} + g theta_ls_b, from theta0
@@ -581,6 +599,68 @@ def saturation_event(left, ts: float, axis: str, runs: int) -> list:
              "to": f"{int(np.sum(left))} targets left out ({runs} runs)"}]
 
 
+#: the closed-loop pole radius an adapted feedforward may give the loop through ``d_hat`` at an assumed mirror
+#: where the static filter's loop is inside it (0.999: a mode that decays by e in 1000 samples, 0.24 s at
+#: Ts = 0.244 ms)
+ROBUST_RADIUS = 0.999
+
+
+def uncertain_mirrors(f_hz: float, zeta: float, spread_pct: float, ts: float) -> list:
+    """The mirrors a loop through ``d_hat`` is checked with: ``f`` at ``1 -+ s`` and ``1 -+ s / 2`` times the
+    model's (``zeta`` the model's), and ``zeta`` at ``1 -+ s`` (``f`` the model's), ``s = spread_pct / 100``
+    (``control_learning.robust.spread_pct``, the model's assumed error). Six: each costs a root solve a refit."""
+    from .mirror import mirror_tf
+
+    s = float(spread_pct) / 100.0
+    pairs = [(1 + a * s, 1.0) for a in (-1.0, -0.5, 0.5, 1.0)] + [(1.0, 1 - s), (1.0, 1 + s)]
+    return [mirror_tf(f_hz * fa, zeta * za, ts) for fa, za in pairs]
+
+
+def d_hat_loop(lag: int, mirror, mirror_model):
+    """``poly(taps)``: the characteristic polynomial (powers of ``z^-1``) of the downstream loop without a readback,
+    ``d_hat = d - (G - G_model) u`` with ``u = z^-lag sum_i taps_i z^-i d_hat`` (an FIR feedforward, ``G`` =
+    ``mirror``), as :func:`~.downstream.lti_closed_loop` forms it; its roots are the loop's poles."""
+    from .closed_loop import tf_coefficients
+    from .downstream import _add
+
+    bg, ag = tf_coefficients(mirror)
+    bm, am = tf_coefficients(mirror_model)
+    b_dg = _add(np.convolve(bg, am), -np.convolve(bm, ag))  # (G - G_model) over ag am
+    a_dg = np.convolve(ag, am)
+    pad = np.zeros(int(lag))
+
+    def poly(taps):
+        return _add(a_dg, np.convolve(np.concatenate([pad, np.asarray(taps, dtype=float)]), b_dg))
+
+    return poly
+
+
+def robust_stability_vet(h0: np.ndarray, lag: int, one: int, mirror_model, mirrors: list):
+    """``vet(theta)`` for :func:`forgetting_ls`: the adapted taps ``h0 + theta[one:, 0]`` keep the loop through
+    ``d_hat`` (downstream, no readback; :func:`d_hat_loop`) inside :data:`ROBUST_RADIUS` with every assumed
+    mirror (:func:`uncertain_mirrors`) with which the static taps ``h0`` do; a mirror the static filter is
+    not robust to sets no condition (the error is beyond the design, whatever adapts). The poles are counted
+    by the argument principle (:func:`~.closed_loop.roots_outside`: one FFT a mirror, ~0.3 ms).
+
+    Why: on smooth, band-limited, noise-free data the adapted FIR is nearly singular (taps of norm ~5000
+    against the static filter's 36, cancelling on the data's own subspace). Upstream that is harmless;
+    downstream the command passes the model error back into ``d_hat``, and such taps make that loop
+    unstable already at a 2 % mirror error (pole radius 1.00-1.40 in every block, the static filter's
+    0.97-0.98; docs/adaptation_safety.md). On the twin the adapted taps stay within 1e-3 of the static
+    radius, so nothing is refused there."""
+    from .closed_loop import roots_outside
+
+    h0 = np.asarray(h0, dtype=float)
+    loops = [d_hat_loop(lag, g, mirror_model) for g in mirrors]
+    keep = [poly for poly in loops if roots_outside(poly(h0), ROBUST_RADIUS) == 0]
+
+    def vet(theta) -> bool:
+        h = h0 + np.asarray(theta, dtype=float)[one:, 0]
+        return all(roots_outside(poly(h), ROBUST_RADIUS) == 0 for poly in keep)
+
+    return vet
+
+
 class AdaptiveFeedforward(Controller):
     """The control-aware FIR feedforward, adapted online (see the module docstring).
 
@@ -595,16 +675,30 @@ class AdaptiveFeedforward(Controller):
     #: handles ``loop.valid`` (refit targets left out) and ``loop.actuator`` (saturation feedback) itself
     fault_aware = True
 
-    def __init__(self, fir, settings: AdaptSettings, intercept: bool, name: str = "feedforward_adaptive"):
+    def __init__(self, fir, settings: AdaptSettings, intercept: bool, name: str = "feedforward_adaptive",
+                 robust: tuple[float, float, float] | None = None):
         self.fir = fir
         self.settings = settings
         self.intercept = bool(intercept)
         self.name = name
+        #: ``(f_hz, zeta, spread_pct)``: the model mirror and its assumed error; downstream without a readback
+        #: every refit must keep the loop through d_hat stable with the assumed mirrors (:func:`robust_stability_vet`)
+        self.robust = robust
 
     @classmethod
     def from_config(cls, fir, cfg: dict) -> "AdaptiveFeedforward":
-        """``fir`` adapted with the loaded config's ``adaptive.feedforward`` section."""
-        return cls(fir, settings_from_config(cfg, "feedforward"), bool(cfg["adaptive"]["feedforward"]["intercept"]))
+        """``fir`` adapted with the loaded config's ``adaptive.feedforward`` section; the robust-stability vet
+        downstream from ``control.mirror`` and ``control_learning.robust.spread_pct``."""
+        m = cfg["control"]["mirror"]
+        robust = (float(m["f_hz"]), float(m["zeta"]), float(cfg["control_learning"]["robust"]["spread_pct"]))
+        return cls(fir, settings_from_config(cfg, "feedforward"), bool(cfg["adaptive"]["feedforward"]["intercept"]),
+                   robust=robust)
+
+    def vets(self, loop: Loop) -> bool:
+        """Whether the refits are vetted for robust stability: downstream without a position readback, where
+        ``d_hat = y + G_model u`` everywhere (with a readback the model path is not read: :func:`learnable`)."""
+        return (self.robust is not None and getattr(loop, "sensing", "upstream") == "downstream"
+                and not getattr(loop, "mirror_readback", False))
 
     def update_lag(self, loop: Loop) -> int:
         """The solution used at ``k`` uses targets up to ``k - update_lag`` (effect one sample later)."""
@@ -626,6 +720,7 @@ class AdaptiveFeedforward(Controller):
         tainted = invalid_targets(loop, xy.shape, int(self.fir.L) + self.fir.taps + MIRROR_MEMORY)
         blind = held_windows(loop, xy.shape, int(self.fir.L), self.fir.taps)
         learn = learning_signal(xy, loop)
+        corners = uncertain_mirrors(*self.robust, loop.ts) if self.vets(loop) else None
         act = getattr(loop, "actuator", None)
         feedback = saturation_feedback(loop)
         u = u_static.copy()
@@ -635,7 +730,7 @@ class AdaptiveFeedforward(Controller):
         for i in range(xy.shape[0]):
             bad = None if tainted is None else tainted[i]
             axis = "xy"[i] if i < 2 else str(i)
-            adapt = self._axis(xy[i], u_static[i], i, loop, None if blind is None else blind[i], learn[i])
+            adapt = self._axis(xy[i], u_static[i], i, loop, None if blind is None else blind[i], learn[i], corners)
             if act is None:
                 u[i], ad = adapt(bad)
             else:
@@ -669,13 +764,13 @@ class AdaptiveFeedforward(Controller):
         return Result(command=u, mirror=mirror_filter(u, loop.mirror), events=events_frame(events), extra=extra)
 
     def _axis(self, d: np.ndarray, u_static: np.ndarray, i: int, loop: Loop, blind: np.ndarray | None = None,
-              learn: np.ndarray | None = None):
+              learn: np.ndarray | None = None, corners: list | None = None):
         """Axis ``i``'s adaptation as a function ``adapt(bad, cache=None) -> (command, Adaptation)``:
         the command before any actuator; ``bad`` (n,) bool: targets left out of the refits (invalid
         frames, saturation), or None; ``cache``: see :class:`GramCache`; ``blind`` (n,) bool: output
         samples whose regressor window holds an invalid (held) frame: the static command there
         (:func:`held_windows`); ``learn`` (n,): the signal the refits read (:func:`learning_signal`;
-        None: ``d``)."""
+        None: ``d``); ``corners``: the assumed mirrors of the robust-stability vet (:func:`robust_stability_vet`), or None."""
         from .feedforward import mirror_filter
 
         n = d.shape[0]
@@ -707,9 +802,12 @@ class AdaptiveFeedforward(Controller):
             np.subtract(psi_d[k0:k1], c, out=Psi[:, one:])
             return Psi
 
+        vet = None if corners is None else robust_stability_vet(h0, L, one, loop.mirror_model, corners)
+
         def adapt(bad, cache=None):
             ad = forgetting_ls(lambda j0, j1: rows(j0, j1, bad), out_rows, n, np.zeros((taps + one, 1)), self.settings,
-                               self.settings.forgetting(loop.ts), self.update_lag(loop), first=L + taps, cache=cache)
+                               self.settings.forgetting(loop.ts), self.update_lag(loop), first=L + taps, cache=cache,
+                               vet=vet)
             du = ad.output[:, 0]
             if blind is not None:
                 du = np.where(blind, 0.0, du)
@@ -920,7 +1018,8 @@ def events_frame(rows: list):
         return None
     import pandas as pd
 
-    return pd.DataFrame(rows, columns=REFIT_COLUMNS)
+    extra = ["vetoed"] if any("vetoed" in r for r in rows) else []  # (only where a robust-stability vet ran)
+    return pd.DataFrame(rows, columns=REFIT_COLUMNS + extra)
 
 
 # ---------------------------------------------------------------------------- measurement

@@ -140,6 +140,26 @@ def tf_coefficients(sys) -> tuple[np.ndarray, np.ndarray]:
     return b / a[0], a / a[0]
 
 
+#: points of the half circle on which :func:`roots_outside` counts the phase (a degree-75 polynomial's phase
+#: changes by at most 75 x pi over it; 4096 points resolve roots to within ~1e-3 of the circle)
+WINDING_POINTS = 4096
+
+
+def roots_outside(p, radius: float = 1.0, points: int = WINDING_POINTS) -> int:
+    """Roots ``z`` with ``|z| >= radius`` of ``p[0] + p[1] z^-1 + ... + p[m] z^-m`` (real coefficients), by the
+    argument principle: ``Q(w) = sum_k p_k radius^-k e^{-jwk}`` winds ``-(m - roots inside)`` times round 0
+    as ``w`` goes once round the circle, i.e. ``roots outside / 2`` half turns over ``w in [0, pi]`` (real
+    coefficients: ``Q`` is conjugate-symmetric). One FFT: some 20 x cheaper than ``np.roots`` for degree 75.
+    A root within ~1e-3 of the circle may be counted on either side."""
+    c = np.trim_zeros(np.asarray(p, dtype=float), "b")
+    if c.size <= 1:
+        return 0
+    k = np.arange(c.size)
+    q = np.fft.rfft(c * float(radius) ** (-k.astype(float)), n=max(int(points), 4 * c.size) * 2)
+    turn = np.unwrap(np.angle(q))
+    return int(round(-(turn[-1] - turn[0]) / np.pi))
+
+
 def _steady_zi(b: np.ndarray, a: np.ndarray) -> np.ndarray:
     """``lfilter`` state for a unit input held constant forever (needs a stable filter)."""
     from scipy.signal import lfilter_zi

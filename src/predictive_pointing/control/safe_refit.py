@@ -95,6 +95,7 @@ class RefitLog:
     accepted: np.ndarray  # bool: the refit replaced the solution in use
     scale: np.ndarray  # trust-region factor applied to its change (1: unbounded)
     error_ratio: np.ndarray  # held-out squared error, candidate / in use (nan: not validated)
+    vetoed: np.ndarray | None = None  # bool: a refit the caller's vet refused (None: no vet)
 
     @classmethod
     def plain(cls, nb: int) -> "RefitLog":
@@ -148,14 +149,17 @@ def conditioning_ridge(R: np.ndarray, max_condition: float) -> tuple[np.ndarray,
 
 
 def validate(candidates: np.ndarray, theta0: np.ndarray, Dv: np.ndarray, dv: np.ndarray, yy: np.ndarray,
-             wsum: float, trust: float, blend: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+             wsum: float, trust: float, blend: float = 1.0, vet=None,
+             vetoed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The solutions in force after each refit, validated on held-out targets.
 
     ``candidates (nb, p, m)``: the held-out fits; ``Dv (nb, p, p)``, ``dv (nb, p, m)``, ``yy (nb,)``:
     the held-out targets' (weighted) ``Phi^T Phi``, ``Phi^T Y`` and ``sum |Y|^2`` of each block,
     ``wsum`` their total weight. From ``theta0``, per block: ``delta = blend (c_b - theta)``,
     scaled so that ``rms(Phi delta) <= trust rms(Y)`` on the held-out targets; accepted iff
-    its held-out squared error is below that of the solution in use.
+    its held-out squared error is below that of the solution in use and ``vet`` (a callable
+    ``theta (p, m) -> bool``, or None) accepts it; ``vetoed (nb,)`` bool, if given, is set where
+    the vet refused a refit that the held-out error would have taken.
     Returns ``(thetas (nb, p, m), accepted (nb,), scale (nb,), error_ratio (nb,))``.
     """
     nb, p, m = candidates.shape
@@ -187,8 +191,12 @@ def validate(candidates: np.ndarray, theta0: np.ndarray, Dv: np.ndarray, dv: np.
             ratio[b] = (err_use + diff) / err_use
         scale[b] = s
         if diff < 0:
-            theta = theta + s * delta
-            accepted[b] = True
+            trial = theta + s * delta
+            if vet is None or vet(trial):
+                theta = trial
+                accepted[b] = True
+            elif vetoed is not None:
+                vetoed[b] = True
         thetas[b] = theta
     return thetas, accepted, scale, ratio
 
@@ -228,4 +236,6 @@ def refit_events(log: RefitLog, starts: np.ndarray, ts: float, axis: str):
                      "from": "", "to": "", "condition": float(cond.max()) if cond.size else float("nan"),
                      "ridge": float(np.max(log.ridge)), "accepted": int(log.accepted.sum()),
                      "rejected": int(nb - log.accepted.sum()), "bounded": int((log.scale < 1).sum())})
+        if log.vetoed is not None:
+            rows[-1]["vetoed"] = int(np.sum(log.vetoed))
     return rows
