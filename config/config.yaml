@@ -183,7 +183,8 @@ control_learning:          # control-aware learning (stage train-control, model/
   feedforward: {}          # overrides of epochs / lr / lr_schedule / chunk / max_seconds / seed for the neural FFs
   forecaster: {}           # the same overrides for patchmlp_control (forecaster fine-tuned on the PID residual)
   robust:                  # feedforward_robust (linear) and feedforward_neural_robust
-    spread_pct: 10         # drawn mirrors: f and zeta each uniform in (1 +- spread/100) x the model's
+    spread_pct: 10         # drawn mirrors: f and zeta each uniform in (1 +- spread/100) x the model's; also the model error
+                           #   the adaptive feedforward's refits must keep the d_hat loop stable with (downstream, no readback)
     n_draws: 8             # drawn mirrors (stacked LS regressors / mean residual power over them)
     seed: 0                # seed of the draws
     sensitivity_pct: [-20, -10, -5, 5, 10, 20]   # true-mirror errors of the sensitivity table (with control.feedforward.mismatch_pct)
@@ -266,8 +267,8 @@ bound:                     # the minimum-variance h-step bound per test minute a
 
 actuator:                  # the mirror's limits (control/actuator.py, docs/faults.md); off: an ideal mirror, as in the paper
   enabled: false           # true: every controller of the simulate stage passes its command through the limits below (upstream or
-                           #   downstream; the realism grid stays ideal); export writes them into the bundles, the supervisor
-                           #   excepted (docs/bench.md; centre: mean becomes the training segment's mean there); the faults study always uses them
+                           #   downstream; the realism grid stays ideal); export writes them into the bundles (docs/bench.md;
+                           #   centre: mean becomes the training segment's mean there); the faults study always uses them
   stroke: 100.0            # full range, peak to peak, in the signal's units (the twin: um; its minutes span ~20 um P2V)
   slew_per_ms: 1000.0      # fastest command change, units per ms (the beam: ~3 um/ms; the FF commands ~50, the adaptive FF ~460)
   dac_bits: 16             # driver resolution over the stroke (0: continuous); 16 bits of 100 um: 1.5 nm steps

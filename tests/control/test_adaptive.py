@@ -549,6 +549,33 @@ def test_robust_stability_vet_refuses_taps_that_destabilise_the_d_hat_loop(loop,
     assert _max_radius(d_hat_loop(L, g, loop.mirror)(h0 + wild[1:, 0])) > ROBUST_RADIUS
 
 
+def test_predictor_loop_vet_passes_the_static_predictor_and_refuses_a_wild_one(loop):
+    """The two-axis predictive PID loop through d_hat: the static coefficients pass at the assumed mirrors
+    they are stable with, a refit with large alternating lag coefficients does not; zero cross-axis terms
+    make the check the two single-axis loops'."""
+    from predictive_pointing.control.adaptive import predictor_loop_vet, uncertain_mirrors
+
+    lin = LinearForecaster(5, orders=(8,), window=64).fit(modes(8000, 4), TS)
+    mirrors = uncertain_mirrors(200.0, 0.35, 10.0, TS)
+    span = lin.scaler.hi - lin.scaler.lo
+    vet = predictor_loop_vet(lin.coef, span, 5, loop.servo, loop.mirror, mirrors)
+    theta = np.zeros((1 + 2 * 4, 2))
+    assert vet(theta)
+    wild = theta.copy()
+    wild[1::2, 0] = 50.0 * (-1.0) ** np.arange(4)
+    assert not vet(wild)
+    diag = lin.coef.copy()
+    diag[2::2, 0] = 0.0  # y's lags in x's forecast
+    diag[1::2, 1] = 0.0  # x's lags in y's forecast
+    both = predictor_loop_vet(diag, span, 5, loop.servo, loop.mirror, mirrors)
+    x_only, y_only = diag.copy(), diag.copy()
+    x_only[:, 1] = 0.0
+    y_only[:, 0] = 0.0
+    for w in (theta, wild):
+        single = [predictor_loop_vet(c, span, 5, loop.servo, loop.mirror, mirrors)(w) for c in (x_only, y_only)]
+        assert both(w) == all(single)
+
+
 def test_adaptive_linear_bridging_reads_validity_over_its_span(loop):
     """PredictivePID.bridged forecasts over a span starting at s0 > 0: the adaptive forecaster reads
     loop.valid over that same span (the bench form's held prefix is causal the same way)."""

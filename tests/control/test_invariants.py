@@ -51,6 +51,13 @@ def cfg():
     return c
 
 
+def robust_forecaster(f, cfg):
+    """The forecaster with the registry's robust-stability setting (control.mirror, control_learning.robust)."""
+    m = cfg["control"]["mirror"]
+    f.robust = (float(m["f_hz"]), float(m["zeta"]), float(cfg["control_learning"]["robust"]["spread_pct"]))
+    return f
+
+
 def build(cfg, s):
     ts = s.ts
     G = mirror_tf(200.0, 0.35, ts)
@@ -68,8 +75,9 @@ def build(cfg, s):
         PredictivePID("linear", lin, warmup=warm),
         Feedforward(fir),
         AdaptiveFeedforward.from_config(fir, cfg),
-        AdaptiveLinearPID(AdaptiveLinearForecaster(lin, settings_from_config(cfg, "linear"), la["max_order"], ts,
-                                                   la["objective"]), warmup=warm),
+        AdaptiveLinearPID(robust_forecaster(AdaptiveLinearForecaster(lin, settings_from_config(cfg, "linear"),
+                                                                     la["max_order"], ts, la["objective"]), cfg),
+                          warmup=warm),
         IdentifiedFeedforward.from_config(AdaptiveFeedforward.from_config(fir, cfg), cfg, 200.0, 0.35),
         Supervisor(sv["learned"], sv["window_ms"], sv["ratio"], sv["dwell_ms"], sv["blend_ms"], sv["fallback_hold_ms"]),
         LQG(lqg_design),
@@ -154,21 +162,22 @@ def test_a_readback_dropout_at_a_mirror_error_keeps_the_invariants(cfg, name):
         assert np.all(far <= raw), (name, c, far / raw)
 
 
+@pytest.mark.parametrize("which", ["feedforward_adaptive", "linear_adaptive"])
 @pytest.mark.parametrize("name", CLASSES)
-def test_downstream_without_a_readback_at_a_mirror_error_keeps_the_adaptive_feedforward_stable(cfg, name):
+def test_downstream_without_a_readback_at_a_mirror_error_keeps_the_adaptive_controllers_stable(cfg, name, which):
     """Downstream, no readback (d_hat on the model path everywhere), the true mirror 5 % slower: the adaptive
-    feedforward's refits are vetted for the stability of the loop through d_hat (adaptive.robust_stability_vet;
-    before, on the band-limited class every block's filter made it unstable and the loop diverged): the loop
-    converges, no residual sample beyond the raw peak-to-valley; refits are vetoed on the band-limited class
-    and none on the twin (and its other-units copy)."""
+    controllers' refits are vetted for the stability of the loop through d_hat (adaptive.robust_stability_vet,
+    adaptive.predictor_loop_vet; before, on the band-limited class both loops diverged): the loop converges,
+    no residual sample beyond the raw peak-to-valley; refits are vetoed on the band-limited class and none on
+    the twin (and its other-units copy)."""
     from predictive_pointing.control import downstream as ds
 
     s = make(name, duration_s=3.0)
     loop, ctrls = build(cfg, s)
     lp = dataclasses.replace(loop, sensing="downstream", mirror_readback=False, mirror=mirror_tf(190.0, 0.35, s.ts),
                              mirror_model=loop.mirror, residual_gains=PIDGains(0.15, 0.08, 1e-4))
-    ff = next(c for c in ctrls if c.name == "feedforward_adaptive")
-    res = ds.relax(ff, s.test, None, lp, max_iter=100)
+    c = ds.as_sensed(next(c for c in ctrls if c.name == which), lp)
+    res = ds.relax(c, s.test, None, lp, max_iter=100)
     r = res.residual(s.test)[:, VALID:]
     far = np.abs(r - np.median(r, axis=1, keepdims=True)).max(axis=1)
     assert np.all(far <= p2v(s.test[:, VALID:])), (name, far)

@@ -661,6 +661,60 @@ def robust_stability_vet(h0: np.ndarray, lag: int, one: int, mirror_model, mirro
     return vet
 
 
+def predictor_loop_vet(coef: np.ndarray, span: np.ndarray, delay: int, servo, mirror_model, mirrors: list):
+    """``vet(theta)`` for the adaptive linear predictor's refits (:class:`AdaptiveLinearForecaster`): the
+    predictive PID's loop through ``d_hat`` (downstream, no readback) with the adapted coefficients
+    ``coef`` (+ ``theta`` on its leading rows) stays inside :data:`ROBUST_RADIUS` with every assumed mirror
+    with which the static ``coef`` does (:func:`robust_stability_vet`'s rule).
+
+    The loop is two-axis: the forecast of axis ``m`` reads both axes' lags (``coef`` row ``1 + 2 l + c``
+    multiplies axis ``c`` at lag ``l``, i.e. ``d_hat_c[k - delay - l]``, in min-max scaled units: ``span``
+    the scaler's ``hi - lo``), the PID servo follows it (``u = S r``, ``S`` = ``servo``'s reference ->
+    command, the model mirror inside), and ``d_hat = d - (G - G_model) u``. With ``M = (c / e) F`` (``c / e
+    = (G - G_model) S``, ``F`` the 2 x 2 FIR in physical units) the poles are the roots of
+    ``e^2 + e c (F_xx + F_yy) + c^2 (F_xx F_yy - F_xy F_yx)``."""
+    from .closed_loop import roots_outside, tf_coefficients
+    from .downstream import _add
+
+    coef = np.asarray(coef, dtype=float)
+    span = np.asarray(span, dtype=float)
+    b_s, a_s = servo._bu, servo._au
+    bm, am = tf_coefficients(mirror_model)
+    terms = []
+    for g in mirrors:
+        bg, ag = tf_coefficients(g)
+        c = np.convolve(_add(np.convolve(bg, am), -np.convolve(bm, ag)), b_s)
+        e = np.convolve(np.convolve(ag, am), a_s)
+        terms.append((c, e, np.convolve(e, e), np.convolve(e, c), np.convolve(c, c)))
+
+    def fir(cf, m, src):  # taps of F[m][src] in powers of z^-1 (physical units)
+        return np.concatenate([np.zeros(int(delay)), cf[1 + src :: 2, m] * span[m] / span[src]])
+
+    def stable(cf, keep) -> list:
+        f = [[fir(cf, m, j) for j in range(2)] for m in range(2)]
+        tr = _add(f[0][0], f[1][1])
+        det = _add(np.convolve(f[0][0], f[1][1]), -np.convolve(f[0][1], f[1][0]))
+        out = []
+        for i in keep:
+            _, _, ee, ec, cc = terms[i]
+            poly = _add(_add(ee, np.convolve(ec, tr)), np.convolve(cc, det))
+            ok = roots_outside(poly, ROBUST_RADIUS) == 0
+            out.append(ok)
+            if not ok:
+                break
+        return out
+
+    keep = [i for i in range(len(terms)) if stable(coef, [i]) == [True]]
+
+    def vet(theta) -> bool:
+        cf = coef.copy()
+        th = np.asarray(theta, dtype=float)
+        cf[: th.shape[0]] += th
+        return all(stable(cf, keep))
+
+    return vet
+
+
 class AdaptiveFeedforward(Controller):
     """The control-aware FIR feedforward, adapted online (see the module docstring).
 
@@ -849,6 +903,9 @@ class AdaptiveLinearForecaster:
         self.ts = float(ts)
         self.objective = objective
         self.horizon = int(base.horizon)
+        #: ``(f_hz, zeta, spread_pct)``: the model mirror and its assumed error; downstream without a readback
+        #: every refit must keep the predictive PID's loop through d_hat stable (:func:`predictor_loop_vet`)
+        self.robust: tuple[float, float, float] | None = None
 
     @property
     def order(self) -> int:
@@ -918,8 +975,14 @@ class AdaptiveLinearForecaster:
                 target = np.where(bad[j0:j1, None], 0.0, target)
             return Phi, target
 
+        vet = None
+        if (self.robust is not None and servo is not None and loop is not None
+                and getattr(loop, "sensing", "upstream") == "downstream" and not getattr(loop, "mirror_readback", False)):
+            lead = int(getattr(getattr(loop, "timing", None), "lead", 0) or 0)
+            vet = predictor_loop_vet(base.coef, base.scaler.hi - base.scaler.lo, h - lead, servo, loop.mirror_model,
+                                     uncertain_mirrors(*self.robust, self.ts))
         ad = forgetting_ls(rows, lambda k0, k1: design(z, k0, k1), n, np.zeros((dim, 2)), self.settings,
-                           self.settings.forgetting(self.ts), h, first=first)
+                           self.settings.forgetting(self.ts), h, first=first, vet=vet)
         self.events = [] if ad.log is None else refit_events(ad.log, ad.starts, self.ts, "both")
         dz = ad.output
         blind = None if valid is None else held_windows(valid, xy.shape, h, pa)
@@ -1129,6 +1192,8 @@ def _register():
         section = cfg["adaptive"]["linear"]
         f = AdaptiveLinearForecaster(base, settings_from_config(cfg, "linear"), section["max_order"], loop.ts,
                                      section["objective"])
+        m = cfg["control"]["mirror"]
+        f.robust = (float(m["f_hz"]), float(m["zeta"]), float(cfg["control_learning"]["robust"]["spread_pct"]))
         return AdaptiveLinearPID(f, warmup=max(int(art.warmup), f.warmup))
 
 
