@@ -459,7 +459,7 @@ def _readback_dropout_view(loop, n, start, stop, slower=1.05):
                    mirror=mirror_tf(200.0 / slower, 0.35, TS), mirror_model=loop.mirror)
 
 
-def test_learnable_leaves_out_the_readback_dropout_at_a_mirror_error_only(loop):
+def test_learnable_leaves_out_the_readback_dropout_downstream(loop):
     from dataclasses import replace
 
     from predictive_pointing.control.adaptive import learnable
@@ -471,10 +471,11 @@ def test_learnable_leaves_out_the_readback_dropout_at_a_mirror_error_only(loop):
     valid[1, 10] = False  # the camera's invalid frame counts as well
     both = learnable(replace(view, valid=valid), 2)
     assert np.flatnonzero(~both[1]).tolist() == [10] + list(range(40, 50)) and both[0, 10]
-    assert learnable(replace(view, mirror=loop.mirror), 2) is None  # no mirror error: the model path is exact
+    # a perfect model too: the controller cannot know that its model is right
+    assert np.array_equal(learnable(replace(view, mirror=loop.mirror), 2), ok)
     assert learnable(replace(view, sensing="upstream"), 2) is None
-    assert learnable(replace(view, mirror_readback=False), 2) is None
-    assert np.array_equal(learnable(replace(view, mirror=loop.mirror, valid=valid), 2), valid)
+    assert learnable(replace(view, mirror_readback=False), 2) is None  # (no readback: the vets, not this rule)
+    assert np.array_equal(learnable(replace(view, readback_valid=None, valid=valid), 2), valid)
 
 
 def test_learning_signal_holds_the_model_path_frames(loop):
@@ -491,7 +492,7 @@ def test_learning_signal_holds_the_model_path_frames(loop):
     first = _readback_dropout_view(loop, 10, 0, 2)
     assert learning_signal(xy, first)[0].tolist() == [0, 0, 2, 3, 4, 5, 6, 7, 8, 9]  # frames 0, 1: the first is kept
     assert learning_signal(xy[:, 4:], view, offset=4)[0].tolist() == [4, 4, 6, 7, 8, 9]  # a span: its first frame starts it
-    assert learning_signal(xy, replace(view, mirror=loop.mirror)) is xy
+    assert learning_signal(xy, replace(view, readback_valid=None)) is xy
     assert learning_signal(xy, loop) is xy
 
 

@@ -462,22 +462,20 @@ MIRROR_MEMORY = 128
 
 
 def model_path_frames(loop, axes: int) -> np.ndarray | None:
-    """``(axes, n)`` bool: downstream at a mirror error, the frames where the position readback drops out
+    """``(axes, n)`` bool: downstream, the frames where the position readback drops out
     (``loop.readback_valid`` False), or None where there are none.
 
     There ``d_hat = y + G_model v`` holds ``-(G - G_model) v``, the controller's own command through the
     model error, a loop through the adapted filter. The static filter keeps that loop's gain below 1;
     a near-singular adapted one (band-limited, noise-free data) need not: measured, the adaptive
-    feedforward ran away to the stroke over a 30 ms readback dropout (RMS 7.71 vs 0.11 fault-free,
-    docs/faults.md "Downstream sensing"). So the adaptation neither learns from nor reads them
-    (:func:`learnable`); the frames themselves are used (held or bridged only where ``loop.valid`` says so)."""
+    feedforward ran away to the stroke over a 30 ms readback dropout at a 5 % mirror error (RMS 7.71 vs
+    0.11 fault-free, docs/faults.md "Downstream sensing"). So the adaptation neither learns from nor reads
+    them (:func:`learnable`); the frames themselves are used (held or bridged only where ``loop.valid``
+    says so). Whatever the simulated mirror error, a perfect model included: a controller cannot know
+    that its model is right."""
     rb = getattr(loop, "readback_valid", None)
     if (rb is None or np.all(rb) or getattr(loop, "sensing", "upstream") != "downstream"
             or not getattr(loop, "mirror_readback", False)):
-        return None
-    from .downstream import mirrors_equal
-
-    if mirrors_equal(loop.mirror, loop.mirror_model):  # d_hat is exact on the model path too
         return None
     return ~np.broadcast_to(np.asarray(rb, dtype=bool).reshape(1, -1), (int(axes), np.shape(rb)[-1]))
 
