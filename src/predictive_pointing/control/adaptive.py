@@ -618,13 +618,9 @@ def d_hat_loop(lag: int, mirror, mirror_model):
     """``poly(taps)``: the characteristic polynomial (powers of ``z^-1``) of the downstream loop without a readback,
     ``d_hat = d - (G - G_model) u`` with ``u = z^-lag sum_i taps_i z^-i d_hat`` (an FIR feedforward, ``G`` =
     ``mirror``), as :func:`~.downstream.lti_closed_loop` forms it; its roots are the loop's poles."""
-    from .closed_loop import tf_coefficients
-    from .downstream import _add
+    from .downstream import _add, model_error_polynomials
 
-    bg, ag = tf_coefficients(mirror)
-    bm, am = tf_coefficients(mirror_model)
-    b_dg = _add(np.convolve(bg, am), -np.convolve(bm, ag))  # (G - G_model) over ag am
-    a_dg = np.convolve(ag, am)
+    b_dg, a_dg = model_error_polynomials(mirror, mirror_model)  # (G - G_model) over ag am
     pad = np.zeros(int(lag))
 
     def poly(taps):
@@ -671,18 +667,17 @@ def predictor_loop_vet(coef: np.ndarray, span: np.ndarray, delay: int, servo, mi
     command, the model mirror inside), and ``d_hat = d - (G - G_model) u``. With ``M = (c / e) F`` (``c / e
     = (G - G_model) S``, ``F`` the 2 x 2 FIR in physical units) the poles are the roots of
     ``e^2 + e c (F_xx + F_yy) + c^2 (F_xx F_yy - F_xy F_yx)``."""
-    from .closed_loop import roots_outside, tf_coefficients
-    from .downstream import _add
+    from .closed_loop import roots_outside
+    from .downstream import _add, model_error_polynomials
 
     coef = np.asarray(coef, dtype=float)
     span = np.asarray(span, dtype=float)
     b_s, a_s = servo._bu, servo._au
-    bm, am = tf_coefficients(mirror_model)
     terms = []
     for g in mirrors:
-        bg, ag = tf_coefficients(g)
-        c = np.convolve(_add(np.convolve(bg, am), -np.convolve(bm, ag)), b_s)
-        e = np.convolve(np.convolve(ag, am), a_s)
+        b_dg, a_dg = model_error_polynomials(g, mirror_model)
+        c = np.convolve(b_dg, b_s)
+        e = np.convolve(a_dg, a_s)
         terms.append((c, e, np.convolve(e, e), np.convolve(e, c), np.convolve(c, c)))
 
     def fir(cf, m, src):  # taps of F[m][src] in powers of z^-1 (physical units)

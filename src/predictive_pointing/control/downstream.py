@@ -627,6 +627,13 @@ def simulate_per_sample(controller, xy: np.ndarray, noise: np.ndarray | None, lo
     return mirror_filter(u, loop.mirror), u
 
 
+def model_error_polynomials(mirror, mirror_model) -> tuple[np.ndarray, np.ndarray]:
+    """``(b, a)``: ``G - G_model`` over the common denominator ``a_G a_model`` (powers of ``z^-1``)."""
+    bg, ag = tf_coefficients(mirror)
+    bm, am = tf_coefficients(mirror_model)
+    return _add(np.convolve(bg, am), -np.convolve(bm, ag)), np.convolve(ag, am)
+
+
 def lti_closed_loop(b_k, a_k, loop) -> tuple[np.ndarray, np.ndarray]:
     """``s = d + n -> u`` of an LTI controller ``K = b_k / a_k`` (on ``d_hat``, powers of ``z^-1``).
 
@@ -635,11 +642,8 @@ def lti_closed_loop(b_k, a_k, loop) -> tuple[np.ndarray, np.ndarray]:
     """
     if loop.mirror_readback:
         return np.asarray(b_k, float), np.asarray(a_k, float)
-    bg, ag = tf_coefficients(loop.mirror)
-    bm, am = tf_coefficients(loop.mirror_model)
     b_k, a_k = np.asarray(b_k, float), np.asarray(a_k, float)
-    b_dg = _add(np.convolve(bg, am), -np.convolve(bm, ag))  # (G - Gm) numerator over ag am
-    a_dg = np.convolve(ag, am)
+    b_dg, a_dg = model_error_polynomials(loop.mirror, loop.mirror_model)
     b = np.convolve(b_k, a_dg)
     a = _add(np.convolve(a_k, a_dg), np.convolve(b_k, b_dg))
     return b, a
