@@ -74,3 +74,57 @@ def test_predictor_reusable_and_leaves_model_mode():
     assert model.training
     with pytest.raises(ValueError):
         fp(np.zeros((3, 100), np.float32))
+
+
+def _every_unit(model):
+    """:func:`fast_infer.live_units` as if no unit were dead (the unpruned reference path)."""
+    linears = [layer for layer in model.mlp if isinstance(layer, torch.nn.Linear)]
+    return [torch.arange(layer.out_features) for layer in linears[:-1]]
+
+
+def test_linear_init_keeps_only_the_carriers_with_the_same_bits(monkeypatch):
+    from predictive_pointing.model import fast_infer
+    from predictive_pointing.model.patch_mlp import init_linear_forecast
+
+    torch.manual_seed(4)
+    model = PatchMLP(**SMALL)
+    rng = np.random.default_rng(4)
+    init_linear_forecast(model, rng.standard_normal((2, 2, SMALL["window"])) / SMALL["window"], rng.standard_normal(2))
+    live = fast_infer.live_units(model)
+    assert [u.tolist() for u in live] == [[0, 1, 2, 3], [0, 1, 2, 3]]  # the +-f carriers of both axes
+    s = series(700, seed=5)
+    pruned = FastBatchPredictor(model, block=128)
+    assert pruned.units.tolist() == [0, 1, 2, 3] and pruned.a_conj_f.shape[1] == 4
+    out = pruned(s)
+    monkeypatch.setattr(fast_infer, "live_units", _every_unit)
+    full = FastBatchPredictor(model, block=128)
+    assert full.a_conj_f.shape[1] == SMALL["hidden"][0]
+    np.testing.assert_array_equal(out, full(s))  # the same numbers to the bit
+    close(out, direct(model, s))
+
+
+def test_a_random_model_has_no_dead_unit():
+    from predictive_pointing.model.fast_infer import live_units
+
+    torch.manual_seed(5)
+    model = PatchMLP(**SMALL)
+    assert [len(u) for u in live_units(model)] == list(SMALL["hidden"])
+
+
+def test_dead_units_are_left_out_and_change_nothing():
+    from predictive_pointing.model.fast_infer import live_units
+
+    torch.manual_seed(6)
+    model = PatchMLP(**SMALL)
+    with torch.no_grad():
+        model.mlp[4].weight[:, [1, 5, 7]] = 0.0  # second-layer units 1, 5, 7 reach no output
+        model.mlp[2].weight[:, [0, 3]] = 0.0  # first-layer units 0, 3 reach no second-layer unit
+        model.mlp[2].weight[[2, 4], 9] = 1.0  # unit 9 reaches only 2 and 4 (live)
+        model.mlp[2].weight[:, 11] = 0.0
+        model.mlp[2].weight[1, 11] = 1.0  # unit 11 reaches only 1, which is dead: dead too
+    live = live_units(model)
+    assert live[1].tolist() == [u for u in range(10) if u not in (1, 5, 7)]
+    assert live[0].tolist() == [u for u in range(24) if u not in (0, 3, 11)]
+    s = series(400, seed=7)
+    out = FastBatchPredictor(model, block=64)(s)
+    close(out, direct(model, s))

@@ -18,6 +18,15 @@ series length.
 
 The result means exactly what :func:`infer.predict_windows_plain` returns (column ``j``
 is the output for the window ``scaled[:, j:j+N]``) and equals it within float32 rounding.
+
+Dead units are not computed (:func:`live_units`): a hidden unit whose weights into every live
+unit of the next layer (or the output) are exactly zero adds exactly zero to the output, for
+finite activations. The least-squares warm start (``model.init: linear`` with ``epochs: 0``,
+the default) keeps 4 of 512 first-layer and 4 of 128 second-layer units (the ``+-f`` carriers
+of :func:`patch_mlp.init_linear_forecast`), which makes the forecast of a minute ~70x cheaper
+with the same numbers to the bit: each live unit's sum is two exact ``+-1`` products and zeros,
+and each filter's FFT is its own row (``tests/model/test_fast_infer.py``). A trained model
+has no exact zeros to drop and runs as before.
 """
 
 from __future__ import annotations
@@ -68,10 +77,12 @@ class FastBatchPredictor:
         self.block = self.nfft - self.n_taps + 1  # windows per FFT block
         with torch.no_grad():
             a, b = fir.effective_filters(model)  # (H1, C, N), (H1,)
-            # (C, H1, F): per channel, each filter's conjugated spectrum contiguous
-            self.a_conj_f = fir.filters_rfft(a.detach(), self.nfft).transpose(0, 1).contiguous()
-            self.bias = b.detach().clone()  # (H1,)
-        self.tail = model.mlp[2:]  # layers after the first Linear + ReLU
+            live = live_units(model)
+            self.units = live[0]  # the first layer's units computed (all but the dead ones)
+            # (C, H1', F): per channel, each live filter's conjugated spectrum contiguous
+            self.a_conj_f = fir.filters_rfft(a.detach()[live[0]], self.nfft).transpose(0, 1).contiguous()
+            self.bias = b.detach()[live[0]].clone()  # (H1',)
+            self.tail = _live_tail(model, live)  # layers after the first Linear + ReLU, live units only
 
     def __call__(self, scaled: np.ndarray) -> np.ndarray:
         """Model output for every full window of ``scaled (C, n)`` -> ``(C, n - N + 1)``."""
@@ -116,6 +127,39 @@ class FastBatchPredictor:
                 prod.addcmul_(self.a_conj_f[c, g0:g1], s_f[c])
             h[g0:g1] = torch.fft.irfft(prod, n=self.nfft)[:, :n_out]
         return h
+
+
+def live_units(model: PatchMLP) -> list[torch.Tensor]:
+    """Per hidden layer of ``model.mlp`` (its Linear layers but the last), the units that reach the output.
+
+    Backwards from the output (every output is live): a unit is live if its weight into some
+    live unit of the next layer is not exactly zero. Returns index tensors, the first layer's first.
+    """
+    linears = [layer for layer in model.mlp if isinstance(layer, torch.nn.Linear)]
+    live = [torch.arange(linears[-1].out_features)]
+    for layer in linears[:0:-1]:  # last to second: their inputs are the hidden units
+        w = layer.weight.detach()[live[0]]  # (live outputs, inputs)
+        live.insert(0, torch.nonzero((w != 0).any(dim=0)).flatten())
+    return live[:-1]
+
+
+def _live_tail(model: PatchMLP, live: list[torch.Tensor]) -> torch.nn.Sequential:
+    """``model.mlp[2:]`` restricted to the live units: the same layers, their dead rows and columns left out."""
+    layers, k, rows = [], 0, live[1:] + [None]
+    cols = live[0]
+    for layer in model.mlp[2:]:
+        if isinstance(layer, torch.nn.Linear):
+            keep = rows[k] if rows[k] is not None else torch.arange(layer.out_features)
+            small = torch.nn.Linear(len(cols), len(keep), bias=layer.bias is not None,
+                                    dtype=layer.weight.dtype, device=layer.weight.device)
+            small.weight.copy_(layer.weight.detach()[keep][:, cols])
+            if layer.bias is not None:
+                small.bias.copy_(layer.bias.detach()[keep])
+            layers.append(small)
+            cols, k = keep, k + 1
+        else:
+            layers.append(layer)
+    return torch.nn.Sequential(*layers).eval()
 
 
 def predict_windows_fast(model: PatchMLP, scaled: np.ndarray, block: int | None = None) -> np.ndarray:
