@@ -2,7 +2,8 @@
 
 Each stage lives in :mod:`predictive_pointing.stages` and exposes ``add_parser(subparsers)``
 (which registers its subcommand and sets ``func``) and a ``main(...)`` with plain arguments
-that the rule, the tests and a user all call. Heavy imports happen inside ``main``.
+that the rule, the tests and a user all call. Heavy imports happen inside ``main``. Every
+stage runs with :func:`allocator.keep_freed_memory` (fewer page faults, the same numbers).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import importlib
 import logging
 import sys
 
+from .allocator import keep_freed_memory
 from .errors import PointingError
 
 #: stage modules (``stages/<name>.py``), in pipeline order; the subcommand is the name with
@@ -44,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    keep_freed_memory()
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(
