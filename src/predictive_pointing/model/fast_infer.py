@@ -82,7 +82,7 @@ class FastBatchPredictor:
             # (C, H1', F): per channel, each live filter's conjugated spectrum contiguous
             self.a_conj_f = fir.filters_rfft(a.detach()[live[0]], self.nfft).transpose(0, 1).contiguous()
             self.bias = b.detach()[live[0]].clone()  # (H1',)
-            self.tail = _live_tail(model, live)  # layers after the first Linear + ReLU, live units only
+            self.tail = live_tail(model, live)  # layers after the first Linear + ReLU, live units only
 
     def __call__(self, scaled: np.ndarray) -> np.ndarray:
         """Model output for every full window of ``scaled (C, n)`` -> ``(C, n - N + 1)``."""
@@ -143,7 +143,7 @@ def live_units(model: PatchMLP) -> list[torch.Tensor]:
     return live[:-1]
 
 
-def _live_tail(model: PatchMLP, live: list[torch.Tensor]) -> torch.nn.Sequential:
+def live_tail(model: PatchMLP, live: list[torch.Tensor]) -> torch.nn.Sequential:
     """``model.mlp[2:]`` restricted to the live units: the same layers, their dead rows and columns left out."""
     layers, k, rows = [], 0, live[1:] + [None]
     cols = live[0]

@@ -82,18 +82,21 @@ def limit_blas_threads(n: int = 1) -> list[str]:
 
 
 def _numpy_layers(model: PatchMLP) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
-    """``A (H1, C, N)``, ``b (H1,)`` and the later Linear layers as float32 numpy arrays."""
+    """``A (H1, C, N)``, ``b (H1,)`` and the later Linear layers as float32 numpy arrays, dead units
+    left out (:func:`fast_infer.live_units`: the least-squares warm start keeps 4 of 512 filters)."""
     import torch
     from torch import nn
 
     from . import fir
+    from .fast_infer import live_tail, live_units
 
     with torch.no_grad():
         a, b = fir.effective_filters(model)
-        a = a.detach().cpu().numpy().astype(np.float32)
-        b = b.detach().cpu().numpy().astype(np.float32)
+        live = live_units(model)
+        a = a.detach()[live[0]].cpu().numpy().astype(np.float32)
+        b = b.detach()[live[0]].cpu().numpy().astype(np.float32)
         layers = []
-        for layer in model.mlp[2:]:
+        for layer in live_tail(model, live):
             if isinstance(layer, nn.Linear):
                 layers.append(
                     (
