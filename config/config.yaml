@@ -163,7 +163,7 @@ record:
 
 workflow:                  # how the workflow cuts the work into jobs (never changes a result)
   segments_per_job: 28     # minutes forecast and simulated in one process (one simulate job per batch): a process
-                           #   costs ~4.3 s CPU before its first minute, a minute ~2.3 s; 28 -> 4 even batches for 111
+                           #   costs ~3.4 s CPU before its first minute, a minute ~1.3 s; 28 -> 4 even batches for 111
                            #   minutes on 2 cores (docs/measurements/fast_workflow/README.md)
 
 sweep:                     # design-space sweep (snakemake sweep; not part of `all`)

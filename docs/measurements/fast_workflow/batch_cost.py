@@ -17,6 +17,11 @@ JOB = r"""
 import json, sys, time, tempfile
 from pathlib import Path
 t0 = time.process_time()
+try:  # as the CLI does for every stage (session 8 on; absent before)
+    from predictive_pointing.allocator import keep_freed_memory
+    keep_freed_memory()
+except ImportError:
+    pass
 from predictive_pointing.stages import simulate
 from predictive_pointing.config import load_config
 res, segs = Path(sys.argv[1]), sys.argv[2:]
