@@ -19,6 +19,12 @@ import time
 from pathlib import Path
 
 t0 = time.process_time()
+try:  # as the CLI does for every stage (session 8 on)
+    from predictive_pointing.allocator import keep_freed_memory
+
+    keep_freed_memory()
+except ImportError:
+    pass
 from predictive_pointing.stages import simulate  # noqa: E402  (the CLI's import chain is lazy)
 from predictive_pointing.config import load_config  # noqa: E402
 
