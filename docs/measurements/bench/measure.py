@@ -67,7 +67,7 @@ def main():
     start = uptime()
     print("start:", start, flush=True)
     out = {"machine": {"cpus": os.cpu_count(), "uptime_start": start},
-           "minute": {"samples": int(xy.shape[1]), "ts_s": ts, "source": "quick twin, duration_s 60, segment 2",
+           "minute": {"samples": int(xy.shape[1]), "ts_s": ts, "source": f"the twin of {args.config}, duration_s 60, segment 2",
                       "seconds": xy.shape[1] * ts},
            "export": {"skipped": info["skipped"], "onnx_check": info["onnx_check"], "seconds": t_export},
            "controllers": {}}
