@@ -211,7 +211,7 @@ def test_downstream_anti_windup_recovers_faster():
     assert times[True] * 2 <= times[False], times
 
 
-@pytest.mark.parametrize("name", ["twin", "bandlimited", "transient", "line_onset", "units"])
+@pytest.mark.parametrize("name", ["twin", "bandlimited", "transient", "line_onset", "units", "quantized"])
 def test_faulted_downstream_loop_on_the_signal_classes(name):
     """Every signal class, downstream with a 5 % mirror error, a stroke of 0.8 x the test minute's P2V
     (it clips), dropped frames, a stuck sensor and a beam step: no NaN, commands inside the stroke,

@@ -61,7 +61,7 @@ def test_networks_equal_simulation(tiny, name, engine):
     assert np.max(np.abs(got - want) / np.abs(want).max(axis=1, keepdims=True)) <= 1e-5
 
 
-@pytest.mark.parametrize("kind", ["transient", "line_onset", "units"])
+@pytest.mark.parametrize("kind", ["transient", "line_onset", "units", "quantized"])
 def test_other_signal_classes(tiny, kind):
     """A step and burst, a line switched on mid-series, other units: still the simulation's commands."""
     import signal_classes

@@ -9,7 +9,10 @@ package's own twin (``data/synthetic.py``) and changed in kind:
 * ``transient``: the twin with a step of 3 std (held) and a burst of 300 ms (a Hann-windowed
   150 Hz tone, 4 std peak) in the test minute;
 * ``line_onset``: a novel 97 Hz line switched on mid-minute (hard switch);
-* ``units``: x 1000 scale with a large offset (another camera's units).
+* ``units``: x 1000 scale with a large offset (another camera's units);
+* ``quantized``: the band-limited noise-free minutes read by a coarse camera: every sample rounded
+  to a step of :data:`QUANTUM_STD` x the training minute's std per axis (plateaus and repeated
+  values: the refits' regressors are exactly collinear over a plateau).
 
 ``SignalClass.onset`` is the first sample of the test minute's change (line, step), or None.
 Used by ``tests/control/test_invariants.py`` and ``docs/measurements/safe_adaptation/measure.py``.
@@ -24,7 +27,9 @@ import numpy as np
 
 from predictive_pointing.data import synthetic as syn
 
-CLASSES = ("twin", "bandlimited", "transient", "line_onset", "units")
+CLASSES = ("twin", "bandlimited", "transient", "line_onset", "units", "quantized")
+#: the ``quantized`` class's camera step, x the training minute's std (coarser steps: docs/adaptation_safety.md)
+QUANTUM_STD = 0.05
 
 
 @dataclass
@@ -61,7 +66,7 @@ def make(name: str, duration_s: float = 12.0, seed: int = 5, number: int = 2) ->
     if name not in CLASSES:
         raise ValueError(f"signal class {name!r}: expected one of {CLASSES}")
     onset = None
-    if name == "bandlimited":
+    if name in ("bandlimited", "quantized"):
         p = _params(duration_s, seed, bandlimit=0.25, sensor_noise=0.0)
     elif name == "units":
         p = _params(duration_s, seed, scale=1000.0, offset=(5.0e4, -2.0e4), units="mu")
@@ -80,7 +85,15 @@ def make(name: str, duration_s: float = 12.0, seed: int = 5, number: int = 2) ->
     if name == "transient":
         onset = int(round(0.4 * duration_s / p.ts_s))
         test = transient(test, p.ts_s, 0.4 * duration_s, 0.7 * duration_s)
+    if name == "quantized":
+        train, test = quantize(train, train, QUANTUM_STD), quantize(test, train, QUANTUM_STD)
     return SignalClass(name, train, test, p.ts_s, onset)
+
+
+def quantize(xy: np.ndarray, reference: np.ndarray, step_std: float) -> np.ndarray:
+    """``xy`` rounded to a step of ``step_std`` x ``reference``'s std per axis (a camera's fixed resolution)."""
+    q = step_std * np.asarray(reference, dtype=float).std(axis=1, keepdims=True)
+    return np.round(np.asarray(xy, dtype=float) / q) * q
 
 
 def rms(r: np.ndarray) -> np.ndarray:
