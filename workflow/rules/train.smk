@@ -16,7 +16,7 @@ rule train_patchmlp:
         f"{LOGS}/train_patchmlp.log",
     benchmark:
         f"{BENCH}/train_patchmlp.tsv"
-    priority: PRIORITY["head"]
+    priority: PRIORITY["first"]
     threads: config["model"]["threads"]
     resources:
         mem_mb=8000,
