@@ -17,12 +17,14 @@ wildcard_constraints:
     batch="[0-9]+",
 
 # Scheduling only (never a result): with two cores Snakemake starts the highest priority job that
-# is ready. The Patch-MLP's training first: it takes both cores (model.threads), so it starts right
-# after prepare while both are free (a 1-thread job started beside the others would hold it back:
-# session 8 measured 4 s lost so); then the other training jobs (every simulate batch waits for
-# them), then the batches and the serial evaluate -> figures tail; everything else (realism,
-# validation table, data summary, the recordings) at 0, so it fills a core while the tail runs on the other.
-PRIORITY = {"first": 40, "head": 30, "path": 20}
+# is ready (its MILP scheduler: the largest sum of priorities started). The Patch-MLP's training
+# first: it takes both cores (model.threads), so it starts right after prepare while both are free
+# (a 1-thread job started beside tune would hold it back: session 8 measured 4 s lost so); its
+# priority beats two 1-thread head jobs together. Then the other training jobs (every simulate
+# batch waits for them), then the batches and the serial evaluate -> figures tail; everything else
+# (realism, validation table, data summary, the recordings) at 0, so it fills a core while the tail
+# runs on the other.
+PRIORITY = {"first": 70, "head": 30, "path": 20}
 
 
 def cfg_json(*sections):
