@@ -46,7 +46,8 @@ model:                     # the paper's Patch-MLP (section "Patch MLP")
   horizon: 5               # forecast offset Delta in samples (1.22 ms at Ts = 0.244 ms)
   epochs: 0                # passes over the training windows after the init; 0 with init linear: the least-squares
                            #   warm start as it is (validation MSE 1.1193e-4; 6 fine-tuning epochs, ~70-110 s on 2 cores,
-                           #   reach 1.1156e-4, -0.3 %; docs/measurements/fast_workflow/README.md); the paper: 50 with init random
+                           #   reach 1.1156e-4, -0.3 %; docs/measurements/fast_workflow/README.md); the paper: 50 with init random;
+                           #   at 0 the forecast runs on the warm start's 4 live units (~0.05 s a minute), fine-tuned on all (~1.3 s)
   batch_size: 256          # windows per Adam step (the paper does not say; see README)
   lr: 0.001                # Adam learning rate with init: random (the paper's setting)
   lr_schedule: cosine      # constant | cosine (per-step decay to 0); the paper does not say (see README)
