@@ -165,7 +165,8 @@ record:
 workflow:                  # how the workflow cuts the work into jobs (never changes a result)
   segments_per_job: 28     # minutes forecast and simulated in one process (one simulate job per batch): a process
                            #   costs ~3.4 s CPU before its first minute, a minute ~1.3 s; 28 -> 4 even batches for 111
-                           #   minutes on 2 cores (docs/measurements/fast_workflow/README.md)
+                           #   minutes on 2 cores, a changed minute reruns 28 (56: 2 batches, ~7 s less CPU in all;
+                           #   docs/measurements/fast_workflow/batch_cost.txt)
 
 sweep:                     # design-space sweep (snakemake sweep; not part of `all`)
   table: config/sweep.tsv  # one row per point, columns are dotted config keys (control.*, model.horizon)

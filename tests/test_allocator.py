@@ -5,10 +5,14 @@ import platform
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
 GLIBC = platform.system() == "Linux" and platform.libc_ver()[0] == "glibc"
+THP = Path("/sys/kernel/mm/transparent_hugepage/enabled")
+#: with transparent huge pages always on, a 7 MB array faults a few 2 MB pages: the counts below mean little
+HUGE_ALWAYS = THP.exists() and "[always]" in THP.read_text()
 
 # minor page faults of 40 rounds of three 7 MB arrays, filled then freed (a stage's temporaries), before and
 # after the call: by default glibc gives memory back (above its trim threshold, twice the largest array
@@ -45,7 +49,7 @@ def probe(**env):
     return int(plain), kept == "True", int(after)
 
 
-@pytest.mark.skipif(not GLIBC, reason="glibc's mallopt")
+@pytest.mark.skipif(not GLIBC or HUGE_ALWAYS, reason="glibc's mallopt, 4 kB pages")
 def test_freed_arrays_are_reused_without_page_faults():
     plain, kept, after = probe()
     assert kept
@@ -53,7 +57,7 @@ def test_freed_arrays_are_reused_without_page_faults():
     assert after < plain / 20  # reused: (almost) none
 
 
-@pytest.mark.skipif(not GLIBC, reason="glibc's mallopt")
+@pytest.mark.skipif(not GLIBC or HUGE_ALWAYS, reason="glibc's mallopt, 4 kB pages")
 def test_a_users_own_allocator_setting_is_left_alone():
     plain, kept, after = probe(MALLOC_TRIM_THRESHOLD_="131072")
     assert not kept
@@ -68,3 +72,19 @@ def test_the_cli_sets_it_for_every_stage(monkeypatch):
     with pytest.raises(SystemExit):
         cli.main(["--help"])
     assert calls == [1]
+
+
+def test_which_environment_counts_as_the_users_setting():
+    from predictive_pointing.allocator import user_sets_allocator
+
+    assert not user_sets_allocator({})
+    assert user_sets_allocator({"MALLOC_MMAP_THRESHOLD_": "65536"})
+    assert user_sets_allocator({"GLIBC_TUNABLES": "glibc.rtld.nns=2:glibc.malloc.trim_threshold=0"})
+    assert not user_sets_allocator({"GLIBC_TUNABLES": "glibc.rtld.nns=2"})  # not the allocator
+
+
+def test_off_glibc_nothing_is_set(monkeypatch):
+    from predictive_pointing import allocator
+
+    monkeypatch.setattr(allocator.platform, "libc_ver", lambda: ("musl", "1.2"))
+    assert allocator.keep_freed_memory() is False

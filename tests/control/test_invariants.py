@@ -1,7 +1,7 @@
 """What every default controller must meet on every signal class (issue 18), not only on the twin.
 
 Classes: tests/helpers/signal_classes.py (twin, band-limited noise-free, transient, line
-starting mid-minute, other units). Controllers as the default config builds them (the schema's
+starting mid-minute, other units, a coarse camera's quantized minutes). Controllers as the default config builds them (the schema's
 adaptive.* and supervisor.* defaults): traditional, linear, feedforward, feedforward_adaptive,
 linear_adaptive, supervised, feedforward_identified, lqg and lqg_adaptive. Per class, minute and axis:
 

@@ -128,3 +128,50 @@ def test_dead_units_are_left_out_and_change_nothing():
     s = series(400, seed=7)
     out = FastBatchPredictor(model, block=64)(s)
     close(out, direct(model, s))
+
+
+def test_building_the_pruned_predictor_leaves_the_model_and_the_random_generator_alone():
+    from predictive_pointing.model.patch_mlp import init_linear_forecast
+
+    torch.manual_seed(7)
+    model = PatchMLP(**SMALL)
+    init_linear_forecast(model, np.full((2, 2, SMALL["window"]), 0.01), np.zeros(2))
+    model.train()
+    state = torch.random.get_rng_state()
+    fp = FastBatchPredictor(model, block=64)
+    assert torch.equal(torch.random.get_rng_state(), state)  # no layer was initialised at random
+    assert fp.units.tolist() == [0, 1, 2, 3]
+    assert all(m.training for m in model.modules())  # not one of its layers switched to eval
+
+
+def test_a_model_without_a_live_unit_forecasts_its_output_bias():
+    torch.manual_seed(8)
+    model = PatchMLP(**SMALL)
+    with torch.no_grad():
+        model.mlp[4].weight.zero_()
+        model.mlp[4].bias.copy_(torch.tensor([0.25, -0.5]))
+    out = FastBatchPredictor(model, block=64)(series(200, seed=9))
+    np.testing.assert_array_equal(out, np.broadcast_to(np.array([[0.25], [-0.5]], np.float32), out.shape))
+
+
+def test_streaming_on_the_warm_start_equals_the_unpruned_stream(monkeypatch):
+    from predictive_pointing.model import fast_infer
+    from predictive_pointing.model.patch_mlp import MinMaxScaler, init_linear_forecast
+    from predictive_pointing.model.streaming import StreamingPredictor
+
+    torch.manual_seed(10)
+    model = PatchMLP(**SMALL)
+    rng = np.random.default_rng(10)
+    init_linear_forecast(model, rng.standard_normal((2, 2, SMALL["window"])) / SMALL["window"], rng.standard_normal(2))
+    xy = np.cumsum(rng.standard_normal((2, 600)), axis=1)
+    scaler = MinMaxScaler.fit(xy)
+    pruned = StreamingPredictor(model, scaler, direct_taps=8, fft_from=16)
+    assert pruned.h1 == 4
+    out = pruned.predict_series(xy)
+    monkeypatch.setattr(fast_infer, "live_units", _every_unit)
+    full = StreamingPredictor(model, scaler, direct_taps=8, fft_from=16)
+    assert full.h1 == SMALL["hidden"][0]
+    ref = full.predict_series(xy)
+    ok = np.isfinite(ref)
+    assert np.array_equal(ok, np.isfinite(out)) and ok.sum() > 500
+    np.testing.assert_allclose(out[ok], ref[ok], rtol=0, atol=1e-5 * np.abs(ref[ok]).max())

@@ -23,7 +23,7 @@ Dead units are not computed (:func:`live_units`): a hidden unit whose weights in
 unit of the next layer (or the output) are exactly zero adds exactly zero to the output, for
 finite activations. The least-squares warm start (``model.init: linear`` with ``epochs: 0``,
 the default) keeps 4 of 512 first-layer and 4 of 128 second-layer units (the ``+-f`` carriers
-of :func:`patch_mlp.init_linear_forecast`), which makes the forecast of a minute ~70x cheaper
+of :func:`patch_mlp.init_linear_forecast`), which makes the forecast of a minute 30-37x cheaper
 with the same numbers to the bit: each live unit's sum is two exact ``+-1`` products and zeros,
 and each filter's FFT is its own row (``tests/model/test_fast_infer.py``). A trained model
 has no exact zeros to drop and runs as before.
@@ -133,33 +133,49 @@ def live_units(model: PatchMLP) -> list[torch.Tensor]:
     """Per hidden layer of ``model.mlp`` (its Linear layers but the last), the units that reach the output.
 
     Backwards from the output (every output is live): a unit is live if its weight into some
-    live unit of the next layer is not exactly zero. Returns index tensors, the first layer's first.
+    live unit of the next layer is not exactly zero. At least one unit stays per layer (a layer
+    with none would leave nothing to compute; the one kept adds exactly zero). Where ``model.mlp``
+    holds anything but Linear and ReLU layers (a layer that mixes units), every unit is live.
+    Returns index tensors, the first layer's first.
     """
     linears = [layer for layer in model.mlp if isinstance(layer, torch.nn.Linear)]
+    if any(not isinstance(layer, (torch.nn.Linear, torch.nn.ReLU)) for layer in model.mlp):
+        return [torch.arange(layer.out_features) for layer in linears[:-1]]
     live = [torch.arange(linears[-1].out_features)]
     for layer in linears[:0:-1]:  # last to second: their inputs are the hidden units
         w = layer.weight.detach()[live[0]]  # (live outputs, inputs)
-        live.insert(0, torch.nonzero((w != 0).any(dim=0)).flatten())
+        units = torch.nonzero((w != 0).any(dim=0)).flatten()
+        live.insert(0, units if units.numel() else torch.zeros(1, dtype=torch.long))
     return live[:-1]
 
 
 def live_tail(model: PatchMLP, live: list[torch.Tensor]) -> torch.nn.Sequential:
-    """``model.mlp[2:]`` restricted to the live units: the same layers, their dead rows and columns left out."""
+    """``model.mlp[2:]`` restricted to the live units (:func:`live_units`): new layers holding the
+    model's weights of those units, its own layers where every unit is live (nothing to leave out).
+
+    The new Linear layers are made without initialisation (``skip_init``: torch's random generator
+    is not advanced) and their own ReLU modules, so the model is left as it was."""
+    tail = list(model.mlp[2:])
+    full = [torch.arange(layer.out_features) for layer in model.mlp if isinstance(layer, torch.nn.Linear)][:-1]
+    if all(len(a) == len(b) for a, b in zip(live, full)):
+        return torch.nn.Sequential(*tail)
     layers, k, rows = [], 0, live[1:] + [None]
     cols = live[0]
-    for layer in model.mlp[2:]:
-        if isinstance(layer, torch.nn.Linear):
-            keep = rows[k] if rows[k] is not None else torch.arange(layer.out_features)
-            small = torch.nn.Linear(len(cols), len(keep), bias=layer.bias is not None,
-                                    dtype=layer.weight.dtype, device=layer.weight.device)
-            small.weight.copy_(layer.weight.detach()[keep][:, cols])
-            if layer.bias is not None:
-                small.bias.copy_(layer.bias.detach()[keep])
-            layers.append(small)
-            cols, k = keep, k + 1
-        else:
-            layers.append(layer)
-    return torch.nn.Sequential(*layers).eval()
+    with torch.no_grad():
+        for layer in tail:
+            if isinstance(layer, torch.nn.Linear):
+                keep = rows[k] if rows[k] is not None else torch.arange(layer.out_features)
+                small = torch.nn.utils.skip_init(torch.nn.Linear, len(cols), len(keep), bias=layer.bias is not None,
+                                                 dtype=layer.weight.dtype, device=layer.weight.device)
+                small.weight.copy_(layer.weight.detach()[keep][:, cols])
+                if layer.bias is not None:
+                    small.bias.copy_(layer.bias.detach()[keep])
+                small.requires_grad_(False)
+                layers.append(small)
+                cols, k = keep, k + 1
+            else:  # ReLU (live_units prunes nothing otherwise)
+                layers.append(torch.nn.ReLU())
+    return torch.nn.Sequential(*layers)
 
 
 def predict_windows_fast(model: PatchMLP, scaled: np.ndarray, block: int | None = None) -> np.ndarray:
