@@ -19,7 +19,8 @@ wildcard_constraints:
 # Scheduling only (never a result): with two cores Snakemake starts the highest priority job that
 # is ready (its MILP scheduler: the largest sum of priorities started). The Patch-MLP's training
 # first: it takes both cores (model.threads), so it starts right after prepare while both are free
-# (a 1-thread job started beside tune would hold it back: session 8 measured 4 s lost so); its
+# (a 1-thread job started beside tune would hold it back: 4 s lost so in session 8,
+# docs/measurements/fast_workflow/steps/38565b6_snakemake.log, 14:51:13-17); its
 # priority beats two 1-thread head jobs together. Then the other training jobs (every simulate
 # batch waits for them), then the batches and the serial evaluate -> figures tail; everything else
 # (realism, validation table, data summary, the recordings) at 0, so it fills a core while the tail
