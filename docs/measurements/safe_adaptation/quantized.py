@@ -7,8 +7,9 @@ The band-limited noise-free, the twin and the transient classes (tests/helpers/s
 minute's std per axis (signal_classes.quantize; the test class ``quantized`` is the band-limited
 one at 0.05). The controllers as tests/control/test_invariants.py builds them. Per case: which
 invariant fails (no residual sample beyond the raw peak-to-valley; the supervisor not worse than
-the PID on RMS or P2V; no adaptive controller's P2V above the PID's), and the RMS of some controllers
-relative to the PID's (x, y), from sample 2500 on.
+the PID on RMS or P2V; no adaptive controller's P2V above the PID's), the RMS of some controllers
+relative to the PID's (x, y) and the P2V of the linear predictive PID and its adaptive form, from
+sample 2500 on.
 """
 
 import sys
@@ -50,4 +51,7 @@ for base in ("bandlimited", "twin", "transient"):
                 bad.append(f"{name} RMS / PID's {np.round(rms(r) / rms(rp), 3).tolist()}")
         ratios = ", ".join(f"{n} {np.round(rms(done[n].residual(s.test)[:, ti.VALID:]) / rms(rp), 3).tolist()}"
                            for n in SHOWN)
-        print(f"{s.name}: {'; '.join(bad) if bad else 'every invariant holds'}\n    RMS / PID's: {ratios}", flush=True)
+        p2vs = ", ".join(f"{n} {np.round(p2v(done[n].residual(s.test)[:, ti.VALID:]) / p2v(rp), 3).tolist()}"
+                         for n in ("linear", "linear_adaptive"))
+        print(f"{s.name}: {'; '.join(bad) if bad else 'every invariant holds'}\n    RMS / PID's: {ratios}"
+              f"\n    P2V / PID's: {p2vs}", flush=True)
