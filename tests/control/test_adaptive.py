@@ -677,3 +677,58 @@ def test_adaptive_controllers_stay_bounded_under_every_fault(fault_setups, signa
             assert np.all(peak <= p2v), (c, peak / p2v)
         bound = FAULT_MARGIN * np.maximum(window_rms("traditional"), window_rms(static))
         assert np.all(window_rms(c) <= bound), (c, window_rms(c) / bound)
+
+
+def test_the_vets_on_the_circle_decide_as_the_characteristic_polynomials_roots(loop, fir):
+    """robust_stability_vet and predictor_loop_vet read the loops' spectra on the circle (one FFT a candidate);
+    they pass exactly the candidates whose characteristic polynomials (d_hat_loop; e^2 + e c tr F + c^2 det F)
+    have no root outside ROBUST_RADIUS with any mirror the static solution is stable with (closed_loop.roots_outside
+    on the polynomial itself), over random candidates of every size from harmless to wild."""
+    from predictive_pointing.control.adaptive import (
+        ROBUST_RADIUS,
+        d_hat_loop,
+        predictor_loop_vet,
+        robust_stability_vet,
+        uncertain_mirrors,
+    )
+    from predictive_pointing.control.closed_loop import roots_outside
+    from predictive_pointing.control.downstream import _add, model_error_polynomials
+
+    rng = np.random.default_rng(11)
+    mirrors = uncertain_mirrors(200.0, 0.35, 10.0, TS)
+    L, h0 = int(fir.L), fir.h[0]
+    polys = [d_hat_loop(L, g, loop.mirror) for g in mirrors]
+    kept = [p for p in polys if roots_outside(p(h0), ROBUST_RADIUS) == 0]
+    vet = robust_stability_vet(h0, L, 1, loop.mirror, mirrors)
+    outcomes = set()
+    for scale in np.geomspace(1e-3, 1e3, 40):
+        theta = np.zeros((fir.taps + 1, 1))
+        theta[1:, 0] = scale * rng.standard_normal(fir.taps)
+        want = all(roots_outside(p(h0 + theta[1:, 0]), ROBUST_RADIUS) == 0 for p in kept)
+        assert vet(theta) == want, scale
+        outcomes.add(want)
+    assert outcomes == {True, False}
+
+    lin = LinearForecaster(5, orders=(8,), window=64).fit(modes(8000, 4), TS)
+    span = lin.scaler.hi - lin.scaler.lo
+    b_s, a_s = loop.servo._bu, loop.servo._au
+
+    def poly(cf, g):  # the two-axis loop's characteristic polynomial, as predictor_loop_vet's docstring writes it
+        b_dg, a_dg = model_error_polynomials(g, loop.mirror)
+        c, e = np.convolve(b_dg, b_s), np.convolve(a_dg, a_s)
+        f = [[np.concatenate([np.zeros(5), cf[1 + j :: 2, m] * span[m] / span[j]]) for j in range(2)] for m in range(2)]
+        tr = _add(f[0][0], f[1][1])
+        det = _add(np.convolve(f[0][0], f[1][1]), -np.convolve(f[0][1], f[1][0]))
+        return _add(_add(np.convolve(e, e), np.convolve(np.convolve(e, c), tr)), np.convolve(np.convolve(c, c), det))
+
+    kept = [g for g in mirrors if roots_outside(poly(lin.coef, g), ROBUST_RADIUS) == 0]
+    vet = predictor_loop_vet(lin.coef, span, 5, loop.servo, loop.mirror, mirrors)
+    outcomes = set()
+    for scale in np.geomspace(1e-3, 1e2, 40):
+        theta = scale * rng.standard_normal((1 + 2 * 4, 2))
+        cf = lin.coef.copy()
+        cf[: theta.shape[0]] += theta
+        want = all(roots_outside(poly(cf, g), ROBUST_RADIUS) == 0 for g in kept)
+        assert vet(theta) == want, scale
+        outcomes.add(want)
+    assert outcomes == {True, False}

@@ -634,7 +634,9 @@ def robust_stability_vet(h0: np.ndarray, lag: int, one: int, mirror_model, mirro
     ``d_hat`` (downstream, no readback; :func:`d_hat_loop`) inside :data:`ROBUST_RADIUS` with every assumed
     mirror (:func:`uncertain_mirrors`) with which the static taps ``h0`` do; a mirror the static filter is
     not robust to sets no condition (the error is beyond the design, whatever adapts). The poles are counted
-    by the argument principle (:func:`~.closed_loop.roots_outside`: one FFT a mirror, ~0.3 ms).
+    by the argument principle on the circle (:mod:`~.closed_loop`: ``circle_spectrum``, ``outside_count``):
+    the characteristic polynomial ``a + z^-lag h b`` of mirror ``i`` is ``A_i + H B_i`` there, so a
+    candidate costs one FFT of its taps for all mirrors (``A_i``, ``B_i`` computed once).
 
     Why: on smooth, band-limited, noise-free data the adapted FIR is nearly singular (taps of norm ~5000
     against the static filter's 36, cancelling on the data's own subspace). Upstream that is harmless;
@@ -642,15 +644,26 @@ def robust_stability_vet(h0: np.ndarray, lag: int, one: int, mirror_model, mirro
     unstable already at a 2 % mirror error (pole radius 1.00-1.40 in every block, the static filter's
     0.97-0.98; docs/adaptation_safety.md). On the twin the adapted taps stay within 1e-3 of the static
     radius, so nothing is refused there."""
-    from .closed_loop import roots_outside
+    from .closed_loop import circle_spectrum, outside_count, winding_size
+    from .downstream import model_error_polynomials
 
     h0 = np.asarray(h0, dtype=float)
-    loops = [d_hat_loop(lag, g, mirror_model) for g in mirrors]
-    keep = [poly for poly in loops if roots_outside(poly(h0), ROBUST_RADIUS) == 0]
+    lag = int(lag)
+    errs = [model_error_polynomials(g, mirror_model) for g in mirrors]  # (b_dg, a_dg) per mirror
+    size = max(max(a.size, lag + h0.size + b.size - 1) for b, a in errs)
+    n = winding_size(size)
+    A = circle_spectrum(np.stack([np.pad(a, (0, size - a.size)) for _, a in errs]), ROBUST_RADIUS, n)
+    B = circle_spectrum(np.stack([np.pad(b, (0, size - b.size)) for b, _ in errs]), ROBUST_RADIUS, n)
+
+    def taps_spectrum(h):
+        return circle_spectrum(np.concatenate([np.zeros(lag), h]), ROBUST_RADIUS, n)
+
+    keep = np.flatnonzero(outside_count(A + taps_spectrum(h0) * B) == 0)
+    A, B = A[keep], B[keep]
 
     def vet(theta) -> bool:
         h = h0 + np.asarray(theta, dtype=float)[one:, 0]
-        return all(roots_outside(poly(h), ROBUST_RADIUS) == 0 for poly in keep)
+        return bool(np.all(outside_count(A + taps_spectrum(h) * B) == 0))
 
     return vet
 
@@ -666,44 +679,46 @@ def predictor_loop_vet(coef: np.ndarray, span: np.ndarray, delay: int, servo, mi
     the scaler's ``hi - lo``), the PID servo follows it (``u = S r``, ``S`` = ``servo``'s reference ->
     command, the model mirror inside), and ``d_hat = d - (G - G_model) u``. With ``M = (c / e) F`` (``c / e
     = (G - G_model) S``, ``F`` the 2 x 2 FIR in physical units) the poles are the roots of
-    ``e^2 + e c (F_xx + F_yy) + c^2 (F_xx F_yy - F_xy F_yx)``."""
-    from .closed_loop import roots_outside
-    from .downstream import _add, model_error_polynomials
+    ``e^2 + e c (F_xx + F_yy) + c^2 (F_xx F_yy - F_xy F_yx)``: on the circle (:func:`robust_stability_vet`)
+    the four FIRs' spectra once a candidate, ``e^2``, ``e c``, ``c^2`` once per mirror."""
+    from .closed_loop import circle_spectrum, outside_count, winding_size
+    from .downstream import model_error_polynomials
 
     coef = np.asarray(coef, dtype=float)
     span = np.asarray(span, dtype=float)
     b_s, a_s = servo._bu, servo._au
+    delay = int(delay)
     terms = []
     for g in mirrors:
         b_dg, a_dg = model_error_polynomials(g, mirror_model)
         c = np.convolve(b_dg, b_s)
         e = np.convolve(a_dg, a_s)
-        terms.append((c, e, np.convolve(e, e), np.convolve(e, c), np.convolve(c, c)))
+        terms.append((np.convolve(e, e), np.convolve(e, c), np.convolve(c, c)))
+    taps = delay + (coef.shape[0] - 1) // 2  # FIR length: delay zeros, then one tap per lag
+    size = max(max(ee.size, ec.size + taps - 1, cc.size + 2 * taps - 2) for ee, ec, cc in terms)
+    n = winding_size(size)
 
-    def fir(cf, m, src):  # taps of F[m][src] in powers of z^-1 (physical units)
-        return np.concatenate([np.zeros(int(delay)), cf[1 + src :: 2, m] * span[m] / span[src]])
+    def spectra(k):
+        return circle_spectrum(np.stack([np.pad(t[k], (0, size - t[k].size)) for t in terms]), ROBUST_RADIUS, n)
 
-    def stable(cf, keep) -> list:
-        f = [[fir(cf, m, j) for j in range(2)] for m in range(2)]
-        tr = _add(f[0][0], f[1][1])
-        det = _add(np.convolve(f[0][0], f[1][1]), -np.convolve(f[0][1], f[1][0]))
-        out = []
-        for i in keep:
-            _, _, ee, ec, cc = terms[i]
-            poly = _add(_add(ee, np.convolve(ec, tr)), np.convolve(cc, det))
-            ok = roots_outside(poly, ROBUST_RADIUS) == 0
-            out.append(ok)
-            if not ok:
-                break
-        return out
+    EE, EC, CC = spectra(0), spectra(1), spectra(2)
 
-    keep = [i for i in range(len(terms)) if stable(coef, [i]) == [True]]
+    def counts(cf):
+        f = np.zeros((4, taps))  # F[m][src] in powers of z^-1 (physical units): rows xx, xy, yx, yy
+        for row, (m, src) in enumerate(((0, 0), (0, 1), (1, 0), (1, 1))):
+            f[row, delay:] = cf[1 + src :: 2, m] * span[m] / span[src]
+        S = circle_spectrum(f, ROBUST_RADIUS, n)
+        tr, det = S[0] + S[3], S[0] * S[3] - S[1] * S[2]
+        return outside_count(EE + EC * tr + CC * det)
+
+    keep = np.flatnonzero(counts(coef) == 0)
+    EE, EC, CC = EE[keep], EC[keep], CC[keep]
 
     def vet(theta) -> bool:
         cf = coef.copy()
         th = np.asarray(theta, dtype=float)
         cf[: th.shape[0]] += th
-        return all(stable(cf, keep))
+        return bool(np.all(counts(cf) == 0))
 
     return vet
 

@@ -151,13 +151,34 @@ def roots_outside(p, radius: float = 1.0, points: int = WINDING_POINTS) -> int:
     as ``w`` goes once round the circle, i.e. ``roots outside / 2`` half turns over ``w in [0, pi]`` (real
     coefficients: ``Q`` is conjugate-symmetric). One FFT: some 20 x cheaper than ``np.roots`` for degree 75.
     A root within ~1e-3 of the circle may be counted on either side."""
-    c = np.trim_zeros(np.asarray(p, dtype=float), "b")
-    if c.size <= 1:
+    c = np.asarray(p, dtype=float)
+    nz = np.flatnonzero(c)
+    if nz.size == 0 or nz[-1] == 0:  # a constant: no root (trailing zeros are roots at 0, inside)
         return 0
-    k = np.arange(c.size)
-    q = np.fft.rfft(c * float(radius) ** (-k.astype(float)), n=max(int(points), 4 * c.size) * 2)
-    turn = np.unwrap(np.angle(q))
-    return int(round(-(turn[-1] - turn[0]) / np.pi))
+    c = c[: nz[-1] + 1]
+    return outside_count(circle_spectrum(c, radius, winding_size(c.size, points)))
+
+
+def winding_size(size: int, points: int = WINDING_POINTS) -> int:
+    """FFT length on which :func:`roots_outside` evaluates a polynomial of ``size`` coefficients."""
+    return max(int(points), 4 * int(size)) * 2
+
+
+def circle_spectrum(c, radius: float, n: int) -> np.ndarray:
+    """``Q(w_j) = sum_k c_k radius^-k e^{-j w_j k}`` on ``n // 2 + 1`` points of ``w in [0, pi]`` (an ``rfft``;
+    ``c`` of shape ``(..., size)``): products of polynomials are products of their spectra (``n`` >= the
+    product's size), which :func:`outside_count` reads."""
+    c = np.asarray(c, dtype=float)
+    k = np.arange(c.shape[-1], dtype=float)
+    return np.fft.rfft(c * float(radius) ** (-k), n=int(n))
+
+
+def outside_count(q: np.ndarray) -> np.ndarray | int:
+    """Roots outside the circle of :func:`circle_spectrum`'s polynomial(s): ``-(phase turn over [0, pi]) / pi``,
+    the turn summed from the principal angles of consecutive ratios ``q[j+1] / q[j]`` (what ``unwrap`` sums)."""
+    turn = np.sum(np.angle(q[..., 1:] * np.conj(q[..., :-1])), axis=-1)
+    out = np.rint(-turn / np.pi).astype(int)
+    return int(out) if out.ndim == 0 else out
 
 
 def _steady_zi(b: np.ndarray, a: np.ndarray) -> np.ndarray:
