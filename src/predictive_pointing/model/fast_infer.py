@@ -156,8 +156,8 @@ def live_tail(model: PatchMLP, live: list[torch.Tensor]) -> torch.nn.Sequential:
     The new Linear layers are made without initialisation (``skip_init``: torch's random generator
     is not advanced) and their own ReLU modules, so the model is left as it was."""
     tail = list(model.mlp[2:])
-    full = [torch.arange(layer.out_features) for layer in model.mlp if isinstance(layer, torch.nn.Linear)][:-1]
-    if all(len(a) == len(b) for a, b in zip(live, full)):
+    linears = [layer for layer in model.mlp if isinstance(layer, torch.nn.Linear)]
+    if all(len(units) == layer.out_features for units, layer in zip(live, linears)):
         return torch.nn.Sequential(*tail)
     layers, k, rows = [], 0, live[1:] + [None]
     cols = live[0]
