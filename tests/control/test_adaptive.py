@@ -732,3 +732,42 @@ def test_the_vets_on_the_circle_decide_as_the_characteristic_polynomials_roots(l
         assert vet(theta) == want, scale
         outcomes.add(want)
     assert outcomes == {True, False}
+
+
+def test_a_memoised_vet_decides_as_the_vet_and_a_rerun_solves_nothing_again(loop, fir):
+    """VetMemo returns the wrapped vet's verdicts, each candidate solved once (an LRU of ``size``);
+    memoised_vet keeps one per setup; the adaptive feedforward downstream without a readback, run twice on
+    the same d_hat (what a time-march does with its frozen prefix), gives the same command bit for bit and
+    the second run asks the vets nothing new."""
+    from dataclasses import replace
+
+    from predictive_pointing.control.adaptive import VetMemo, memoised_vet
+
+    calls = []
+
+    def vet(theta):
+        calls.append(1)
+        return float(np.sum(theta)) > 0
+
+    memo = VetMemo(vet, size=2)
+    a, b, c = np.ones((3, 1)), -np.ones((3, 1)), 2 * np.ones((3, 1))
+    assert [memo(a), memo(b), memo(a), memo(a.copy())] == [True, False, True, True]
+    assert len(calls) == 2 and (memo.hits, memo.misses) == (2, 2)
+    memo(c)  # evicts b, the least recently used
+    assert memo(b) is False and len(calls) == 4
+    store: dict = {}
+    v1 = memoised_vet(store, lambda: vet, np.zeros(3), [4, 1])
+    assert memoised_vet(store, lambda: vet, np.zeros(3), [4, 1]) is v1
+    assert memoised_vet(store, lambda: vet, np.zeros(3), [4, 0]) is not v1 and len(store) == 2
+
+    d = modes(3000, 6)
+    lp = replace(loop, sensing="downstream", mirror_readback=False)
+    ff = AdaptiveFeedforward(fir, settings(block=128, holdout=32, trust=3.0, crossfade=16, max_condition=1e12),
+                             intercept=True, robust=(200.0, 0.35, 10.0))
+    assert ff.vets(lp)
+    first = ff.run(d, lp, {}).command
+    misses = [v.misses for v in ff._vets.values()]
+    assert len(misses) == 2 and sum(misses) > 0  # one vet an axis
+    again = ff.run(d, lp, {}).command
+    np.testing.assert_array_equal(again, first)
+    assert [v.misses for v in ff._vets.values()] == misses and all(v.hits > 0 for v in ff._vets.values())

@@ -196,10 +196,47 @@ def test_unstable_and_diverging_loops_are_reported_not_nan(fir):
     with pytest.raises(ds.LoopDivergence, match="feedforward"):
         ds.relax(Feedforward(big), d, None, lp, max_iter=60)
     with pytest.raises(ds.LoopDivergence, match="did not converge"):
-        ds.relax(Feedforward(fir), d, None, loop(true=OFF), tol=1e-15, max_iter=3)
-    # a loop gain near 1: the relaxation is stopped early, not run to max_iter
+        ds.relax(Feedforward(fir), d, None, loop(true=OFF), tol=1e-15, max_iter=3, march=False)
+    # a loop gain near 1: the relaxation is stopped early, not run to max_iter (then it marches: below)
     with pytest.raises(ds.LoopDivergence, match="does not contract"):
-        ds.relax(Feedforward(fir), d, None, loop(true=mirror_tf(230.0 * 0.95, 0.3, TS)), max_iter=100, depth=0)
+        ds.relax(Feedforward(fir), d, None, loop(true=mirror_tf(230.0 * 0.95, 0.3, TS)), max_iter=100, depth=0,
+                 march=False)
+
+
+def test_a_relaxation_that_stalls_marches_to_the_per_sample_loop(fir):
+    """Where the whole series stalls (a loop gain near 1) or runs out of runs, :func:`relax` marches on from
+    the prefix its last run reproduced: the per-sample loop's causal answer, not a LoopDivergence."""
+    d = signal(900, seed=5)
+    near = loop(true=mirror_tf(230.0 * 0.95, 0.3, TS))
+    m, u = ds.simulate_per_sample(Feedforward(fir), d, None, near)
+    for kw in ({"max_iter": 100, "depth": 0}, {"max_iter": 10}):  # stalls; runs out
+        res = ds.relax(Feedforward(fir), d, None, near, tol=1e-12, **kw)
+        assert res.windows > 1 and res.iterations > 3, kw
+        assert np.max(np.abs(res.command - u)) <= 1e-9 * np.max(np.abs(u)), kw
+        assert np.max(np.abs(res.mirror - m)) <= 1e-9 * np.max(np.abs(m)), kw
+
+
+def test_the_adaptive_feedforward_whose_refits_flip_marches_to_the_per_sample_loop(fir):
+    """The case that raised before the march: ``feedforward_adaptive`` downstream without a readback, its
+    refits vetted and validated on held-out targets (decisions that flip between whole-series runs), the
+    true mirror 7 % off. Where the whole series does not converge it marches: the per-sample loop's answer
+    (to 1e-8, not 1e-9: the refits, condition ~1e5, amplify the fixed point's tolerance)."""
+    from predictive_pointing.control.adaptive import AdaptiveFeedforward, AdaptSettings
+
+    d = signal(260, seed=6)
+    lp = loop(true=OFF)
+    s = AdaptSettings(enabled=True, mode="block", memory_ms=50.0, block=32, blend=1.0, prior_samples=32.0, anchor=0.0,
+                      max_condition=1e12, holdout=8, trust=3.0, crossfade=8)
+    ad = AdaptiveFeedforward(fir, s, intercept=True, robust=(230.0, 0.3, 10.0))
+    assert ad.vets(lp)
+    with pytest.raises(ds.LoopDivergence, match="did not converge"):
+        ds.relax(ad, d, None, lp, tol=1e-13, max_iter=10, march=False)
+    res = ds.relax(ad, d, None, lp, tol=1e-13, max_iter=10)
+    m, u = ds.simulate_per_sample(ad, d, None, lp)
+    refits = res.events[res.events["event"] == "refits"]
+    assert res.windows > 1 and refits["accepted"].sum() > 0 and refits["rejected"].sum() > 0  # marched; it refits
+    assert np.max(np.abs(res.command - u)) <= 1e-8 * np.max(np.abs(u))
+    assert np.max(np.abs(res.mirror - m)) <= 1e-8 * np.max(np.abs(m))
 
 
 def test_sensed_loop_builds_the_condition():
@@ -254,7 +291,7 @@ def test_lqg_takes_the_lti_path_at_a_10pct_mirror_error():
     r, u_tf = ds._closed_loop_ss(*c.lti_rows()[0], lp, d[0] - d[0, 0])
     assert r < 1.0 and np.max(np.abs(u_tf + res.command[0, 0] - u[0])) < 1e-3 * np.max(np.abs(u))
     with pytest.raises(ds.LoopDivergence, match="does not contract|did not converge"):
-        ds.relax(c, d, None, lp)  # what sense_one used to do
+        ds.relax(c, d, None, lp, march=False)  # what sense_one used to do
 
 
 # ---- the readback is a sensor too ----------------------------------------------------------

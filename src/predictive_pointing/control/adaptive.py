@@ -629,6 +629,53 @@ def d_hat_loop(lag: int, mirror, mirror_model):
     return poly
 
 
+#: verdicts a memoised vet (:class:`VetMemo`) keeps, least recently used dropped: a minute has ~960 refits an
+#: axis, and a downstream time-march reruns its frozen prefix's refits, bit for bit, in every run
+VET_MEMO_SIZE = 8192
+
+
+class VetMemo:
+    """A refit vet (``theta -> bool``, a pure function of the candidate) that remembers its verdicts by the
+    candidate's bytes: the same decisions, each candidate solved once (``hits``, ``misses`` count)."""
+
+    def __init__(self, vet: Callable[[np.ndarray], bool], size: int = VET_MEMO_SIZE):
+        from collections import OrderedDict
+
+        self.vet, self.size, self.memo = vet, int(size), OrderedDict()
+        self.hits = self.misses = 0
+
+    def __call__(self, theta) -> bool:
+        key = np.ascontiguousarray(theta, dtype=float).tobytes()
+        verdict = self.memo.get(key)
+        if verdict is not None:
+            self.hits += 1
+            self.memo.move_to_end(key)
+            return verdict
+        self.misses += 1
+        verdict = self.memo[key] = bool(self.vet(theta))
+        if len(self.memo) > self.size:
+            self.memo.popitem(last=False)
+        return verdict
+
+
+def memoised_vet(memo: dict, build: Callable[[], Callable], *parts) -> VetMemo:
+    """The vet ``build()`` makes, kept in ``memo`` (a controller's) under the bytes of ``parts`` (every array
+    or number the vet depends on besides the candidate), with its verdicts (:class:`VetMemo`)."""
+    key = b"|".join(np.ascontiguousarray(x, dtype=float).tobytes() for x in parts)
+    vet = memo.get(key)
+    if vet is None:
+        vet = memo[key] = VetMemo(build())
+    return vet
+
+
+def _mirror_key(*mirrors) -> np.ndarray:
+    """The coefficients of ``mirrors`` (``lfilter`` form) as one array: part of a vet's memo key."""
+    from .closed_loop import tf_coefficients
+
+    return np.concatenate([np.concatenate([np.atleast_1d(b), [np.nan], np.atleast_1d(a), [np.inf]])
+                           for b, a in map(tf_coefficients, mirrors)])
+
+
 def robust_stability_vet(h0: np.ndarray, lag: int, one: int, mirror_model, mirrors: list):
     """``vet(theta)`` for :func:`forgetting_ls`: the adapted taps ``h0 + theta[one:, 0]`` keep the loop through
     ``d_hat`` (downstream, no readback; :func:`d_hat_loop`) inside :data:`ROBUST_RADIUS` with every assumed
@@ -746,6 +793,7 @@ class AdaptiveFeedforward(Controller):
         #: ``(f_hz, zeta, spread_pct)``: the model mirror and its assumed error; downstream without a readback
         #: every refit must keep the loop through d_hat stable with the assumed mirrors (:func:`robust_stability_vet`)
         self.robust = robust
+        self._vets: dict = {}  # memoised vets (:func:`memoised_vet`): a march reruns the same refits
 
     @classmethod
     def from_config(cls, fir, cfg: dict) -> "AdaptiveFeedforward":
@@ -864,7 +912,9 @@ class AdaptiveFeedforward(Controller):
             np.subtract(psi_d[k0:k1], c, out=Psi[:, one:])
             return Psi
 
-        vet = None if corners is None else robust_stability_vet(h0, L, one, loop.mirror_model, corners)
+        vet = None if corners is None else memoised_vet(
+            self._vets, lambda: robust_stability_vet(h0, L, one, loop.mirror_model, corners),
+            h0, [L, one], _mirror_key(loop.mirror_model, *corners))
 
         def adapt(bad, cache=None):
             ad = forgetting_ls(lambda j0, j1: rows(j0, j1, bad), out_rows, n, np.zeros((taps + one, 1)), self.settings,
@@ -914,6 +964,7 @@ class AdaptiveLinearForecaster:
         #: ``(f_hz, zeta, spread_pct)``: the model mirror and its assumed error; downstream without a readback
         #: every refit must keep the predictive PID's loop through d_hat stable (:func:`predictor_loop_vet`)
         self.robust: tuple[float, float, float] | None = None
+        self._vets: dict = {}  # memoised vets (:func:`memoised_vet`)
 
     @property
     def order(self) -> int:
@@ -987,8 +1038,10 @@ class AdaptiveLinearForecaster:
         if (self.robust is not None and servo is not None and loop is not None
                 and getattr(loop, "sensing", "upstream") == "downstream" and not getattr(loop, "mirror_readback", False)):
             lead = int(getattr(getattr(loop, "timing", None), "lead", 0) or 0)
-            vet = predictor_loop_vet(base.coef, base.scaler.hi - base.scaler.lo, h - lead, servo, loop.mirror_model,
-                                     uncertain_mirrors(*self.robust, self.ts))
+            corners, span_ = uncertain_mirrors(*self.robust, self.ts), base.scaler.hi - base.scaler.lo
+            vet = memoised_vet(
+                self._vets, lambda: predictor_loop_vet(base.coef, span_, h - lead, servo, loop.mirror_model, corners),
+                base.coef, span_, [h - lead], servo._bu, [np.nan], servo._au, _mirror_key(loop.mirror_model, *corners))
         ad = forgetting_ls(rows, lambda k0, k1: design(z, k0, k1), n, np.zeros((dim, 2)), self.settings,
                            self.settings.forgetting(self.ts), h, first=first, vet=vet)
         self.events = [] if ad.log is None else refit_events(ad.log, ad.starts, self.ts, "both")

@@ -31,10 +31,11 @@ reading ``j`` reaches the controller ``delay`` later, exactly as ``d[j]`` does u
   when the loop gain ``|(G - G_model) K| < 1``. Anderson acceleration (mixing the last
   :data:`ANDERSON_DEPTH` runs) reaches the same fixed point in fewer controller runs. With a perfect model ``d_hat = d + n``
   after one run, and with no noise the downstream result *is* the upstream one
-  (the known-answer test). Non-convergence raises :class:`LoopDivergence` (never NaNs). With the
-  actuator or faults (:mod:`.downstream_faults`: ``relax_faulted``) a loop the whole series does not
-  converge falls back to a time-marching relaxation (windows over growing prefixes, the reproduced
-  prefix frozen).
+  (the known-answer test). Where the whole series does not converge (an adaptive controller's
+  refit decisions can flip between runs) the relaxation falls back to time-marching (windows over
+  growing prefixes, the reproduced prefix frozen: :mod:`.downstream_faults`' ``relax_faulted``, which
+  also closes the loop with the actuator or faults). A loop that diverges raises
+  :class:`LoopDivergence` (never NaNs).
   :func:`simulate_per_sample` is the slow explicit loop the relaxation is tested against;
   :func:`lti_closed_loop` the transfer-function form for LTI controllers.
 
@@ -78,7 +79,7 @@ ANDERSON_DEPTH = 3
 #: STALL_RUNS runs is reported as not contracting (a loop gain near or above 1), not run to max_iter. 16, not 8:
 #: a 30 ms readback dropout at a 5 % mirror error on the band-limited class contracts by ~0.7 a run (the static
 #: and the adaptive feedforward converged in 18-21 runs; after 8 the adaptive one was at 0.0515 of its first
-#: residual: reported as stalled at 8). The check only raises, so no converged loop changes.
+#: residual: reported as stalled at 8). The check only stops the whole-series runs (relax then marches, or raises with march=False): no converged loop changes.
 STALL_RUNS, STALL_RATIO = 16, 0.05
 #: tolerance when splitting a delay in samples into integer and fractional parts
 _EPS = 1e-9
@@ -508,7 +509,7 @@ def _check_growth(name: str, d: np.ndarray, m: np.ndarray) -> None:
 
 def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requirements: Sequence = (),
           tol: float | None = None, max_iter: int | None = None, depth: int = ANDERSON_DEPTH,
-          stall_runs: int | None = None, fmap=None):
+          stall_runs: int | None = None, fmap=None, march: bool = True):
     """The downstream loop of ANY causal controller by waveform relaxation on the whole series.
 
     ``xy`` is ``d (2, n)``, ``noise`` the sensor noise (or ``None``), ``loop`` the true loop
@@ -523,6 +524,13 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
     ``max_iter`` runs, if the residual has not fallen below :data:`STALL_RATIO` x its first
     value after ``stall_runs`` runs (None: :data:`STALL_RUNS`; 0: no such check), if it keeps growing, if a command is
     not finite, or if the loop's residual on the beam grows.
+
+    ``march`` (default): where the whole series stalls or runs out of ``max_iter`` runs (an adaptive
+    controller whose refit decisions flip between runs: the default twin's ``feedforward_adaptive``
+    at a 5 % mirror error without the readback needed 38 runs), the relaxation marches on from the
+    prefix the last run reproduced (:func:`.downstream_faults.relax_faulted`'s time-marching, its
+    ``start``): the same causal answer, tested against the per-sample loop. ``False``: raise there.
+    A residual that keeps growing (a loop that diverges) raises either way.
 
     With the actuator, a detector or camera faults (``fmap``) it is :func:`.downstream_faults.relax_faulted`.
     """
@@ -543,7 +551,9 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
     x = s
     change, res, converged, it, history = float("inf"), None, False, 0, []
     fs, gs = [], []  # Anderson histories of F(x) - x and F(x)
+    stalled = False
     for it in range(1, max(int(max_iter), 1) + 1):
+        x_run = x  # the iterate this run evaluates F at (the march's start if it does not converge)
         res = _run_with(controller, requirements, x, view)
         u = np.asarray(res.command, dtype=float)
         if not np.all(np.isfinite(u)):
@@ -559,6 +569,9 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
             break
         history.append(change)
         if 0 < stall_runs <= len(history) and change > STALL_RATIO * history[0]:
+            if march:
+                stalled = True
+                break
             raise LoopDivergence(
                 f"controller {controller.name!r}: the downstream loop through d_hat does not contract (fixed-point "
                 f"residual {history[0]:.2e} -> {change:.2e} x std(signal) in {it} runs: |(G - G_model) K| near or "
@@ -581,6 +594,13 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
                 dG = np.diff(np.array(gs), axis=0).T
                 gamma = np.linalg.lstsq(dF, fs[-1], rcond=None)[0]
                 x = (gs[-1] - dG @ gamma).reshape(s.shape)
+    if not converged and march:
+        bad = (np.abs(f) / scale > tol).any(axis=0)  # the samples the last run did not reproduce
+        q = int(np.argmax(bad)) if bad.any() else d.shape[1]
+        _log.info("relax %s: the whole series %s after %d runs (residual %.2e, reproduced up to sample %d of %d): "
+                  "time-marching", controller.name, "stalled" if stalled else "did not converge", it, change, q, d.shape[1])
+        return relax_faulted(controller, xy, replace(loop, noise=noise), requirements, None, tol, max_iter, depth,
+                             stall_runs, start=(x_run, q, it))
     if not converged:
         raise LoopDivergence(
             f"controller {controller.name!r}: the downstream loop did not converge in control.relaxation.max_iter="

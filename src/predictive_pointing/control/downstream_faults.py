@@ -170,7 +170,7 @@ def _faulted_view(loop, rb, own: bool):
 
 def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (), fmap=None, tol: float | None = None,
                   max_iter: int | None = None, depth: int = ANDERSON_DEPTH, stall_runs: int | None = None,
-                  march: bool = True, window: int | None = None):
+                  march: bool = True, window: int | None = None, start: tuple | None = None):
     """The sensed loop of ANY causal controller with sensor faults and the actuator, by waveform relaxation.
 
     The iterate is ``(d_hat, valid)``: the controller runs (:func:`_faulted_step`) on ``d_hat``
@@ -198,8 +198,11 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
     (exact on at least one more sample a run), so it ends, at worst in O(n) windows. The answer is
     the loop's causal answer to ``tol``, as where the whole series converges (tested against the
     per-sample loop to 1e-9). ``window``: start marching at once with that width (None: the whole
-    series first, which keeps every loop that converged bit-identical). Raises
-    :class:`LoopDivergence` on a non-finite command, a residual that grows beyond
+    series first, which keeps every loop that converged bit-identical). ``start``: ``(x, q, runs)``, march
+    on from a whole-series relaxation that ended without a fixed point (:func:`.downstream.relax`'s
+    fallback): ``x (2, n)`` the ``d_hat`` its last run was evaluated at, ``q`` the first sample that run
+    did not reproduce, ``runs`` the whole-series runs it took (counted in ``iterations`` and ``work``).
+    Raises :class:`LoopDivergence` on a non-finite command, a residual that grows beyond
     :data:`MAX_GROWTH` x the signal (checked on each converged window), or work beyond
     :data:`MARCH_WORK` x ``max_iter`` whole runs; ``march=False`` raises where the whole series fails,
     as before. ``SensedResult.iterations`` counts the runs, ``work`` them in whole-series units,
@@ -212,6 +215,7 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
     tol = loop.relax_tol if tol is None else float(tol)
     max_iter = loop.relax_max_iter if max_iter is None else int(max_iter)
     stall_runs = FAULTED_STALL_RUNS if stall_runs is None else int(stall_runs)
+    faulted = loop.actuator is not None or loop.detector is not None or fmap is not None  # (messages)
     d, s, loop, cam, rb = _faulted_setup(xy, loop, fmap)
     own = isinstance(controller, ResidualPID)  # it forms the residual from the frames, never the readback
     view = _faulted_view(loop, rb, own)
@@ -225,10 +229,16 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
     # F(x)[:p] depends on x[:, :p] only). The first window is the whole series (the relaxation as it was);
     # where that does not converge the march takes over (march=True: the fallback, see the docstring).
     p, end, width, marching = 0, n, n, False
-    if window is not None and int(window) < n:
+    change, res, v, runs, work, windows = float("inf"), None, None, 0, 0.0, 0
+    if start is not None:  # the whole series was relaxed already: march on from its reproduced prefix
+        x0, q0, runs = start
+        x = np.array(x0, dtype=float, copy=True).reshape(d.shape)
+        p, work, windows, marching = min(max(int(q0), 0), n - 1), float(runs), 1, True
+        width = max(1, (n - p) // MARCH_SHRINK)
+        end = min(n, p + width)
+    elif window is not None and int(window) < n:
         end = width = max(int(window), 1)
         marching = True
-    change, res, v, runs, work, windows = float("inf"), None, None, 0, 0.0, 0
     while True:
         cap = max(int(max_iter), 1) if not marching else MARCH_RUNS
         dep = depth if not marching or width > MARCH_RUNS else 0  # short windows: plain (exact on >= 1 sample a run)
@@ -306,14 +316,14 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
             marching = True
         if work > MARCH_WORK * max(int(max_iter), 1):
             raise LoopDivergence(
-                f"controller {controller.name!r}: the downstream loop with the actuator / faults did not converge: the "
-                f"time-marching relaxation reached sample {p} of {n} in {runs} runs ({work:.0f} runs of the whole "
+                f"controller {controller.name!r}: the downstream loop{' with the actuator / faults' if faulted else ''} "
+                f"did not converge: the time-marching relaxation reached sample {p} of {n} in {runs} runs ({work:.0f} runs of the whole "
                 f"series, the cap is {MARCH_WORK:g} x control.relaxation.max_iter={max_iter})")
         end = min(n, p + width)
     if windows > 1:
         _log.info("relax_faulted %s: %s; marched in %d windows, %d runs (%.1f runs of the whole series)", controller.name,
-                  "the whole series did not converge" if window is None or int(window) >= n else "time-marching from the start",
-                  windows, runs, work)
+                  "the whole series did not converge" if start is not None or window is None or int(window) >= n
+                  else "time-marching from the start", windows, runs, work)
     m = mirror_filter(v, loop.mirror)
     _check_growth(controller.name, d, m)
     extra = {**res.extra, "valid": valid.astype(float)}
