@@ -216,6 +216,19 @@ def test_a_relaxation_that_stalls_marches_to_the_per_sample_loop(fir):
         assert np.max(np.abs(res.mirror - m)) <= 1e-9 * np.max(np.abs(m)), kw
 
 
+def test_a_march_that_would_not_finish_inside_its_cap_is_stopped_early(fir):
+    """The march's projection: at a steady rate of samples a run, work grows with the square of the position
+    (a run on the first ``end`` samples costs ``end / n``). A march too slow for MARCH_WORK x max_iter is
+    stopped after MARCH_JUDGE of that, with where it got and what the rest would take."""
+    from predictive_pointing.control import downstream_faults as dsf
+
+    assert dsf._march_projection(10.0, 0, 500, 1000) == pytest.approx(30.0)  # 10 (0.25 n^2) -> 30 (0.75 n^2)
+    assert dsf._march_projection(10.0, 400, 400, 1000) == np.inf  # no progress
+    near = loop(true=mirror_tf(230.0 * 0.95, 0.3, TS))
+    with pytest.raises(ds.LoopDivergence, match=r"would not converge in time: .* reached sample \d+ of 3000"):
+        ds.relax(Feedforward(fir), signal(3000, seed=5), None, near, tol=1e-14, max_iter=2)  # measured: ~600 runs
+
+
 def test_the_adaptive_feedforward_whose_refits_flip_marches_to_the_per_sample_loop(fir):
     """The case that raised before the march: ``feedforward_adaptive`` downstream without a readback, its
     refits vetted and validated on held-out targets (decisions that flip between whole-series runs), the

@@ -12,6 +12,7 @@ sensing".
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import replace
 from typing import Sequence
 
@@ -43,8 +44,23 @@ _log = logging.getLogger(__name__)
 #: error: 0.2 x its first residual after 8 runs, converged after 16)
 FAULTED_STALL_RUNS = STALL_RUNS  # 16 (it was 2 x 8 before STALL_RUNS became 16)
 #: the time-marching fallback of :func:`relax_faulted`: runs per window before it halves, the first window's
-#: share of what is left, and the cap on its work (in runs of the whole series, x control.relaxation.max_iter)
-MARCH_RUNS, MARCH_SHRINK, MARCH_WORK = 8, 8, 20
+#: share of what is left, and the cap on its work (in runs of the whole series, x control.relaxation.max_iter).
+#: 40, not 20: the supervisor of the default twin downstream without a readback at a 5 % mirror error marches
+#: at a steady ~300 samples a run (its switching decisions resolve one after the other) and had reached 98 %
+#: of the minute at 20 x 30 (603 whole runs, 392 s of CPU). A march that will not finish inside the cap is
+#: stopped once it has spent MARCH_JUDGE of the cap and its projection (:func:`_march_projection`) says so
+#: (the projection is pessimistic early on, while the windows are wide against the prefix), not at the cap.
+MARCH_RUNS, MARCH_SHRINK, MARCH_WORK, MARCH_JUDGE = 8, 8, 40, 0.125
+
+
+def _march_projection(work: float, p0: int, p: int, n: int) -> float:
+    """The march's work to reach sample ``n`` (whole-series runs), from the ``work`` it took from ``p0`` to ``p``.
+
+    A run on the first ``end`` samples costs ``end / n``, so at a steady rate of samples reproduced per run
+    the work per sample grows with the position: ``dW = k s ds``, hence the rest costs ``work (n^2 - p^2) /
+    (p^2 - p0^2)``. ``inf`` before any progress."""
+    done = float(p) ** 2 - float(p0) ** 2
+    return math.inf if done <= 0 else work * (float(n) ** 2 - float(p) ** 2) / done
 
 
 def _readback_mask(loop, fmap, n: int):
@@ -239,6 +255,8 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
     elif window is not None and int(window) < n:
         end = width = max(int(window), 1)
         marching = True
+    work_cap = MARCH_WORK * max(int(max_iter), 1)
+    march_from = (p, work) if marching else None  # (sample, work) where the march began
     while True:
         cap = max(int(max_iter), 1) if not marching else MARCH_RUNS
         dep = depth if not marching or width > MARCH_RUNS else 0  # short windows: plain (exact on >= 1 sample a run)
@@ -314,7 +332,16 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
             p = max(p, q)  # x[:, :q] is reproduced by F (the iterate it was evaluated at): frozen
             width = max(1, (end - p) // MARCH_SHRINK if not marching else width // 2)
             marching = True
-        if work > MARCH_WORK * max(int(max_iter), 1):
+        if marching and march_from is None:  # the whole series did not converge: the march starts here
+            march_from = (p, work)
+        rest = math.inf if march_from is None else _march_projection(work - march_from[1], march_from[0], p, n)
+        if march_from is not None and work - march_from[1] >= MARCH_JUDGE * work_cap and work + rest > work_cap:
+            raise LoopDivergence(
+                f"controller {controller.name!r}: the downstream loop{' with the actuator / faults' if faulted else ''} "
+                f"would not converge in time: the time-marching relaxation reached sample {p} of {n} in {runs} runs "
+                f"({work:.0f} runs of the whole series); at its rate the rest would take {rest:.0f} more, beyond the "
+                f"cap of {MARCH_WORK:g} x control.relaxation.max_iter={max_iter}")
+        if work > work_cap:
             raise LoopDivergence(
                 f"controller {controller.name!r}: the downstream loop{' with the actuator / faults' if faulted else ''} "
                 f"did not converge: the time-marching relaxation reached sample {p} of {n} in {runs} runs ({work:.0f} runs of the whole "
