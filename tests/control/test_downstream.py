@@ -216,6 +216,36 @@ def test_a_relaxation_that_stalls_marches_to_the_per_sample_loop(fir):
         assert np.max(np.abs(res.mirror - m)) <= 1e-9 * np.max(np.abs(m)), kw
 
 
+def test_the_march_checks_the_prefix_it_is_handed_and_the_pid_on_the_residual_is_not_handed_over(fir):
+    """relax_faulted's ``start`` re-checks the handed-over prefix on its first run and freezes only what its own
+    map reproduces (a wrong one: still the per-sample answer); ``start`` is refused with faults. The PID on the
+    measured residual reads the readback in relax's form of d_hat but never in the march's (the physical
+    PID's, ResidualPID.direct): with a readback relax does not hand it over; without one it marches."""
+    from dataclasses import replace
+
+    from predictive_pointing.control import downstream_faults as dsf
+    from predictive_pointing.control import faults as F
+
+    d = signal(600, seed=5)
+    lp = loop(true=OFF)
+    m, u = ds.simulate_per_sample(Feedforward(fir), d, None, lp)
+    wrong = d + 1.0  # not the loop's d_hat anywhere
+    res = dsf.relax_faulted(Feedforward(fir), d, lp, tol=1e-13, start=(wrong, 400, 1))
+    assert res.windows > 1 and np.max(np.abs(res.command - u)) <= 1e-9 * np.max(np.abs(u))
+    with pytest.raises(ValueError, match="hand-over"):
+        dsf.relax_faulted(Feedforward(fir), d, lp, fmap=F.reading_map(d, [F.FaultSpec("outlier", 0.03, 0.0)], TS),
+                          start=(wrong, 400, 1))
+    pid = ds.ResidualPID()
+    valid = np.ones(600, bool)
+    valid[200:400] = False
+    with pytest.raises(ds.LoopDivergence, match="did not converge"):
+        ds.relax(pid, d, None, replace(lp, mirror_readback=True, readback_valid=valid), tol=1e-13, max_iter=5)
+    m, u = ds.simulate_per_sample(pid, d, None, lp)
+    res = ds.relax(pid, d, None, lp, tol=1e-13, max_iter=5)
+    assert res.windows > 1 and np.max(np.abs(res.command - u)) <= 1e-9 * np.max(np.abs(u))
+    assert "valid" not in res.extra  # no faults: the marched result has the whole-series result's arrays
+
+
 def test_a_march_that_would_not_finish_inside_its_cap_is_stopped_early(fir):
     """The march's projection: at a steady rate of samples a run, work grows with the square of the position
     (a run on the first ``end`` samples costs ``end / n``). A march too slow for MARCH_WORK x max_iter is
@@ -229,11 +259,11 @@ def test_a_march_that_would_not_finish_inside_its_cap_is_stopped_early(fir):
         ds.relax(Feedforward(fir), signal(3000, seed=5), None, near, tol=1e-14, max_iter=2)  # measured: ~600 runs
 
 
-def test_the_adaptive_feedforward_whose_refits_flip_marches_to_the_per_sample_loop(fir):
-    """The case that raised before the march: ``feedforward_adaptive`` downstream without a readback, its
-    refits vetted and validated on held-out targets (decisions that flip between whole-series runs), the
-    true mirror 7 % off. Where the whole series does not converge it marches: the per-sample loop's answer
-    (to 1e-8, not 1e-9: the refits, condition ~1e5, amplify the fixed point's tolerance)."""
+def test_the_adaptive_feedforward_given_too_few_runs_marches_to_the_per_sample_loop(fir):
+    """The kind of case that raised before the march: ``feedforward_adaptive`` downstream without a readback,
+    its refits vetted and validated on held-out targets (yes/no decisions on the loop's own data), the true
+    mirror 7 % off, given fewer runs than the whole series needs (it converges in ~94): it marches to the
+    per-sample loop's answer (to 1e-8, not 1e-9: the refits, condition ~1e5, amplify the tolerance)."""
     from predictive_pointing.control.adaptive import AdaptiveFeedforward, AdaptSettings
 
     d = signal(260, seed=6)

@@ -520,17 +520,18 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
     after ``i`` runs); ``depth > 0`` mixes the last ``depth`` runs (Anderson acceleration, the
     nonlinear GMRES-like variant: fewer runs of expensive controllers, the same fixed point).
     Stops when ``max |F(d_hat) - d_hat| <= tol x std(d + n)`` (then ``u = K(d_hat)`` is the
-    loop's command to that accuracy); raises :class:`LoopDivergence` if that does not happen in
-    ``max_iter`` runs, if the residual has not fallen below :data:`STALL_RATIO` x its first
-    value after ``stall_runs`` runs (None: :data:`STALL_RUNS`; 0: no such check), if it keeps growing, if a command is
-    not finite, or if the loop's residual on the beam grows.
+    loop's command to that accuracy). Raises :class:`LoopDivergence` if the fixed-point residual keeps
+    growing, if a command is not finite, or if the loop's residual on the beam grows; with
+    ``march=False`` also if the whole series has not converged in ``max_iter`` runs or its residual
+    has not fallen below :data:`STALL_RATIO` x its first value after ``stall_runs`` runs (None:
+    :data:`STALL_RUNS`; 0: no such check).
 
-    ``march`` (default): where the whole series stalls or runs out of ``max_iter`` runs (an adaptive
-    controller whose refit decisions flip between runs: the default twin's ``feedforward_adaptive``
-    at a 5 % mirror error without the readback needed 38 runs), the relaxation marches on from the
-    prefix the last run reproduced (:func:`.downstream_faults.relax_faulted`'s time-marching, its
-    ``start``): the same causal answer, tested against the per-sample loop. ``False``: raise there.
-    A residual that keeps growing (a loop that diverges) raises either way.
+    ``march`` (default): there (an adaptive controller whose refit decisions flip between runs: the
+    default twin's ``feedforward_adaptive`` at a 5 % mirror error without the readback stalled on one
+    minute and needed 38 runs on another) the relaxation marches on from the prefix the last run
+    reproduced (:func:`.downstream_faults.relax_faulted`'s time-marching, its ``start``, which checks
+    that prefix again on its first run): the same causal answer, tested against the per-sample loop;
+    it raises only where the march exceeds its cap.
 
     With the actuator, a detector or camera faults (``fmap``) it is :func:`.downstream_faults.relax_faulted`.
     """
@@ -538,7 +539,11 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
 
     if loop.actuator is not None or loop.detector is not None or fmap is not None:
         return relax_faulted(controller, xy, replace(loop, noise=noise), requirements, fmap, tol, max_iter, depth,
-                             stall_runs)
+                             stall_runs, march=march)
+    if isinstance(controller, ResidualPID) and loop.mirror_readback:
+        # here its d_hat reads the readback; the march's (relax_faulted's) never does, as the physical PID on the
+        # residual (ResidualPID.direct, what sense_one runs): two loops, so no hand-over between them
+        march = False
     stall_runs = STALL_RUNS if stall_runs is None else int(stall_runs)
     tol = loop.relax_tol if tol is None else float(tol)
     max_iter = loop.relax_max_iter if max_iter is None else int(max_iter)
@@ -568,6 +573,11 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
             converged = True
             break
         history.append(change)
+        if len(history) > 4 and change > 1.0 and history[-1] > history[-2] > history[-3] > history[-4]:
+            raise LoopDivergence(  # before the stall check: a growing residual raises, marching or not
+                f"controller {controller.name!r}: the downstream loop through d_hat diverges (fixed-point residual "
+                f"grows to {change:.2e} x std(signal) by run {it}: |(G - G_model) K| > 1 at some frequency)"
+            )
         if 0 < stall_runs <= len(history) and change > STALL_RATIO * history[0]:
             if march:
                 stalled = True
@@ -576,11 +586,6 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
                 f"controller {controller.name!r}: the downstream loop through d_hat does not contract (fixed-point "
                 f"residual {history[0]:.2e} -> {change:.2e} x std(signal) in {it} runs: |(G - G_model) K| near or "
                 f"above 1, or the loop is unstable)"
-            )
-        if len(history) > 4 and change > 1.0 and history[-1] > history[-2] > history[-3] > history[-4]:
-            raise LoopDivergence(
-                f"controller {controller.name!r}: the downstream loop through d_hat diverges (fixed-point residual "
-                f"grows to {change:.2e} x std(signal) by run {it}: |(G - G_model) K| > 1 at some frequency)"
             )
         x = g
         if depth > 0:
@@ -595,12 +600,14 @@ def relax(controller, xy: np.ndarray, noise: np.ndarray | None, loop, requiremen
                 gamma = np.linalg.lstsq(dF, fs[-1], rcond=None)[0]
                 x = (gs[-1] - dG @ gamma).reshape(s.shape)
     if not converged and march:
-        bad = (np.abs(f) / scale > tol).any(axis=0)  # the samples the last run did not reproduce
+        bad = ~(np.abs(f) / scale <= tol).all(axis=0)  # the samples the last run did not reproduce (NaN: not)
         q = int(np.argmax(bad)) if bad.any() else d.shape[1]
         _log.info("relax %s: the whole series %s after %d runs (residual %.2e, reproduced up to sample %d of %d): "
                   "time-marching", controller.name, "stalled" if stalled else "did not converge", it, change, q, d.shape[1])
-        return relax_faulted(controller, xy, replace(loop, noise=noise), requirements, None, tol, max_iter, depth,
-                             stall_runs, start=(x_run, q, it))
+        marched = relax_faulted(controller, xy, replace(loop, noise=noise), requirements, None, tol, max_iter, depth,
+                                stall_runs, start=(x_run, q, it))
+        marched.extra.pop("valid", None)  # no faults: every frame trusted (the per-minute arrays keep one shape)
+        return marched
     if not converged:
         raise LoopDivergence(
             f"controller {controller.name!r}: the downstream loop did not converge in control.relaxation.max_iter="

@@ -48,9 +48,10 @@ FAULTED_STALL_RUNS = STALL_RUNS  # 16 (it was 2 x 8 before STALL_RUNS became 16)
 #: 40, not 20: the supervisor of the default twin downstream without a readback at a 5 % mirror error marches
 #: at a steady ~300 samples a run (its switching decisions resolve one after the other) and had reached 98 %
 #: of the minute at 20 x 30 (603 whole runs, 392 s of CPU). A march that will not finish inside the cap is
-#: stopped once it has spent MARCH_JUDGE of the cap and its projection (:func:`_march_projection`) says so
-#: (the projection is pessimistic early on, while the windows are wide against the prefix), not at the cap.
-MARCH_RUNS, MARCH_SHRINK, MARCH_WORK, MARCH_JUDGE = 8, 8, 40, 0.125
+#: stopped once it has spent MARCH_JUDGE of the cap and its projection (:func:`_march_projection`) passes
+#: MARCH_MARGIN x the cap, not at the cap: a heuristic, and a pessimistic one while the windows are wide against
+#: the prefix (projected 678 / 855 whole runs where 604 / 612 were needed), hence the margin.
+MARCH_RUNS, MARCH_SHRINK, MARCH_WORK, MARCH_JUDGE, MARCH_MARGIN = 8, 8, 40, 0.125, 2.0
 
 
 def _march_projection(work: float, p0: int, p: int, n: int) -> float:
@@ -216,17 +217,23 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
     per-sample loop to 1e-9). ``window``: start marching at once with that width (None: the whole
     series first, which keeps every loop that converged bit-identical). ``start``: ``(x, q, runs)``, march
     on from a whole-series relaxation that ended without a fixed point (:func:`.downstream.relax`'s
-    fallback): ``x (2, n)`` the ``d_hat`` its last run was evaluated at, ``q`` the first sample that run
-    did not reproduce, ``runs`` the whole-series runs it took (counted in ``iterations`` and ``work``).
+    fallback; no faults, detector, actuator or ``window``): ``x (2, n)`` the ``d_hat`` its last run was
+    evaluated at, ``q`` the first sample that run did not reproduce, ``runs`` the whole-series runs it
+    took (counted in ``iterations`` and ``work``); the first run here checks that prefix again (a
+    :class:`ResidualPID` forms ``d_hat`` otherwise here) and freezes only what it reproduces.
     Raises :class:`LoopDivergence` on a non-finite command, a residual that grows beyond
     :data:`MAX_GROWTH` x the signal (checked on each converged window), or work beyond
-    :data:`MARCH_WORK` x ``max_iter`` whole runs; ``march=False`` raises where the whole series fails,
+    :data:`MARCH_WORK` x ``max_iter`` whole runs (or, after :data:`MARCH_JUDGE` of that, a projection beyond
+    :data:`MARCH_MARGIN` x it: :func:`_march_projection`); ``march=False`` raises where the whole series fails,
     as before. ``SensedResult.iterations`` counts the runs, ``work`` them in whole-series units,
     ``windows`` the windows.
     """
     from .faults import hold_last_valid
     from .feedforward import mirror_filter
 
+    if start is not None and (fmap is not None or loop.detector is not None or loop.actuator is not None
+                              or window is not None):
+        raise ValueError("relax_faulted: start is relax()'s hand-over (no faults, detector, actuator or window)")
     allow_dac = tol is None  # an explicit tol asks for the fixed point to that accuracy, DAC or not
     tol = loop.relax_tol if tol is None else float(tol)
     max_iter = loop.relax_max_iter if max_iter is None else int(max_iter)
@@ -257,6 +264,7 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
         marching = True
     work_cap = MARCH_WORK * max(int(max_iter), 1)
     march_from = (p, work) if marching else None  # (sample, work) where the march began
+    verify = start is not None
     while True:
         cap = max(int(max_iter), 1) if not marching else MARCH_RUNS
         dep = depth if not marching or width > MARCH_RUNS else 0  # short windows: plain (exact on >= 1 sample a run)
@@ -274,8 +282,12 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
             valid_new = _validity(frames, dh, cam, loop)
             g = hold_last_valid(dh, valid_new)
             f = g - xs
-            bad = (np.abs(f[:, p:]) / scale > tol + dac_tol).any(axis=0) | (valid_new[:, p:] != vs[:, p:]).any(axis=0)
-            q = p + (int(np.argmax(bad)) if bad.any() else end - p)  # the first sample F does not reproduce
+            lo = 0 if verify else p  # start's first run checks the prefix it was handed too
+            bad = ~(np.abs(f[:, lo:]) / scale <= tol + dac_tol).all(axis=0) | (valid_new[:, lo:] != vs[:, lo:]).any(axis=0)
+            q = lo + (int(np.argmax(bad)) if bad.any() else end - lo)  # the first sample F does not reproduce
+            if verify:
+                verify = False
+                p = min(p, q)  # a prefix this map does not reproduce (another form of d_hat) is not frozen
             change = float(np.max(np.abs(f))) / scale
             same = bool(np.array_equal(valid_new, vs))
             if q == end:
@@ -335,12 +347,13 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
         if marching and march_from is None:  # the whole series did not converge: the march starts here
             march_from = (p, work)
         rest = math.inf if march_from is None else _march_projection(work - march_from[1], march_from[0], p, n)
-        if march_from is not None and work - march_from[1] >= MARCH_JUDGE * work_cap and work + rest > work_cap:
+        if (march_from is not None and work - march_from[1] >= MARCH_JUDGE * work_cap
+                and work + rest > MARCH_MARGIN * work_cap):
             raise LoopDivergence(
                 f"controller {controller.name!r}: the downstream loop{' with the actuator / faults' if faulted else ''} "
                 f"would not converge in time: the time-marching relaxation reached sample {p} of {n} in {runs} runs "
-                f"({work:.0f} runs of the whole series); at its rate the rest would take {rest:.0f} more, beyond the "
-                f"cap of {MARCH_WORK:g} x control.relaxation.max_iter={max_iter}")
+                f"({work:.0f} runs of the whole series); at its rate the rest would take {rest:.0f} more, beyond "
+                f"{MARCH_MARGIN:g} x the cap of {MARCH_WORK:g} x control.relaxation.max_iter={max_iter}")
         if work > work_cap:
             raise LoopDivergence(
                 f"controller {controller.name!r}: the downstream loop{' with the actuator / faults' if faulted else ''} "
