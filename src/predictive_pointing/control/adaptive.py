@@ -661,19 +661,18 @@ class VetMemo:
 def memoised_vet(memo: dict, build: Callable[[], Callable], *parts) -> VetMemo:
     """The vet ``build()`` makes, kept in ``memo`` (a controller's) under the bytes of ``parts`` (every array
     or number the vet depends on besides the candidate), with its verdicts (:class:`VetMemo`)."""
-    key = b"|".join(np.ascontiguousarray(x, dtype=float).tobytes() for x in parts)
+    key = tuple(np.ascontiguousarray(x, dtype=float).tobytes() for x in parts)
     vet = memo.get(key)
     if vet is None:
         vet = memo[key] = VetMemo(build())
     return vet
 
 
-def _mirror_key(*mirrors) -> np.ndarray:
-    """The coefficients of ``mirrors`` (``lfilter`` form) as one array: part of a vet's memo key."""
+def _mirror_key(*mirrors) -> list:
+    """The ``lfilter`` coefficients ``b, a`` of every mirror, in order: parts of a vet's memo key."""
     from .closed_loop import tf_coefficients
 
-    return np.concatenate([np.concatenate([np.atleast_1d(b), [np.nan], np.atleast_1d(a), [np.inf]])
-                           for b, a in map(tf_coefficients, mirrors)])
+    return [c for g in mirrors for c in tf_coefficients(g)]
 
 
 def robust_stability_vet(h0: np.ndarray, lag: int, one: int, mirror_model, mirrors: list):
@@ -914,7 +913,7 @@ class AdaptiveFeedforward(Controller):
 
         vet = None if corners is None else memoised_vet(
             self._vets, lambda: robust_stability_vet(h0, L, one, loop.mirror_model, corners),
-            h0, [L, one], _mirror_key(loop.mirror_model, *corners))
+            h0, [L, one], *_mirror_key(loop.mirror_model, *corners))
 
         def adapt(bad, cache=None):
             ad = forgetting_ls(lambda j0, j1: rows(j0, j1, bad), out_rows, n, np.zeros((taps + one, 1)), self.settings,
@@ -1041,7 +1040,7 @@ class AdaptiveLinearForecaster:
             corners, span_ = uncertain_mirrors(*self.robust, self.ts), base.scaler.hi - base.scaler.lo
             vet = memoised_vet(
                 self._vets, lambda: predictor_loop_vet(base.coef, span_, h - lead, servo, loop.mirror_model, corners),
-                base.coef, span_, [h - lead], servo._bu, [np.nan], servo._au, _mirror_key(loop.mirror_model, *corners))
+                base.coef, span_, [h - lead], servo._bu, servo._au, *_mirror_key(loop.mirror_model, *corners))
         ad = forgetting_ls(rows, lambda k0, k1: design(z, k0, k1), n, np.zeros((dim, 2)), self.settings,
                            self.settings.forgetting(self.ts), h, first=first, vet=vet)
         self.events = [] if ad.log is None else refit_events(ad.log, ad.starts, self.ts, "both")

@@ -219,8 +219,8 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
     on from a whole-series relaxation that ended without a fixed point (:func:`.downstream.relax`'s
     fallback; no faults, detector, actuator or ``window``): ``x (2, n)`` the ``d_hat`` its last run was
     evaluated at, ``q`` the first sample that run did not reproduce, ``runs`` the whole-series runs it
-    took (counted in ``iterations`` and ``work``); the first run here checks that prefix again (a
-    :class:`ResidualPID` forms ``d_hat`` otherwise here) and freezes only what it reproduces.
+    took (counted in ``iterations`` and ``work``); the first run here checks that prefix again and freezes
+    only what this map reproduces (a prefix from another form of ``d_hat`` is not kept).
     Raises :class:`LoopDivergence` on a non-finite command, a residual that grows beyond
     :data:`MAX_GROWTH` x the signal (checked on each converged window), or work beyond
     :data:`MARCH_WORK` x ``max_iter`` whole runs (or, after :data:`MARCH_JUDGE` of that, a projection beyond
@@ -238,7 +238,8 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
     tol = loop.relax_tol if tol is None else float(tol)
     max_iter = loop.relax_max_iter if max_iter is None else int(max_iter)
     stall_runs = FAULTED_STALL_RUNS if stall_runs is None else int(stall_runs)
-    faulted = loop.actuator is not None or loop.detector is not None or fmap is not None  # (messages)
+    faulted = " with the actuator / faults" if loop.actuator is not None or loop.detector is not None or fmap is not None \
+        else ""  # (the messages)
     d, s, loop, cam, rb = _faulted_setup(xy, loop, fmap)
     own = isinstance(controller, ResidualPID)  # it forms the residual from the frames, never the readback
     view = _faulted_view(loop, rb, own)
@@ -346,19 +347,18 @@ def relax_faulted(controller, xy: np.ndarray, loop, requirements: Sequence = (),
             marching = True
         if marching and march_from is None:  # the whole series did not converge: the march starts here
             march_from = (p, work)
-        rest = math.inf if march_from is None else _march_projection(work - march_from[1], march_from[0], p, n)
-        if (march_from is not None and work - march_from[1] >= MARCH_JUDGE * work_cap
-                and work + rest > MARCH_MARGIN * work_cap):
-            raise LoopDivergence(
-                f"controller {controller.name!r}: the downstream loop{' with the actuator / faults' if faulted else ''} "
-                f"would not converge in time: the time-marching relaxation reached sample {p} of {n} in {runs} runs "
-                f"({work:.0f} runs of the whole series); at its rate the rest would take {rest:.0f} more, beyond "
-                f"{MARCH_MARGIN:g} x the cap of {MARCH_WORK:g} x control.relaxation.max_iter={max_iter}")
+        if march_from is not None and work - march_from[1] >= MARCH_JUDGE * work_cap:
+            rest = _march_projection(work - march_from[1], march_from[0], p, n)
+            if work + rest > MARCH_MARGIN * work_cap:
+                raise LoopDivergence(
+                    f"controller {controller.name!r}: the downstream loop{faulted} would not converge in time: the "
+                    f"time-marching relaxation reached sample {p} of {n} in {runs} runs ({work:.0f} runs of the whole "
+                    f"series); at its rate the rest would take {rest:.0f} more, beyond {MARCH_MARGIN:g} x the cap of "
+                    f"{MARCH_WORK:g} x control.relaxation.max_iter={max_iter}")
         if work > work_cap:
             raise LoopDivergence(
-                f"controller {controller.name!r}: the downstream loop{' with the actuator / faults' if faulted else ''} "
-                f"did not converge: the time-marching relaxation reached sample {p} of {n} in {runs} runs ({work:.0f} runs of the whole "
-                f"series, the cap is {MARCH_WORK:g} x control.relaxation.max_iter={max_iter})")
+                f"controller {controller.name!r}: the downstream loop{faulted} did not converge: the time-marching "
+                f"relaxation reached sample {p} of {n} in {runs} runs ({work:.0f} runs of the whole series, the cap is {MARCH_WORK:g} x control.relaxation.max_iter={max_iter})")
         end = min(n, p + width)
     if windows > 1:
         _log.info("relax_faulted %s: %s; marched in %d windows, %d runs (%.1f runs of the whole series)", controller.name,
